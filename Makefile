@@ -1,0 +1,47 @@
+# osm_kls: everything a newcomer needs is `make plan` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+CAMPUS := 24.94459,60.17498,24.94991,60.17641
+AREA   ?=
+OSM    ?= $(if $(AREA),,data/helsinki.osm.pbf)
+OUT    ?= out/plan
+ARGS   ?=
+
+.PHONY: plan info test lint bench notebook clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+## plan: plan a tour for AREA="W,S,E,N" (default: the bundled campus, offline) into OUT
+plan: $(STAMP)
+	$(BIN)/osm-kls plan --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") --out "$(OUT)" --overwrite $(ARGS)
+
+## info: describe the scene of AREA
+info: $(STAMP)
+	$(BIN)/osm-kls info --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") $(ARGS)
+
+## test: lint, then the whole offline test suite
+test: $(STAMP)
+	$(BIN)/ruff check osm_kls tests benchmarks
+	$(BIN)/python -m pytest $(ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check osm_kls tests benchmarks
+	$(BIN)/ruff format --check osm_kls tests benchmarks
+	$(BIN)/mypy
+
+## bench: geometry and solver benchmarks, written to benchmarks/results.md
+bench: $(STAMP)
+	$(BIN)/python -m benchmarks.run $(ARGS)
+
+notebook: $(STAMP)
+	$(BIN)/python -m jupyter lab notebooks/ || $(BIN)/python -m notebook notebooks/
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,176 @@
+"""The planning parameters, one frozen and validated object.
+
+All lengths are metres and all angles degrees. Defaults follow the paper (d_min 2 m, d_max 20 m,
+incidence 30°, l_grid 10 m, l_eval 1 m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from ._errors import InvalidConfigError
+
+__all__ = ["PlanConfig"]
+
+Weighting = Literal["length", "vrf"]
+Formulation = Literal["flow", "cuts"]
+Solver = Literal["cbc", "highs"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanConfig:
+    """Every parameter of a plan.
+
+    Parameters
+    ----------
+    l_seg
+        Maximal façade segment length (m).
+    l_grid
+        Grid spacing of the navigation graph (m).
+    l_eval
+        Maximal spacing of visibility sample points along an edge (m).
+    l_safe
+        Clearance of every edge from buildings and obstacles (m).
+    d_min, d_max
+        Scanner range (m).
+    min_incidence
+        Minimal angle between laser beam and façade (degrees).
+    grid_alignment
+        ``"longest-facade"``, ``"north"`` or a grid angle in degrees counter-clockwise from east.
+    weighting
+        ``"length"`` (edge length) or ``"vrf"`` (length / (VRF + 1e-6), paper eq. 5).
+    tie_points
+        ``(lon, lat, m_t)`` triples: the node nearest each point is left at least m_t times.
+    start
+        ``(lon, lat)``: the tour starts and ends at the node nearest this point.
+    formulation
+        MILP connectivity model: ``"cuts"`` (cutset row generation) or ``"flow"`` (the paper's
+        single-commodity flow).
+    solver
+        ``"cbc"`` (python-mip) or ``"highs"``.
+    time_limit
+        Solver time limit (s), > 0.
+    mip_gap
+        Relative optimality gap at which the solver stops (0 = prove optimality).
+    threads
+        Solver threads, 0 = all cores.
+    seed
+        Solver random seed (runs are deterministic for a given seed).
+    max_area_km2
+        Largest survey area accepted (km²).
+    strict
+        Raise instead of leaving unobservable façade segments out of the plan.
+    """
+
+    l_seg: float = 5.0
+    l_grid: float = 10.0
+    l_eval: float = 1.0
+    l_safe: float = 1.0
+    d_min: float = 2.0
+    d_max: float = 20.0
+    min_incidence: float = 30.0
+    grid_alignment: str | float = "longest-facade"
+    weighting: Weighting = "length"
+    tie_points: tuple[tuple[float, float, int], ...] = field(default_factory=tuple)
+    start: tuple[float, float] | None = None
+    formulation: Formulation = "cuts"
+    solver: Solver = "cbc"
+    time_limit: float = 600.0
+    mip_gap: float = 0.0
+    threads: int = 0
+    seed: int = 0
+    max_area_km2: float = 25.0
+    strict: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "tie_points", tuple((float(x), float(y), int(m)) for x, y, m in self.tie_points)
+        )
+        if self.start is not None:
+            object.__setattr__(self, "start", (float(self.start[0]), float(self.start[1])))
+        for name in ("l_seg", "l_grid", "l_eval", "d_max", "time_limit", "max_area_km2"):
+            _require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("l_safe", "d_min", "mip_gap"):
+            _require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
+        _require(
+            self.d_min < self.d_max,
+            f"d_min ({self.d_min}) must be smaller than d_max ({self.d_max})",
+        )
+        _require(
+            0 <= self.min_incidence < 90,
+            f"min_incidence must be in [0, 90) degrees, got {self.min_incidence}",
+        )
+        _require(self.weighting in ("length", "vrf"), f"unknown weighting {self.weighting!r}")
+        _require(
+            self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}"
+        )
+        _require(self.solver in ("cbc", "highs"), f"unknown solver {self.solver!r}")
+        _require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
+        alignment = self.grid_alignment
+        if isinstance(alignment, str) and alignment not in ("longest-facade", "north"):
+            try:
+                object.__setattr__(self, "grid_alignment", float(alignment))
+            except ValueError:
+                raise InvalidConfigError(
+                    f"grid_alignment must be 'longest-facade', 'north' or an angle, "
+                    f"got {alignment!r}"
+                ) from None
+        for lon, lat, m_t in self.tie_points:
+            _require(_is_lonlat(lon, lat), f"tie point ({lon}, {lat}) is not a lon/lat pair")
+            _require(m_t >= 1, f"tie point ({lon}, {lat}) must be passed m_t >= 1 times")
+        if self.start is not None:
+            _require(_is_lonlat(*self.start), f"start {self.start} is not a lon/lat pair")
+
+    def replace(self, **changes: Any) -> PlanConfig:
+        """Return a copy with some parameters changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return every parameter as plain JSON-serialisable values."""
+        data = dataclasses.asdict(self)
+        data["tie_points"] = [list(t) for t in self.tie_points]
+        data["start"] = list(self.start) if self.start else None
+        return data
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides: Any) -> PlanConfig:
+        """Read parameters from a TOML file (top level or a ``[plan]`` table).
+
+        Parameters
+        ----------
+        path
+            The TOML file; its keys are the field names of this class.
+        **overrides
+            Values that win over the file (e.g. from CLI flags).
+        """
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise InvalidConfigError(f"cannot read config file {path}: {exc}") from None
+        data = data.get("plan", data)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        _require(not unknown, f"unknown keys in {path}: {', '.join(unknown)}")
+        if "tie_points" in data:
+            data["tie_points"] = tuple(tuple(t) for t in data["tie_points"])
+        if "start" in data:
+            data["start"] = tuple(data["start"])
+        data.update(overrides)
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise InvalidConfigError(f"bad value in {path}: {exc}") from None
+
+
+def _is_lonlat(lon: float, lat: float) -> bool:
+    return math.isfinite(lon) and math.isfinite(lat) and -180 <= lon <= 180 and -90 <= lat <= 90
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise InvalidConfigError(message)

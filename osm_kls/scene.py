@@ -1,0 +1,306 @@
+"""The survey scene: targets P, blockers A_v, no-go areas A_n, openings and boundary B, in a
+local metric CRS.
+
+Built from the normalised features of :mod:`osm_kls.sources` by the rules of :mod:`osm_kls.tags`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pandas as pd
+import pyproj
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from . import tags
+from ._errors import EmptySceneError
+from .area import AreaLike, area_km2, parse_area
+from .config import PlanConfig
+from .projection import LocalFrame, local_crs
+from .sources import Engine, read_features
+
+__all__ = ["Scene", "build_scene", "load_scene"]
+
+log = logging.getLogger(__name__)
+
+#: Buildings closer than this (m) are merged into one block: their shared walls are no façades.
+MERGE_TOLERANCE = 0.05
+#: Extra margin (m) fetched around the visible boundary.
+FETCH_MARGIN = 30.0
+_QUAD_SEGS = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """Everything the planner needs to know about the place, in the local metric CRS.
+
+    Attributes
+    ----------
+    area
+        The survey area in EPSG:4326.
+    crs
+        The local metric CRS (UTM) of every other geometry.
+    targets
+        Merged target blocks: ``building_id``, ``n_buildings``, ``osm_ids``, polygon geometry
+        (courtyards as interior rings).
+    buildings
+        Every building: ``osm_id``, ``kind``, ``is_target``.
+    obstacles
+        Blockers and no-go areas as polygons: ``osm_id``, ``role`` (``blocker``/``no_go``),
+        ``kind``.
+    openings
+        Gates and entrances (points): ``osm_id``, ``kind``.
+    boundary
+        The routable boundary B: the area and the targets, expanded by ``d_max``.
+    source
+        Where the data came from.
+    n_dropped
+        Features dropped as invalid, empty or cut at the extract edge.
+    """
+
+    area: Polygon
+    crs: pyproj.CRS
+    targets: gpd.GeoDataFrame
+    buildings: gpd.GeoDataFrame
+    obstacles: gpd.GeoDataFrame
+    openings: gpd.GeoDataFrame
+    boundary: Polygon
+    source: str
+    n_dropped: int = 0
+
+    @cached_property
+    def frame(self) -> LocalFrame:
+        """Transforms between EPSG:4326 and the local CRS."""
+        return LocalFrame(self.crs)
+
+    @cached_property
+    def sight_blockers(self) -> np.ndarray:
+        """Polygons that block the line of sight: every building and every blocker."""
+        blockers = self.obstacles.geometry[self.obstacles.role == "blocker"]
+        return np.concatenate([self.buildings.geometry.to_numpy(), blockers.to_numpy()])
+
+    @cached_property
+    def neighbour_walls(self) -> BaseGeometry:
+        """Buildings that are not targets but whose walls targets share (no façades there)."""
+        other = self.buildings[~self.buildings.is_target & ~self.buildings.kind.isin(
+            tags.NON_TARGET_BUILDINGS
+        )]
+        return shapely.union_all(other.geometry.to_numpy())
+
+    @cached_property
+    def routable(self) -> BaseGeometry:
+        """Routable space R = B minus buildings and obstacles (openings not cut)."""
+        blocked = shapely.union_all(
+            np.concatenate([self.buildings.geometry.to_numpy(), self.obstacles.geometry.to_numpy()])
+        )
+        return self.boundary.difference(blocked)
+
+    def statistics(self) -> dict[str, object]:
+        """Counts and lengths that describe the scene (used by ``osm-kls info``)."""
+        targets = self.targets.geometry
+        obstacles = self.obstacles.groupby(["role", "kind"]).size()
+        return {
+            "source": self.source,
+            "crs": self.crs.to_string(),
+            "area_km2": round(area_km2(self.area), 4),
+            "target_buildings": int(self.buildings.is_target.sum()),
+            "target_blocks": len(self.targets),
+            "courtyards": int(sum(len(p.interiors) for p in targets)),
+            "facade_length_m": round(float(self.facade_length()), 1),
+            "other_buildings": int((~self.buildings.is_target).sum()),
+            "blockers": {k: int(v) for (r, k), v in obstacles.items() if r == "blocker"},
+            "no_go": {k: int(v) for (r, k), v in obstacles.items() if r == "no_go"},
+            "openings": len(self.openings),
+            "dropped_features": self.n_dropped,
+        }
+
+    def facade_length(self) -> float:
+        """Total length of the target outlines that are façades (shared walls excluded)."""
+        outline = shapely.union_all(shapely.boundary(self.targets.geometry.to_numpy()))
+        if not self.neighbour_walls.is_empty:
+            outline = outline.difference(self.neighbour_walls.buffer(MERGE_TOLERANCE * 2))
+        return float(outline.length)
+
+    def _repr_html_(self) -> str:
+        stats = self.statistics()
+        rows = "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in stats.items())
+        return f"<table><caption>osm_kls Scene</caption>{rows}</table>"
+
+
+def load_scene(
+    area: AreaLike,
+    *,
+    source: str | Path | None = None,
+    config: PlanConfig | None = None,
+    engine: Engine = "auto",
+) -> Scene:
+    """Read the scene of an area from OSM data.
+
+    Parameters
+    ----------
+    area
+        ``(west, south, east, north)`` in EPSG:4326, ``"W,S,E,N"``, a polygon or a place name.
+    source
+        An OSM or scene file; ``None`` queries Overpass.
+    config
+        Planning parameters; ``d_max`` sets how far around the area obstacles matter.
+    engine
+        Reader for ``.osm`` XML files (``"auto"``/``"osmnx"`` or ``"gdal"``).
+
+    Raises
+    ------
+    InvalidAreaError, SourceError, EmptySceneError
+    """
+    config = config or PlanConfig()
+    polygon = parse_area(area, max_km2=config.max_area_km2)
+    crs = local_crs(polygon)
+    fetch = _expanded_lonlat(polygon, crs, config.d_max + FETCH_MARGIN)
+    features = read_features(fetch, source, engine=engine)
+    name = "Overpass" if source is None else Path(source).name
+    return build_scene(features, polygon, crs=crs, d_max=config.d_max, source=name, fetched=fetch)
+
+
+def _expanded_lonlat(polygon: Polygon, crs: pyproj.CRS, distance: float) -> Polygon:
+    local = gpd.GeoSeries([polygon], crs=4326).to_crs(crs).buffer(distance, join_style="mitre")
+    expanded = local.to_crs(4326).iloc[0]
+    assert isinstance(expanded, Polygon)
+    return expanded
+
+
+def build_scene(
+    features: gpd.GeoDataFrame,
+    area: Polygon,
+    *,
+    crs: pyproj.CRS | None = None,
+    d_max: float = 20.0,
+    source: str = "features",
+    fetched: Polygon | None = None,
+) -> Scene:
+    """Assemble a scene from normalised features (see :mod:`osm_kls.sources`).
+
+    Parameters
+    ----------
+    features
+        Output of :func:`osm_kls.sources.read_features`, EPSG:4326.
+    area
+        Survey area in EPSG:4326: buildings intersecting it are targets.
+    crs
+        Local metric CRS; UTM of the area by default.
+    d_max
+        Scanner range: the boundary is the area and the targets expanded by it.
+    source
+        Name of the data source.
+    fetched
+        Region the features were read from; the boundary is clipped to it.
+
+    Raises
+    ------
+    EmptySceneError
+        If no target building intersects the area.
+    """
+    crs = crs or local_crs(area)
+    local = features.to_crs(crs)
+    area_local = gpd.GeoSeries([area], crs=4326).to_crs(crs).iloc[0]
+
+    buildings = local[local.role == "building"].copy()
+    buildings["is_target"] = buildings.intersects(area_local) & ~buildings.kind.isin(
+        tags.NON_TARGET_BUILDINGS
+    )
+    buildings = buildings[["osm_id", "kind", "is_target", "geometry"]].reset_index(drop=True)
+    if not buildings.is_target.any():
+        raise EmptySceneError(
+            f"no target building in the area {tuple(round(b, 6) for b in area.bounds)} "
+            f"({source}); choose an area that holds buildings, or check the input file"
+        )
+    targets = _merged_targets(buildings[buildings.is_target])
+
+    boundary = shapely.union_all([area_local, *targets.geometry]).buffer(d_max, join_style="mitre")
+    if fetched is not None:
+        boundary = boundary.intersection(gpd.GeoSeries([fetched], crs=4326).to_crs(crs).iloc[0])
+    boundary = _largest_polygon(boundary)
+
+    obstacles = _obstacle_polygons(local[local.role.isin(["blocker", "no_go"])])
+    obstacles = obstacles[obstacles.intersects(boundary)].reset_index(drop=True)
+    openings = local[local.role == "opening"][["osm_id", "kind", "geometry"]]
+    openings = openings[openings.intersects(boundary)].reset_index(drop=True)
+
+    scene = Scene(
+        area=area,
+        crs=pyproj.CRS(crs),
+        targets=targets,
+        buildings=buildings,
+        obstacles=obstacles,
+        openings=openings,
+        boundary=boundary,
+        source=source,
+        n_dropped=int(features.attrs.get("n_dropped", 0)),
+    )
+    log.info(
+        "scene: %d target buildings in %d blocks, %.0f m of façade, %d obstacles",
+        int(buildings.is_target.sum()),
+        len(targets),
+        scene.facade_length(),
+        len(obstacles),
+    )
+    return scene
+
+
+def _merged_targets(buildings: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
+    """Merge touching target buildings into blocks; keep courtyards as interior rings."""
+    geometry = buildings.geometry.to_numpy()
+    merged = shapely.union_all(shapely.buffer(geometry, MERGE_TOLERANCE, join_style="mitre"))
+    merged = shapely.buffer(merged, -MERGE_TOLERANCE, join_style="mitre")
+    blocks = shapely.get_parts(shapely.simplify(merged, MERGE_TOLERANCE))
+    blocks = blocks[shapely.area(blocks) > 1.0]
+    blocks = shapely.normalize(blocks)
+    order = np.lexsort((shapely.bounds(blocks)[:, 1], shapely.bounds(blocks)[:, 0]))
+    blocks = blocks[order]
+    tree = shapely.STRtree(geometry)
+    block_idx, building_idx = tree.query(blocks, predicate="intersects")
+    osm_ids = buildings.osm_id.to_numpy()
+    members = pd.Series(osm_ids[building_idx]).groupby(block_idx).agg(lambda s: ",".join(sorted(s)))
+    counts = np.bincount(block_idx, minlength=len(blocks))
+    return gpd.GeoDataFrame(
+        {
+            "building_id": np.arange(len(blocks)),
+            "n_buildings": counts,
+            "osm_ids": members.reindex(range(len(blocks)), fill_value="").to_numpy(),
+        },
+        geometry=blocks,
+        crs=buildings.crs,
+    )
+
+
+def _obstacle_polygons(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
+    """Buffer line and point obstacles to polygons by their half width."""
+    geometry = features.geometry.to_numpy()
+    shape = features["shape"].to_numpy()
+    width = features.half_width.to_numpy()
+    buffered = np.where(
+        shape == "area",
+        geometry,
+        shapely.buffer(geometry, np.where(shape == "area", 0.0, width), quad_segs=_QUAD_SEGS),
+    )
+    return gpd.GeoDataFrame(
+        {
+            "osm_id": features.osm_id.to_numpy(),
+            "role": features.role.to_numpy(),
+            "kind": features.kind.to_numpy(),
+        },
+        geometry=buffered,
+        crs=features.crs,
+    )
+
+
+def _largest_polygon(geometry: BaseGeometry) -> Polygon:
+    parts = shapely.get_parts(geometry)
+    largest = parts[int(np.argmax(shapely.area(parts)))]
+    assert isinstance(largest, Polygon)
+    return largest
