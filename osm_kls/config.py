@@ -106,9 +106,7 @@ class PlanConfig:
             f"min_incidence must be in [0, 90) degrees, got {self.min_incidence}",
         )
         _require(self.weighting in ("length", "vrf"), f"unknown weighting {self.weighting!r}")
-        _require(
-            self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}"
-        )
+        _require(self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}")
         _require(self.solver in ("cbc", "highs"), f"unknown solver {self.solver!r}")
         _require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
         alignment = self.grid_alignment

@@ -89,9 +89,9 @@ class Scene:
     @cached_property
     def neighbour_walls(self) -> BaseGeometry:
         """Buildings that are not targets but whose walls targets share (no façades there)."""
-        other = self.buildings[~self.buildings.is_target & ~self.buildings.kind.isin(
-            tags.NON_TARGET_BUILDINGS
-        )]
+        other = self.buildings[
+            ~self.buildings.is_target & ~self.buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
+        ]
         return shapely.union_all(other.geometry.to_numpy())
 
     @cached_property

@@ -16,7 +16,6 @@ log = logging.getLogger(__name__)
 FEATURE_COLUMNS = ["osm_id", "role", "kind", "shape", "half_width", "geometry"]
 
 
-
 def empty_features() -> gpd.GeoDataFrame:
     """Return an empty normalised feature table."""
     return gpd.GeoDataFrame(

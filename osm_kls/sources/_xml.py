@@ -67,18 +67,25 @@ def _drop_incomplete(root: ET.Element) -> tuple[int, int]:
     """Remove ways with missing nodes and relations with missing members; return the counts."""
     nodes = {el.get("id") for el in root.iter("node")}
     broken_ways = [
-        way for way in root.findall("way") if any(nd.get("ref") not in nodes for nd in way.iter("nd"))
+        way
+        for way in root.findall("way")
+        if any(nd.get("ref") not in nodes for nd in way.iter("nd"))
     ]
     for way in broken_ways:
         root.remove(way)
     ways = {el.get("id") for el in root.iter("way")}
-    present = {"node": nodes, "way": ways, "relation": {el.get("id") for el in root.iter("relation")}}
+    present = {
+        "node": nodes,
+        "way": ways,
+        "relation": {el.get("id") for el in root.iter("relation")},
+    }
     broken_relations = [
         rel
         for rel in root.findall("relation")
-        if any(m.get("ref") not in present.get(m.get("type", ""), set()) for m in rel.iter("member"))
+        if any(
+            m.get("ref") not in present.get(m.get("type", ""), set()) for m in rel.iter("member")
+        )
     ]
     for rel in broken_relations:
         root.remove(rel)
     return len(broken_ways), len(broken_relations)
-

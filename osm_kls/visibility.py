@@ -1,0 +1,301 @@
+"""Visibility: which navigation edges observe which façade segments (paper section 3.4).
+
+A segment end point ``e`` with outward normal ``n`` is *seen* from a sample point ``p`` when
+``d_min <= |p - e| <= d_max``, the beam meets the wall on its outer side at an angle of at least
+``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
+from ``p`` to ``e`` crosses no building or blocker. A segment is *observed* by an edge when both
+its end points are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie
+at most ``l_eval`` apart on every edge, its end nodes included.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import shapely
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from .facades import Facades
+from .navgraph import NavGraph
+from .scene import Scene
+
+__all__ = [
+    "VRF_EPSILON",
+    "Visibility",
+    "compute_visibility",
+    "observability_reference",
+    "sight_blockers",
+]
+
+log = logging.getLogger(__name__)
+
+#: The sight line stops this far (m) in front of the wall, so the wall itself does not block it.
+SIGHT_STANDOFF = 0.01
+#: ε of paper eq. 5.
+VRF_EPSILON = 1e-6
+
+REASONS = (
+    "enclosed courtyard",
+    "out of range",
+    "grazing angle",
+    "occluded",
+    "ends not seen from one edge",
+)
+
+
+@dataclass(frozen=True)
+class Visibility:
+    """The observability matrix and what was counted on the way.
+
+    Attributes
+    ----------
+    observes
+        Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges of the graph
+        (both directions of an edge observe the same segments).
+    reason
+        Per segment, ``""`` when some edge observes it, else why none does (see
+        :data:`REASONS`).
+    counts
+        ``sample_points``, ``end_points``, ``candidate_pairs``, ``sight_tests``, ``seen_pairs``.
+    """
+
+    observes: sp.csr_matrix
+    reason: NDArray[np.str_]
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def observable(self) -> NDArray[np.bool_]:
+        """Segments observed by at least one edge."""
+        return self.reason == ""
+
+    def vrf(self, length: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Visibility Ratio Factor of every edge: segments observed per metre (paper eq. 4)."""
+        return np.asarray(self.observes.sum(axis=1)).ravel() / length
+
+    def weights(self, length: NDArray[np.float64], weighting: str) -> NDArray[np.float64]:
+        """Objective weights of the edges: length, or length / (VRF + ε) (paper eq. 5)."""
+        if weighting == "length":
+            return np.asarray(length, float)
+        return length / (self.vrf(length) + VRF_EPSILON)
+
+
+def sight_blockers(scene: Scene) -> NDArray[np.object_]:
+    """Polygons that block sight: the target blocks, every other building and every blocker."""
+    others = scene.buildings.geometry[~scene.buildings.is_target].to_numpy()
+    blockers = scene.obstacles.geometry[scene.obstacles.role == "blocker"].to_numpy()
+    return np.concatenate([scene.targets.geometry.to_numpy(), others, blockers])
+
+
+def sample_points(graph: NavGraph, l_eval: float) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+    """Sample points of every edge, at most ``l_eval`` apart, the edge's nodes included.
+
+    Returns
+    -------
+    points
+        ``(k, 2)``: the graph nodes first, then the interior points of every edge.
+    incidence
+        Sparse ``(n_edges, k)`` matrix, 1 where a point lies on an edge.
+    """
+    u, v = graph.edges.T
+    pieces = np.maximum(np.ceil(graph.length / l_eval - 1e-9), 1).astype(np.int64)
+    n_inner = pieces - 1
+    edge = np.repeat(np.arange(len(pieces)), n_inner)
+    step = np.arange(len(edge)) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1
+    t = (step / pieces[edge])[:, None]
+    inner = graph.xy[u[edge]] * (1 - t) + graph.xy[v[edge]] * t
+    points = np.concatenate([graph.xy, inner])
+    rows = np.concatenate([np.arange(len(u)), np.arange(len(v)), edge])
+    cols = np.concatenate([u, v, graph.n_nodes + np.arange(len(edge))])
+    incidence = sp.csr_matrix(
+        (np.ones(len(rows), dtype=np.int32), (rows, cols)), shape=(len(u), len(points))
+    )
+    return points, incidence
+
+
+def _unique_end_points(facades: Facades) -> tuple[NDArray, NDArray, NDArray]:
+    """Distinct (point, normal) targets; consecutive pieces of one wall share their joint."""
+    ends = np.concatenate([facades.start, facades.end])
+    normals = np.concatenate([facades.normal, facades.normal])
+    key = np.round(np.column_stack([ends, normals * 1e3]), 6)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    n = len(facades)
+    inverse = inverse.ravel()
+    return ends[first], normals[first], np.column_stack([inverse[:n], inverse[n:]])
+
+
+def compute_visibility(
+    scene: Scene,
+    facades: Facades,
+    graph: NavGraph,
+    *,
+    l_eval: float,
+    d_min: float,
+    d_max: float,
+    min_incidence: float,
+) -> Visibility:
+    """Compute the observability matrix O (paper eq. 1), vectorised.
+
+    Parameters
+    ----------
+    scene, facades, graph
+        The scene, its façade segments and its navigation graph.
+    l_eval
+        Maximal spacing of sample points on an edge (m).
+    d_min, d_max
+        Scanner range (m).
+    min_incidence
+        Minimal angle between beam and wall (degrees).
+    """
+    points, incidence = sample_points(graph, l_eval)
+    ends, normals, end_of_segment = _unique_end_points(facades)
+
+    pairs = cKDTree(points).sparse_distance_matrix(
+        cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
+    )
+    p_idx, e_idx = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    beam = points[p_idx] - ends[e_idx]
+    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
+    in_range = (dist >= d_min) & (dist <= d_max)
+    facing = np.einsum("ij,ij->i", beam, normals[e_idx])
+    sin_min = math.sin(math.radians(min_incidence))
+    in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
+
+    test = np.flatnonzero(in_angle)
+    clear = np.zeros(len(p_idx), dtype=bool)
+    clear[test] = _clear_sight(points[p_idx[test]], ends[e_idx[test]], sight_blockers(scene))
+
+    n_ends = len(ends)
+    seen = sp.csr_matrix(
+        (np.ones(int(clear.sum()), dtype=np.int32), (p_idx[clear], e_idx[clear])),
+        shape=(len(points), n_ends),
+    )
+    edge_sees = (incidence @ seen).tocsc().astype(bool).astype(np.int8)
+    observes = edge_sees[:, end_of_segment[:, 0]].multiply(edge_sees[:, end_of_segment[:, 1]])
+    observes = sp.csr_matrix(observes, dtype=bool)
+
+    reason = _reasons(
+        scene,
+        graph,
+        facades,
+        end_of_segment,
+        [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_angle, clear)],
+        np.asarray(observes.sum(axis=0)).ravel() > 0,
+    )
+    counts = {
+        "sample_points": len(points),
+        "end_points": n_ends,
+        "candidate_pairs": len(p_idx),
+        "sight_tests": len(test),
+        "seen_pairs": int(clear.sum()),
+    }
+    log.info(
+        "visibility: %(sample_points)d sample points, %(sight_tests)d sight tests, "
+        "%(seen_pairs)d seen pairs",
+        counts,
+    )
+    return Visibility(observes=observes, reason=reason, counts=counts)
+
+
+def _clear_sight(
+    origins: NDArray[np.float64], targets: NDArray[np.float64], blockers: NDArray[np.object_]
+) -> NDArray[np.bool_]:
+    """True where the sight line from origin to (just before) target crosses no blocker."""
+    beam = targets - origins
+    stop = targets - beam / np.hypot(*beam.T)[:, None] * SIGHT_STANDOFF
+    lines = shapely.linestrings(np.stack([origins, stop], axis=1))
+    blocked = shapely.STRtree(blockers).query(lines, predicate="intersects")[0]
+    clear = np.ones(len(lines), dtype=bool)
+    clear[blocked] = False
+    return clear
+
+
+def _reasons(
+    scene: Scene,
+    graph: NavGraph,
+    facades: Facades,
+    end_of_segment: NDArray[np.int64],
+    end_flags: list[NDArray[np.bool_]],
+    observed: NDArray[np.bool_],
+) -> NDArray[np.str_]:
+    """Why each unobserved segment is unobserved: the first failed test of its worse end."""
+    reason = np.full(len(facades), "", dtype=object)
+    in_range, in_angle, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
+    reason[~observed] = REASONS[4]
+    reason[~observed & ~clear] = REASONS[3]
+    reason[~observed & ~in_angle] = REASONS[2]
+    reason[~observed & ~in_range] = REASONS[1]
+    reason[~observed & _enclosed_courtyard(scene, graph, facades)] = REASONS[0]
+    return reason.astype(str)
+
+
+def _enclosed_courtyard(scene: Scene, graph: NavGraph, facades: Facades) -> NDArray[np.bool_]:
+    """Segments on a courtyard ring whose courtyard holds no navigation node."""
+    enclosed = np.zeros(len(facades), dtype=bool)
+    for building_id, polygon in zip(scene.targets.building_id, scene.targets.geometry, strict=True):
+        for k, hole in enumerate(polygon.interiors, start=1):
+            courtyard = shapely.Polygon(hole)
+            if not shapely.contains_xy(courtyard, graph.xy[:, 0], graph.xy[:, 1]).any():
+                enclosed |= (facades.building_id == building_id) & (facades.ring == k)
+    return enclosed
+
+
+def observability_reference(
+    scene: Scene,
+    facades: Facades,
+    graph: NavGraph,
+    *,
+    l_eval: float,
+    d_min: float,
+    d_max: float,
+    min_incidence: float,
+) -> NDArray[np.bool_]:
+    """The same definition as :func:`compute_visibility`, one pair at a time in plain Python.
+
+    Slow by design: it is the reference the vectorised code is tested and benchmarked against.
+    Returns a dense boolean ``(n_edges, n_segments)`` matrix.
+    """
+    blockers = list(sight_blockers(scene))
+    sin_min = math.sin(math.radians(min_incidence))
+    observes = np.zeros((len(graph.edges), len(facades)), dtype=bool)
+    for i, (u, v) in enumerate(graph.edges):
+        (x0, y0), (x1, y1) = graph.xy[u], graph.xy[v]
+        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / l_eval - 1e-9), 1)
+        samples = [(x0, y0), (x1, y1)] + [
+            (x0 * (1 - k / pieces) + x1 * (k / pieces), y0 * (1 - k / pieces) + y1 * (k / pieces))
+            for k in range(1, pieces)
+        ]
+        for j in range(len(facades)):
+            normal = facades.normal[j]
+            ends_seen = [
+                any(
+                    _seen_reference(p, end, normal, blockers, d_min, d_max, sin_min)
+                    for p in samples
+                )
+                for end in (facades.start[j], facades.end[j])
+            ]
+            observes[i, j] = all(ends_seen)
+    return observes
+
+
+def _seen_reference(
+    p: tuple[float, float],
+    end: NDArray[np.float64],
+    normal: NDArray[np.float64],
+    blockers: list[shapely.Geometry],
+    d_min: float,
+    d_max: float,
+    sin_min: float,
+) -> bool:
+    bx, by = p[0] - float(end[0]), p[1] - float(end[1])
+    dist = math.sqrt(bx * bx + by * by)
+    facing = bx * float(normal[0]) + by * float(normal[1])
+    if not (d_min <= dist <= d_max and facing > 0 and facing >= dist * sin_min):
+        return False
+    stop = (float(end[0]) - bx / dist * SIGHT_STANDOFF, float(end[1]) - by / dist * SIGHT_STANDOFF)
+    line = shapely.LineString([p, stop])
+    return not any(line.intersects(blocker) for blocker in blockers)
