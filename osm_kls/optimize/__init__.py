@@ -1,0 +1,82 @@
+"""The MILP step (paper section 3.5): choose the arcs of the cheapest covering closed tour.
+
+Formulations: ``"cuts"`` (cutset row generation, the default) and ``"flow"`` (the paper's
+single-commodity flow). Both start from the greedy tour of :mod:`.heuristic`, and the plan falls
+back to that tour when the solver finds nothing better within the time limit.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+
+from .._errors import InfeasiblePlanError, SolverError
+from .cuts import solve_cuts
+from .flow import solve_flow
+from .heuristic import greedy_tour
+from .problem import SurveyProblem, build_problem
+from .result import MilpResult
+
+__all__ = ["MilpResult", "SurveyProblem", "build_problem", "greedy_tour", "solve"]
+
+log = logging.getLogger(__name__)
+
+
+def solve(
+    problem: SurveyProblem,
+    *,
+    formulation: str = "cuts",
+    time_limit: float = 600.0,
+    mip_gap: float = 0.0,
+    threads: int = 0,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[MilpResult, float | None]:
+    """Solve a survey problem.
+
+    Returns
+    -------
+    result
+        The solver's outcome, with the greedy tour as the plan when the solver found nothing.
+    heuristic_value
+        Objective of the greedy warm-start tour (``None`` when it found none).
+
+    Raises
+    ------
+    InfeasiblePlanError
+        When no tour satisfies coverage, tie points and the start together.
+    SolverError
+        When CBC fails.
+    """
+    start = greedy_tour(problem)
+    heuristic_value = float(problem.weight[start].sum()) if start is not None else None
+    if progress and heuristic_value is not None:
+        progress(f"greedy tour: objective {heuristic_value:.2f}")
+    options = {"time_limit": time_limit, "mip_gap": mip_gap, "threads": threads, "seed": seed}
+    try:
+        if formulation == "flow":
+            result = solve_flow(problem, start=start, **options)
+        else:
+            result = solve_cuts(problem, start=start, progress=progress, **options)
+    except (MemoryError, RecursionError) as exc:
+        raise SolverError(f"the MILP solver failed: {exc}") from exc
+    if result.status == "infeasible":
+        raise InfeasiblePlanError(
+            "no closed tour satisfies the coverage, start and tie point constraints; "
+            "check that every tie point lies in open space reachable from the façades"
+        )
+    if not result.has_tour and start is not None:
+        log.warning("the solver found no tour in time; returning the greedy tour")
+        result = MilpResult(
+            status="feasible",
+            arcs=start,
+            objective=float(heuristic_value or 0.0),
+            bound=result.bound,
+            seconds=result.seconds,
+            formulation=result.formulation,
+            n_vars=result.n_vars,
+            n_constraints=result.n_constraints,
+            iterations=result.iterations,
+        )
+    return result, heuristic_value

@@ -1,0 +1,79 @@
+"""What every formulation shares: the arc variables, objective and eqs. 3, 6, 7, 8."""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import mip
+import numpy as np
+from numpy.typing import NDArray
+
+from .problem import SurveyProblem
+
+log = logging.getLogger(__name__)
+
+STATUS_NAMES = {
+    mip.OptimizationStatus.OPTIMAL: "optimal",
+    mip.OptimizationStatus.FEASIBLE: "feasible",
+    mip.OptimizationStatus.INFEASIBLE: "infeasible",
+    mip.OptimizationStatus.INT_INFEASIBLE: "infeasible",
+    mip.OptimizationStatus.NO_SOLUTION_FOUND: "no_solution",
+}
+
+#: Absolute gap (objective units) at which a tour counts as optimal: distinct grid tours differ
+#: by at least ~0.05 m (SOLVER_NOTES.md), so this never hides a shorter tour.
+ABSOLUTE_GAP = 0.01
+
+
+@dataclass
+class ArcModel:
+    """A python-mip model with one binary per candidate arc and the shared constraints."""
+
+    model: mip.Model
+    x: list[mip.Var]
+    out_arcs: dict[int, list[int]] = field(default_factory=dict)
+    in_arcs: dict[int, list[int]] = field(default_factory=dict)
+
+    def selected(self) -> NDArray[np.int64]:
+        """Positions of the arcs chosen in the model's current solution."""
+        return np.flatnonzero(np.array([(v.x or 0.0) > 0.5 for v in self.x]))
+
+
+def arc_model(problem: SurveyProblem, *, seed: int, threads: int | None, name: str) -> ArcModel:
+    """Build x (eq. 2), the objective (eq. 3), coverage (6), balance (7) and tie points (8).
+
+    With ``problem.root`` set, at least one arc must leave the root.
+    """
+    model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=mip.CBC)
+    model.verbose = 0
+    model.seed = seed
+    if threads is not None:
+        model.threads = threads
+    model.max_mip_gap_abs = ABSOLUTE_GAP
+    x = [model.add_var(var_type=mip.BINARY, name=f"x_{a}") for a in range(problem.n_arcs)]
+    model.objective = mip.xsum(float(w) * v for w, v in zip(problem.weight, x, strict=True))
+    out_arcs: dict[int, list[int]] = defaultdict(list)
+    in_arcs: dict[int, list[int]] = defaultdict(list)
+    for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True)):
+        out_arcs[int(u)].append(a)
+        in_arcs[int(v)].append(a)
+    for row, arcs in zip(problem.cover_segments, problem.cover, strict=True):
+        model.add_constr(mip.xsum(x[int(a)] for a in arcs) >= 1, name=f"cover_{row}")
+    for node in out_arcs:
+        model.add_constr(
+            mip.xsum(x[a] for a in in_arcs[node]) == mip.xsum(x[a] for a in out_arcs[node]),
+            name=f"balance_{node}",
+        )
+    for node, m_t in problem.tie_nodes:
+        model.add_constr(mip.xsum(x[a] for a in out_arcs[node]) >= m_t, name=f"tie_{node}")
+    if problem.root is not None:
+        model.add_constr(mip.xsum(x[a] for a in out_arcs[problem.root]) >= 1, name="root")
+    return ArcModel(model=model, x=x, out_arcs=dict(out_arcs), in_arcs=dict(in_arcs))
+
+
+def set_start(arc_model: ArcModel, arcs: NDArray[np.int64] | None) -> None:
+    """Give the solver a feasible tour as its MIP start."""
+    if arcs is not None and len(arcs):
+        arc_model.model.start = [(arc_model.x[int(a)], 1.0) for a in arcs]

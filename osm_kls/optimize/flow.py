@@ -1,0 +1,65 @@
+"""The paper's formulation: connectivity by Shirabe's single-commodity flow (eqs. 9-13)."""
+
+from __future__ import annotations
+
+import time
+
+import mip
+import numpy as np
+from numpy.typing import NDArray
+
+from ._model import STATUS_NAMES, arc_model, set_start
+from .problem import SurveyProblem
+from .result import MilpResult
+
+
+def solve_flow(
+    problem: SurveyProblem,
+    *,
+    time_limit: float,
+    mip_gap: float,
+    threads: int,
+    seed: int,
+    start: NDArray[np.int64] | None = None,
+) -> MilpResult:
+    """Solve the covering tour with the flow connectivity model.
+
+    Every selected node injects one unit of flow that reaches the single sink over selected
+    arcs. With a root (the start point) the sink is fixed there.
+    """
+    began = time.perf_counter()
+    base = arc_model(problem, seed=seed, threads=threads or -1, name="osm_kls_flow")
+    model, x = base.model, base.x
+    nodes = [int(n) for n in problem.nodes if int(n) in base.out_arcs]
+    big = len(nodes)
+    f = [model.add_var(lb=0.0, name=f"f_{a}") for a in range(problem.n_arcs)]
+    y = {n: model.add_var(var_type=mip.BINARY, name=f"y_{n}") for n in nodes}
+    s = {n: model.add_var(var_type=mip.BINARY, name=f"s_{n}") for n in nodes}
+    for a in range(problem.n_arcs):
+        model.add_constr(f[a] <= (big - 1) * x[a])  # eq. 9
+        model.add_constr(y[int(problem.head[a])] >= x[a])  # eq. 10
+    model.add_constr(mip.xsum(s.values()) == 1)  # eq. 11
+    for n in nodes:
+        model.add_constr(s[n] <= y[n])  # eq. 12
+        model.add_constr(  # eq. 13
+            mip.xsum(f[a] for a in base.out_arcs[n]) - mip.xsum(f[a] for a in base.in_arcs[n])
+            >= y[n] - big * s[n]
+        )
+    if problem.root is not None:
+        model.add_constr(s[problem.root] == 1)
+    if start is not None:
+        set_start(base, start)
+    model.max_mip_gap = mip_gap
+    status = model.optimize(max_seconds=time_limit)
+    name = STATUS_NAMES.get(status, "no_solution")
+    found = name in ("optimal", "feasible")
+    return MilpResult(
+        status=name,
+        arcs=base.selected() if found else np.zeros(0, np.int64),
+        objective=float(model.objective_value) if found else float("nan"),
+        bound=float(model.objective_bound),
+        seconds=time.perf_counter() - began,
+        formulation="flow",
+        n_vars=model.num_cols,
+        n_constraints=model.num_rows,
+    )

@@ -1,0 +1,201 @@
+"""The survey problem handed to the MILP: arcs, weights, covering sets, tie points, root.
+
+Built from the navigation graph and the observability matrix, restricted to the connected part
+of the graph from which the tour can see the most, with dominated covering rows removed.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+
+from .._errors import InfeasiblePlanError
+
+__all__ = ["SurveyProblem", "build_problem"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SurveyProblem:
+    """A covering tour problem on a directed graph.
+
+    Attributes
+    ----------
+    n_nodes
+        Nodes of the whole graph (only those of :attr:`nodes` take part).
+    nodes
+        Nodes of the connected part the tour lives in.
+    tail, head
+        End nodes of the candidate arcs (indices into the graph's arcs: :attr:`arc_ids`).
+    arc_ids
+        Index of each candidate arc in ``NavGraph.arcs``.
+    weight, length
+        Objective weight and geometric length of each candidate arc.
+    cover
+        One array of candidate-arc positions per covering row (paper eq. 6).
+    cover_segments
+        Segment id of each covering row.
+    required
+        Every segment the tour must observe (rows implied by others included).
+    tie_nodes
+        ``(node, m_t)``: leave node at least m_t times (paper eq. 8).
+    root
+        Node the tour must pass (the start), or ``None``.
+    """
+
+    n_nodes: int
+    nodes: NDArray[np.int64]
+    tail: NDArray[np.int64]
+    head: NDArray[np.int64]
+    arc_ids: NDArray[np.int64]
+    weight: NDArray[np.float64]
+    length: NDArray[np.float64]
+    cover: tuple[NDArray[np.int64], ...]
+    cover_segments: NDArray[np.int64]
+    required: NDArray[np.int64]
+    tie_nodes: tuple[tuple[int, int], ...]
+    root: int | None
+
+    @property
+    def n_arcs(self) -> int:
+        """Number of candidate arcs."""
+        return len(self.tail)
+
+
+def build_problem(
+    arcs: NDArray[np.int64],
+    arc_edge: NDArray[np.int64],
+    n_nodes: int,
+    observes: sp.csr_matrix,
+    edge_weight: NDArray[np.float64],
+    edge_length: NDArray[np.float64],
+    *,
+    tie_nodes: tuple[tuple[int, int], ...] = (),
+    root: int | None = None,
+) -> tuple[SurveyProblem, NDArray[np.int64]]:
+    """Assemble the problem and report the segments the tour cannot reach.
+
+    Parameters
+    ----------
+    arcs, arc_edge
+        Directed arcs of the graph and the undirected edge of each.
+    n_nodes
+        Number of graph nodes.
+    observes
+        Observability matrix over undirected edges ``(n_edges, n_segments)``.
+    edge_weight, edge_length
+        Objective weight and length of each undirected edge.
+    tie_nodes
+        ``(node, m_t)`` pairs.
+    root
+        Start node, or ``None``.
+
+    Returns
+    -------
+    problem
+        The problem on the chosen component.
+    unreachable
+        Observable segments seen only from other components of the graph.
+
+    Raises
+    ------
+    InfeasiblePlanError
+        If the start and tie points lie in different, unconnected parts of the graph.
+    """
+    edges = arcs[: len(arcs) // 2]
+    adjacency = sp.coo_matrix(
+        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_nodes, n_nodes)
+    )
+    _, label = connected_components(adjacency, directed=False)
+    edge_label = label[edges[:, 0]]
+    component = _chosen_component(label, edge_label, observes, tie_nodes, root)
+
+    observable = np.asarray(observes.sum(axis=0)).ravel() > 0
+    in_part = sp.diags((edge_label == component).astype(np.int8)) @ observes
+    reachable = np.asarray(in_part.sum(axis=0)).ravel() > 0
+    unreachable = np.flatnonzero(observable & ~reachable)
+    required = np.flatnonzero(reachable)
+
+    arc_keep = np.flatnonzero(edge_label[arc_edge] == component)
+    position = np.full(len(arcs), -1)
+    position[arc_keep] = np.arange(len(arc_keep))
+    csc = in_part.tocsc()
+    rows = _undominated(csc, required)
+    cover = []
+    for segment in rows:
+        seeing_edges = csc.indices[csc.indptr[segment] : csc.indptr[segment + 1]]
+        seeing_arcs = np.flatnonzero(np.isin(arc_edge, seeing_edges))
+        cover.append(position[seeing_arcs])
+    problem = SurveyProblem(
+        n_nodes=n_nodes,
+        nodes=np.flatnonzero(label == component),
+        tail=arcs[arc_keep, 0],
+        head=arcs[arc_keep, 1],
+        arc_ids=arc_keep,
+        weight=edge_weight[arc_edge[arc_keep]],
+        length=edge_length[arc_edge[arc_keep]],
+        cover=tuple(cover),
+        cover_segments=rows,
+        required=required,
+        tie_nodes=tie_nodes,
+        root=root,
+    )
+    log.info(
+        "problem: %d arcs, %d nodes, %d covering rows (%d segments, %d implied)",
+        problem.n_arcs,
+        len(problem.nodes),
+        len(rows),
+        len(required),
+        len(required) - len(rows),
+    )
+    return problem, unreachable
+
+
+def _chosen_component(
+    label: NDArray[np.int64],
+    edge_label: NDArray[np.int64],
+    observes: sp.csr_matrix,
+    tie_nodes: tuple[tuple[int, int], ...],
+    root: int | None,
+) -> int:
+    """The component of the fixed nodes, else the one that observes the most segments."""
+    fixed = {int(label[n]) for n, _ in tie_nodes} | (
+        {int(label[root])} if root is not None else set()
+    )
+    if len(fixed) > 1:
+        raise InfeasiblePlanError(
+            "the start and tie points lie in parts of the navigation graph that no path joins; "
+            "move them into the same open space or lower l_grid"
+        )
+    if fixed:
+        return fixed.pop()
+    n_labels = int(label.max()) + 1
+    seen = np.zeros(n_labels)
+    for comp in np.unique(edge_label):
+        part = observes[edge_label == comp]
+        seen[comp] = np.count_nonzero(np.asarray(part.sum(axis=0)).ravel())
+    size = np.bincount(label, minlength=n_labels)
+    return int(np.lexsort((-size, -seen))[0])
+
+
+def _undominated(csc: sp.csc_matrix, segments: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Drop covering rows implied by others: if edges(s1) ⊆ edges(s2), covering s1 covers s2."""
+    columns = csc[:, segments].astype(bool).astype(np.int32)
+    sizes = np.asarray(columns.sum(axis=0)).ravel()
+    overlap = (columns.T @ columns).toarray()
+    # s1 (row) dominates s2 (column) when every edge seeing s1 also sees s2.
+    implies = overlap == sizes[:, None]
+    np.fill_diagonal(implies, False)
+    # among identical sets keep the first one
+    identical = implies & implies.T
+    implies &= ~(
+        identical & (np.arange(len(segments))[:, None] > np.arange(len(segments))[None, :])
+    )
+    dominated = implies.any(axis=0)
+    return segments[~dominated]
