@@ -11,11 +11,13 @@ from ._errors import (
     InvalidAreaError,
     InvalidConfigError,
     OsmKlsError,
+    OutputExistsError,
     SolverError,
     SourceError,
     UnobservableFacadesError,
 )
 from .config import PlanConfig
+from .plan import Plan, plan
 from .scene import Scene, build_scene, load_scene
 
 try:
@@ -29,6 +31,8 @@ __all__ = [
     "InvalidAreaError",
     "InvalidConfigError",
     "OsmKlsError",
+    "OutputExistsError",
+    "Plan",
     "PlanConfig",
     "Scene",
     "SolverError",
@@ -37,4 +41,5 @@ __all__ = [
     "__version__",
     "build_scene",
     "load_scene",
+    "plan",
 ]

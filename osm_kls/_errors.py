@@ -14,6 +14,7 @@ __all__ = [
     "InvalidAreaError",
     "InvalidConfigError",
     "OsmKlsError",
+    "OutputExistsError",
     "SolverError",
     "SourceError",
     "UnobservableFacadesError",
@@ -62,3 +63,7 @@ class InfeasiblePlanError(OsmKlsError, RuntimeError):
 
 class UnobservableFacadesError(InfeasiblePlanError):
     """Some façade segments cannot be seen from any edge (raised in strict mode)."""
+
+
+class OutputExistsError(OsmKlsError, FileExistsError):
+    """The output folder exists and overwriting was not asked for."""

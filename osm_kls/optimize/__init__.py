@@ -11,6 +11,9 @@ import logging
 from collections.abc import Callable
 
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .._errors import InfeasiblePlanError, SolverError
 from .cuts import solve_cuts
 from .flow import solve_flow
@@ -32,15 +35,15 @@ def solve(
     threads: int = 0,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
-) -> tuple[MilpResult, float | None]:
+) -> tuple[MilpResult, NDArray[np.int64] | None]:
     """Solve a survey problem.
 
     Returns
     -------
     result
         The solver's outcome, with the greedy tour as the plan when the solver found nothing.
-    heuristic_value
-        Objective of the greedy warm-start tour (``None`` when it found none).
+    heuristic
+        Arcs of the greedy warm-start tour (``None`` when it found none).
 
     Raises
     ------
@@ -79,4 +82,4 @@ def solve(
             n_constraints=result.n_constraints,
             iterations=result.iterations,
         )
-    return result, heuristic_value
+    return result, start

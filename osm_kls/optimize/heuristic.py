@@ -56,7 +56,9 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     """
     used = {int(a) for a in balanced}
     graph = _undirected(problem)
-    arc_of = {(int(u), int(v)): a for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True))}
+    arc_of = {
+        (int(u), int(v)): a for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True))
+    }
     graph.remove_edges_from(
         [(u, v) for u, v in graph.edges if arc_of[(u, v)] in used or arc_of[(v, u)] in used]
     )
@@ -71,7 +73,11 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
             distance, paths = nx.multi_source_dijkstra(graph, tree, weight="weight")
         except nx.NodeNotFound:
             return None
-        reachable = [(min((distance[n], n) for n in g if n in distance), i) for i, g in enumerate(rest) if any(n in distance for n in g)]
+        reachable = [
+            (min((distance[n], n) for n in g if n in distance), i)
+            for i, g in enumerate(rest)
+            if any(n in distance for n in g)
+        ]
         if not reachable:
             return None
         (_, target), nearest = min(reachable)

@@ -117,7 +117,7 @@ def build_problem(
     component = _chosen_component(label, edge_label, observes, tie_nodes, root)
 
     observable = np.asarray(observes.sum(axis=0)).ravel() > 0
-    in_part = sp.diags((edge_label == component).astype(np.int8)) @ observes
+    in_part = sp.diags_array((edge_label == component).astype(np.float64)) @ observes
     reachable = np.asarray(in_part.sum(axis=0)).ravel() > 0
     unreachable = np.flatnonzero(observable & ~reachable)
     required = np.flatnonzero(reachable)
@@ -164,24 +164,23 @@ def _chosen_component(
     tie_nodes: tuple[tuple[int, int], ...],
     root: int | None,
 ) -> int:
-    """The component of the fixed nodes, else the one that observes the most segments."""
-    fixed = {int(label[n]) for n, _ in tie_nodes} | (
-        {int(label[root])} if root is not None else set()
-    )
-    if len(fixed) > 1:
-        raise InfeasiblePlanError(
-            "the start and tie points lie in parts of the navigation graph that no path joins; "
-            "move them into the same open space or lower l_grid"
-        )
-    if fixed:
-        return fixed.pop()
+    """The component that observes the most segments; start and tie nodes must lie in it."""
     n_labels = int(label.max()) + 1
     seen = np.zeros(n_labels)
     for comp in np.unique(edge_label):
         part = observes[edge_label == comp]
         seen[comp] = np.count_nonzero(np.asarray(part.sum(axis=0)).ravel())
     size = np.bincount(label, minlength=n_labels)
-    return int(np.lexsort((-size, -seen))[0])
+    component = int(np.lexsort((-size, -seen))[0])
+    fixed = [n for n, _ in tie_nodes] + ([root] if root is not None else [])
+    cut_off = [int(n) for n in fixed if label[n] != component]
+    if cut_off:
+        raise InfeasiblePlanError(
+            f"navigation node(s) {cut_off} of the start or tie points cannot be reached from "
+            "the open space around the façades; move those points or lower l_grid",
+            segment_ids=(),
+        )
+    return component
 
 
 def _undominated(csc: sp.csc_matrix, segments: NDArray[np.int64]) -> NDArray[np.int64]:

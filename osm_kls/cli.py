@@ -1,0 +1,234 @@
+"""The ``osm-kls`` command: ``plan``, ``info`` and ``verify``.
+
+A thin layer over the library: it parses options, sets up logging from ``-v``/``-q`` and maps
+errors to exit codes (0 plan written, 1 unexpected error, 2 bad input, 3 infeasible plan or
+unobservable façades in ``--strict`` mode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from ._errors import (
+    InfeasiblePlanError,
+    InvalidAreaError,
+    InvalidConfigError,
+    OsmKlsError,
+    OutputExistsError,
+)
+from .config import PlanConfig
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
+
+_EXAMPLES = """
+examples:
+  osm-kls info --area 24.94459,60.17498,24.94991,60.17641 --osm data/helsinki.osm.pbf
+  osm-kls plan --area 24.94459,60.17498,24.94991,60.17641 --osm data/helsinki.osm.pbf --out plan/
+  osm-kls plan --area "Kaisaniemi, Helsinki" --out plan/ --weighting vrf --tie-point 24.9470,60.1755,2
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # exit code 2 with one clear line
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"osm-kls: error: {message}\n")
+
+
+def _lonlat(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        lon, lat = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LON,LAT in degrees, got {text!r}") from None
+    return lon, lat
+
+
+def _tie_point(text: str) -> tuple[float, float, int]:
+    parts = text.split(",")
+    try:
+        lon, lat = float(parts[0]), float(parts[1])
+        m_t = int(parts[2]) if len(parts) == 3 else 1
+        if len(parts) not in (2, 3):
+            raise ValueError
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(f"expected LON,LAT[,M] (M passes), got {text!r}") from None
+    return lon, lat, m_t
+
+
+def _add_source_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--area",
+        required=True,
+        help="survey area: bbox 'W,S,E,N' in degrees (EPSG:4326, longitude first) or a place "
+        "name (needs the network)",
+    )
+    parser.add_argument(
+        "--osm",
+        type=Path,
+        help="OSM data: .osm.pbf, .osm, .osm.bz2, or a drawn scene .gpkg/.geojson; "
+        "default: download from Overpass",
+    )
+    parser.add_argument(
+        "--max-area-km2",
+        type=float,
+        default=PlanConfig.max_area_km2,
+        help="largest area accepted, km² (default: %(default)s)",
+    )
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="osm-kls",
+        description="Plan the shortest closed survey tour that lets a 360° kinematic laser "
+        "scanner see every building façade of an area, with a proof of optimality.",
+        epilog=_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"osm_kls {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    info = commands.add_parser("info", help="describe the scene of an area")
+    _add_source_options(info)
+    info.add_argument("--json", action="store_true", help="print the statistics as JSON")
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan a survey tour and write it (GeoPackage, KML, GPX, summary.json)",
+        description="Plan a survey tour. Defaults are the paper's: 2-20 m range, 30° "
+        "incidence, 10 m grid, 1 m sample spacing.",
+    )
+    _add_source_options(plan)
+    plan.add_argument("--out", type=Path, required=True, help="output folder")
+    plan.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
+    plan.add_argument("--config", type=Path, help="TOML file with PlanConfig fields; flags win")
+    defaults = PlanConfig()
+    numeric = (
+        ("--l-grid", "l_grid", "grid spacing of the navigation graph, m"),
+        ("--l-seg", "l_seg", "maximal façade segment length, m"),
+        ("--l-eval", "l_eval", "maximal spacing of visibility samples on an edge, m"),
+        ("--l-safe", "l_safe", "clearance of the tour from buildings and obstacles, m"),
+        ("--d-min", "d_min", "minimal scanner range, m"),
+        ("--d-max", "d_max", "maximal scanner range, m"),
+        ("--min-incidence", "min_incidence", "minimal angle between beam and façade, degrees"),
+        ("--time-limit", "time_limit", "solver time limit, s"),
+        ("--mip-gap", "mip_gap", "relative optimality gap to stop at (0 = prove optimality)"),
+    )
+    for flag, name, text in numeric:
+        plan.add_argument(
+            flag, dest=name, type=float, help=f"{text} (default: {getattr(defaults, name)})"
+        )
+    plan.add_argument(
+        "--weighting",
+        choices=("length", "vrf"),
+        help="objective: tour length, or length / VRF to prefer edges that see more "
+        "(default: length)",
+    )
+    plan.add_argument(
+        "--grid-alignment",
+        help="'longest-facade', 'north' or an angle in degrees (default: longest-facade)",
+    )
+    plan.add_argument(
+        "--tie-point",
+        dest="tie_points",
+        type=_tie_point,
+        action="append",
+        metavar="LON,LAT[,M]",
+        help="pass the node nearest this point at least M times (loop closure); repeatable",
+    )
+    plan.add_argument(
+        "--start", type=_lonlat, metavar="LON,LAT", help="start and end the tour near this point"
+    )
+    plan.add_argument("--formulation", choices=("cuts", "flow"), help="MILP model (default: cuts)")
+    plan.add_argument("--threads", type=int, help="solver threads, 0 = all cores (default: 0)")
+    plan.add_argument("--seed", type=int, help="solver random seed (default: 0)")
+    plan.add_argument(
+        "--strict",
+        action="store_true",
+        default=None,
+        help="fail (exit 3) when a façade segment cannot be observed, listing them",
+    )
+    plan.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def _config(args: argparse.Namespace) -> PlanConfig:
+    names = (
+        "l_grid l_seg l_eval l_safe d_min d_max min_incidence time_limit mip_gap weighting "
+        "grid_alignment start formulation threads seed strict"
+    ).split()
+    given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+    if args.tie_points:
+        given["tie_points"] = tuple(args.tie_points)
+    given["max_area_km2"] = args.max_area_km2
+    if args.config is not None:
+        return PlanConfig.from_toml(args.config, **given)
+    return PlanConfig(**given)
+
+
+def _run_info(args: argparse.Namespace) -> int:
+    from .scene import load_scene
+
+    config = PlanConfig(max_area_km2=args.max_area_km2)
+    scene = load_scene(args.area, source=args.osm, config=config)
+    stats = scene.statistics()
+    if args.json:
+        print(json.dumps(stats, indent=2))
+    else:
+        for key, value in stats.items():
+            print(f"{key:>18}: {value}")
+    return EXIT_OK
+
+
+def _run_plan(args: argparse.Namespace) -> int:
+    from .plan import plan
+
+    config = _config(args)
+    if args.out.exists() and not args.overwrite:
+        raise OutputExistsError(
+            f"output folder {args.out} exists; choose another --out or pass --overwrite"
+        )
+    result = plan(args.area, config=config, source=args.osm, progress=not args.no_progress)
+    result.save(args.out, overwrite=args.overwrite)
+    s = result.summary()
+    print(
+        f"{s['status']} tour of {s['length_m']:.1f} m over {s['n_selected_edges']} edges "
+        f"(gap {s['gap']}, bound {s['bound']}), {s['n_covered']}/{s['n_segments']} façade "
+        f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
+    )
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code."""
+    args = _build_parser().parse_args(argv)
+    level = logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if args.verbose < 2:
+        logging.getLogger("pyogrio").setLevel(logging.WARNING)
+    handlers = {"info": _run_info, "plan": _run_plan}
+    try:
+        return handlers[args.command](args)
+    except InfeasiblePlanError as exc:
+        print(f"osm-kls: infeasible: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    except (InvalidAreaError, InvalidConfigError, OutputExistsError, OsmKlsError) as exc:
+        print(f"osm-kls: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("osm-kls: interrupted", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

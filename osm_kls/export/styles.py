@@ -1,0 +1,92 @@
+"""QGIS styles (QML) of the plan layers, built from one small table."""
+
+from __future__ import annotations
+
+from xml.sax.saxutils import quoteattr
+
+__all__ = ["layer_style"]
+
+# layer: (symbol type, colour "r,g,b,a", width or size, categorised field and its colours)
+_STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = {
+    "route": ("line", "228,26,28,255", 1.2, None),
+    "route_legs": ("line", "228,26,28,255", 0.8, None),
+    "waypoints": (
+        "marker",
+        "0,0,0,255",
+        2.5,
+        ("role", {"start": "0,160,0,255", "tie": "255,127,0,255", "turn": "90,90,90,255"}),
+    ),
+    "facades": (
+        "line",
+        "0,0,0,255",
+        1.0,
+        ("status", {"covered": "0,140,0,255", "unobservable": "220,0,0,255"}),
+    ),
+    "nav_edges": (
+        "line",
+        "160,160,160,255",
+        0.2,
+        ("selected", {"1": "228,26,28,255", "0": "190,190,190,255"}),
+    ),
+    "buildings": (
+        "fill",
+        "210,180,140,255",
+        0.3,
+        ("is_target", {"1": "210,180,140,255", "0": "160,160,160,255"}),
+    ),
+    "obstacles": (
+        "fill",
+        "60,140,60,255",
+        0.2,
+        ("role", {"blocker": "60,140,60,255", "no_go": "70,130,220,255"}),
+    ),
+    "boundary": ("fill", "0,0,0,0", 0.5, None),
+    "tie_points": ("marker", "255,127,0,255", 4.0, None),
+}
+
+
+def _symbol(kind: str, color: str, size: float, name: str) -> str:
+    if kind == "line":
+        props = f'<prop k="line_color" v="{color}"/><prop k="line_width" v="{size}"/>'
+        layer = "SimpleLine"
+    elif kind == "marker":
+        props = (
+            f'<prop k="color" v="{color}"/><prop k="size" v="{size}"/><prop k="name" v="circle"/>'
+        )
+        layer = "SimpleMarker"
+    else:
+        props = (
+            f'<prop k="color" v="{color}"/><prop k="outline_color" v="60,60,60,255"/>'
+            f'<prop k="outline_width" v="{size}"/>'
+        )
+        layer = "SimpleFill"
+    return (
+        f'<symbol type="{kind}" name="{name}" alpha="1"><layer class="{layer}" pass="0" '
+        f'enabled="1" locked="0">{props}</layer></symbol>'
+    )
+
+
+def layer_style(layer: str) -> str:
+    """The QML document that QGIS applies to ``layer`` when it opens the GeoPackage."""
+    kind, color, size, categories = _STYLES[layer]
+    if categories is None:
+        renderer = (
+            '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'
+            f"{_symbol(kind, color, size, '0')}</symbols></renderer-v2>"
+        )
+    else:
+        field, colours = categories
+        cats = "".join(
+            f'<category render="true" symbol="{i}" value={quoteattr(v)} label={quoteattr(v)}/>'
+            for i, v in enumerate(colours)
+        )
+        symbols = "".join(_symbol(kind, c, size, str(i)) for i, c in enumerate(colours.values()))
+        renderer = (
+            f'<renderer-v2 type="categorizedSymbol" attr={quoteattr(field)} symbollevels="0" '
+            f'enableorderby="0"><categories>{cats}</categories><symbols>{symbols}</symbols>'
+            "</renderer-v2>"
+        )
+    return (
+        "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>"
+        f'<qgis version="3.34" styleCategories="Symbology">{renderer}</qgis>'
+    )

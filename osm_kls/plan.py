@@ -1,0 +1,278 @@
+"""The whole pipeline and its result: ``plan(area) -> Plan``.
+
+sources -> scene -> facades -> navgraph -> visibility -> optimize -> route; ``Plan.save`` writes
+every output through :mod:`osm_kls.export`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import geopandas as gpd
+import numpy as np
+from numpy.typing import NDArray
+
+from ._errors import InfeasiblePlanError, UnobservableFacadesError
+from .area import AreaLike
+from .config import PlanConfig
+from .facades import Facades, segment_facades
+from .navgraph import NavGraph, build_navgraph
+from .optimize import MilpResult, build_problem, solve
+from .route import Route, euler_route
+from .scene import Scene, load_scene
+from .visibility import Visibility, compute_visibility
+
+__all__ = ["Plan", "plan"]
+
+log = logging.getLogger(__name__)
+
+STEPS = ("scene", "facades", "navgraph", "visibility", "solve", "route")
+
+
+@dataclass(eq=False)
+class Plan:
+    """A survey plan: the scene, every intermediate result, the tour and its statistics.
+
+    Attributes
+    ----------
+    scene, facades, graph, visibility
+        The inputs of the optimisation.
+    result
+        The solver's outcome.
+    route
+        The tour, from the start node back to it.
+    segment_status
+        Per façade segment: ``covered``, or ``unobservable`` (see :attr:`segment_reason`).
+    segment_reason
+        Why a segment is unobservable (``""`` when covered).
+    times_seen
+        How many traversed legs observe each segment.
+    timings
+        Seconds per pipeline step.
+    """
+
+    config: PlanConfig
+    scene: Scene
+    facades: Facades
+    graph: NavGraph
+    visibility: Visibility
+    result: MilpResult
+    route: Route
+    segment_status: NDArray[np.str_]
+    segment_reason: NDArray[np.str_]
+    times_seen: NDArray[np.int64]
+    tie_nodes: tuple[tuple[int, int], ...]
+    heuristic_length_m: float | None
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def selected_edges(self) -> NDArray[np.int64]:
+        """Undirected edges the tour traverses (each once, even if walked both ways)."""
+        return np.unique(self.graph.arc_edge[self.route.arcs])
+
+    @property
+    def edge_vrf(self) -> NDArray[np.float64]:
+        """VRF of every edge of the graph."""
+        return self.visibility.vrf(self.graph.length)
+
+    @property
+    def edge_weight(self) -> NDArray[np.float64]:
+        """Objective weight of every edge of the graph."""
+        return self.visibility.weights(self.graph.length, self.config.weighting)
+
+    def summary(self) -> dict[str, Any]:
+        """Key figures of the plan (the content of ``summary.json``)."""
+        from .export.summary import plan_summary
+
+        return plan_summary(self)
+
+    def to_geodataframes(self) -> dict[str, gpd.GeoDataFrame]:
+        """Every GeoPackage layer as a GeoDataFrame, keyed by layer name."""
+        from .export.layers import plan_layers
+
+        return plan_layers(self)
+
+    def save(self, out_dir: str | Path, *, overwrite: bool = False) -> Path:
+        """Write every output into ``out_dir`` (atomically: a failure leaves it untouched)."""
+        from .export import save_plan
+
+        return save_plan(self, Path(out_dir), overwrite=overwrite)
+
+    def _repr_html_(self) -> str:
+        s = self.summary()
+        keys = (
+            "status",
+            "length_m",
+            "gap",
+            "n_selected_edges",
+            "mean_vrf",
+            "n_covered",
+            "n_unobservable",
+        )
+        rows = "".join(f"<tr><th>{k}</th><td>{s[k]}</td></tr>" for k in keys)
+        return f"<table><caption>osm_kls Plan ({self.config.weighting})</caption>{rows}</table>"
+
+
+@contextmanager
+def _timed(timings: dict[str, float], step: str, bar: Any) -> Iterator[None]:
+    began = time.perf_counter()
+    if bar is not None:
+        bar.set_description(step)
+    yield
+    timings[step] = time.perf_counter() - began
+    if bar is not None:
+        bar.update(1)
+
+
+def plan(
+    area: AreaLike | Scene,
+    *,
+    config: PlanConfig | None = None,
+    source: str | Path | None = None,
+    progress: bool = True,
+) -> Plan:
+    """Plan the shortest (or VRF-weighted) covering survey tour of an area.
+
+    Parameters
+    ----------
+    area
+        ``(west, south, east, north)`` in EPSG:4326, ``"W,S,E,N"``, a polygon, a place name, or
+        a :class:`Scene` loaded before.
+    config
+        Planning parameters (defaults: the paper's).
+    source
+        OSM or scene file; ``None`` queries Overpass.
+    progress
+        Show a progress bar (terminal or notebook) and the solver's progress in the log.
+
+    Raises
+    ------
+    InvalidAreaError, SourceError, EmptySceneError
+        Bad input.
+    InfeasiblePlanError
+        No tour meets the constraints; :class:`UnobservableFacadesError` in strict mode when
+        some façade cannot be seen.
+    """
+    from tqdm.auto import tqdm
+
+    config = config or PlanConfig()
+    timings: dict[str, float] = {}
+    began = time.perf_counter()
+    bar = tqdm(total=len(STEPS), disable=not progress, leave=False)
+    try:
+        with _timed(timings, "scene", bar):
+            scene = (
+                area if isinstance(area, Scene) else load_scene(area, source=source, config=config)
+            )
+        with _timed(timings, "facades", bar):
+            facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
+        with _timed(timings, "navgraph", bar):
+            graph = build_navgraph(scene, config.l_grid, config.l_safe, config.grid_alignment)
+        with _timed(timings, "visibility", bar):
+            visibility = compute_visibility(
+                scene,
+                facades,
+                graph,
+                l_eval=config.l_eval,
+                d_min=config.d_min,
+                d_max=config.d_max,
+                min_incidence=config.min_incidence,
+            )
+        with _timed(timings, "solve", bar):
+            start_node = _snap(scene, graph, config.start, "start") if config.start else None
+            tie_nodes = tuple(
+                (_snap(scene, graph, (lon, lat), "tie point"), m_t)
+                for lon, lat, m_t in config.tie_points
+            )
+            weight = visibility.weights(graph.length, config.weighting)
+            problem, unreachable = build_problem(
+                graph.arcs,
+                graph.arc_edge,
+                graph.n_nodes,
+                visibility.observes,
+                weight,
+                graph.length,
+                tie_nodes=tie_nodes,
+                root=start_node,
+            )
+            reason = visibility.reason.astype(object)
+            reason[unreachable] = "seen only from unconnected space"
+            reason = reason.astype(str)
+            _check_strict(config, reason)
+            if not problem.cover:
+                raise InfeasiblePlanError(
+                    "no façade segment can be seen from the navigation graph; lower l_grid or "
+                    "l_safe, or widen the scanner range",
+                    segment_ids=np.flatnonzero(reason != ""),
+                )
+            say = (lambda message: log.info("solver: %s", message)) if progress else None
+            result, heuristic = solve(
+                problem,
+                formulation=config.formulation,
+                time_limit=config.time_limit,
+                mip_gap=config.mip_gap,
+                threads=config.threads,
+                seed=config.seed,
+                progress=say,
+            )
+        with _timed(timings, "route", bar):
+            arcs = problem.arc_ids[result.arcs]
+            route = euler_route(graph, arcs, start_node)
+    finally:
+        bar.close()
+    timings["total"] = time.perf_counter() - began
+    edges = graph.arc_edge[route.arcs]
+    times_seen = np.asarray(visibility.observes[edges].sum(axis=0)).ravel().astype(np.int64)
+    status = np.where(times_seen > 0, "covered", "unobservable")
+    missed = np.flatnonzero((times_seen == 0) & (reason == ""))
+    if len(missed):
+        raise InfeasiblePlanError(
+            f"internal check failed: the tour misses observable segments {missed.tolist()}",
+            segment_ids=missed,
+        )
+    return Plan(
+        config=config,
+        scene=scene,
+        facades=facades,
+        graph=graph,
+        visibility=visibility,
+        result=result,
+        route=route,
+        segment_status=status.astype(str),
+        segment_reason=np.where(times_seen > 0, "", reason).astype(str),
+        times_seen=times_seen,
+        tie_nodes=tie_nodes,
+        heuristic_length_m=None if heuristic is None else float(problem.length[heuristic].sum()),
+        timings=timings,
+    )
+
+
+def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str) -> int:
+    """The navigation node nearest a lon/lat point; it must lie within one grid step."""
+    x, y = scene.frame.to_local(lonlat[0], lonlat[1])
+    node = graph.nearest_node(float(x), float(y))
+    distance = float(np.hypot(graph.xy[node, 0] - x, graph.xy[node, 1] - y))
+    if distance > graph.spacing * 1.5:
+        raise InfeasiblePlanError(
+            f"the {what} ({lonlat[0]:.6f}, {lonlat[1]:.6f}) lies {distance:.1f} m from the nearest "
+            f"navigation node (inside a building, an obstacle or outside the area?); "
+            "move it into open space"
+        )
+    return node
+
+
+def _check_strict(config: PlanConfig, reason: NDArray[np.str_]) -> None:
+    bad = np.flatnonzero(reason != "")
+    if config.strict and len(bad):
+        listing = "; ".join(f"{s}: {reason[s]}" for s in bad[:20])
+        more = f" and {len(bad) - 20} more" if len(bad) > 20 else ""
+        raise UnobservableFacadesError(
+            f"{len(bad)} façade segments cannot be observed (strict mode): {listing}{more}",
+            segment_ids=bad,
+        )
