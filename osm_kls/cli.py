@@ -198,7 +198,7 @@ def _run_plan(args: argparse.Namespace) -> int:
         raise OutputExistsError(
             f"output folder {args.out} exists; choose another --out or pass --overwrite"
         )
-    result = plan(args.area, config=config, source=args.osm, progress=not args.no_progress)
+    result = plan(args.area, config=config, source=args.osm, progress=not args.no_progress and sys.stderr.isatty())
     result.save(args.out, overwrite=args.overwrite)
     s = result.summary()
     print(

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._errors import InfeasiblePlanError, UnobservableFacadesError
-from .area import AreaLike
+from .area import AreaLike, parse_area
 from .config import PlanConfig
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, build_navgraph
@@ -162,6 +162,8 @@ def plan(
     from tqdm.auto import tqdm
 
     config = config or PlanConfig()
+    if not isinstance(area, Scene):
+        area = parse_area(area, max_km2=config.max_area_km2)
     timings: dict[str, float] = {}
     began = time.perf_counter()
     bar = tqdm(total=len(STEPS), disable=not progress, leave=False)

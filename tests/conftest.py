@@ -1,0 +1,51 @@
+"""Shared fixtures: the bundled real OSM data, its areas, and a local Overpass server."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from shapely.geometry import box
+
+import osm_kls
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+PBF = DATA / "helsinki.osm.pbf"
+XML = DATA / "kaisaniemi.osm"
+
+CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
+TREES = (24.94721, 60.17358, 24.94982, 60.17497)
+HEDGES = (24.94054, 60.17635, 24.94316, 60.17774)
+# DESIGN.md names 24.93736,60.17540,24.93989,60.17814 as the dense block, but the bundled extract
+# holds only 8 detached buildings there; the shared-wall blocks with courtyards lie further south.
+DENSE = (24.93600, 60.16700, 24.93950, 60.16900)
+CAMPUS_PLACE = "Kaisaniemi botanic garden test campus"
+
+
+@pytest.fixture(scope="session")
+def campus_scene() -> osm_kls.Scene:
+    return osm_kls.load_scene(CAMPUS, source=PBF)
+
+
+@pytest.fixture(scope="session")
+def local_osm_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A local Overpass + Nominatim on 127.0.0.1 serving the bundled XML extract."""
+    import osmnx
+
+    from .overpass_server import LocalOsmServer
+
+    saved = {
+        name: getattr(osmnx.settings, name)
+        for name in ("overpass_url", "nominatim_url", "cache_folder", "use_cache", "requests_timeout")
+    }
+    with LocalOsmServer(XML, {CAMPUS_PLACE: box(*CAMPUS)}) as server:
+        osmnx.settings.overpass_url = server.url + "/api"
+        osmnx.settings.nominatim_url = server.url + "/nominatim"
+        osmnx.settings.cache_folder = str(tmp_path_factory.mktemp("osmnx_cache"))
+        osmnx.settings.requests_timeout = 30
+        try:
+            yield server.url
+        finally:
+            for name, value in saved.items():
+                setattr(osmnx.settings, name, value)
