@@ -103,5 +103,7 @@ def test_console_script_help_teaches_units_and_defaults():
         [sys.executable, "-m", "osm_kls.cli", "plan", "--help"],
         capture_output=True, text=True, check=True,
     )
-    for text in ("--l-grid", "grid spacing", "default: 10.0", "--tie-point", "--strict"):
-        assert text in result.stdout
+    text = " ".join(result.stdout.split())
+    for expected in ("--l-grid", "grid spacing of the navigation graph, m (default: 10.0)",
+                     "--tie-point", "--strict"):
+        assert expected in text
