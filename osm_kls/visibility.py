@@ -205,8 +205,9 @@ def _clear_sight(
     origins: NDArray[np.float64], targets: NDArray[np.float64], blockers: NDArray[np.object_]
 ) -> NDArray[np.bool_]:
     """True where the sight line from origin to (just before) target crosses no blocker."""
-    beam = targets - origins
-    stop = targets - beam / np.hypot(*beam.T)[:, None] * SIGHT_STANDOFF
+    beam = origins - targets
+    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])[:, None]
+    stop = targets + beam / dist * SIGHT_STANDOFF
     lines = shapely.linestrings(np.stack([origins, stop], axis=1))
     blocked = shapely.STRtree(blockers).query(lines, predicate="intersects")[0]
     clear = np.ones(len(lines), dtype=bool)
@@ -296,6 +297,6 @@ def _seen_reference(
     facing = bx * float(normal[0]) + by * float(normal[1])
     if not (d_min <= dist <= d_max and facing > 0 and facing >= dist * sin_min):
         return False
-    stop = (float(end[0]) - bx / dist * SIGHT_STANDOFF, float(end[1]) - by / dist * SIGHT_STANDOFF)
+    stop = (float(end[0]) + bx / dist * SIGHT_STANDOFF, float(end[1]) + by / dist * SIGHT_STANDOFF)
     line = shapely.LineString([p, stop])
     return not any(line.intersects(blocker) for blocker in blockers)

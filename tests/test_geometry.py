@@ -1,0 +1,202 @@
+"""Façade segments, navigation graph and visibility on scenes with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import LineString, box
+
+import osm_kls
+from osm_kls.facades import ring_edges, segment_facades
+from osm_kls.navgraph import build_navgraph
+from osm_kls.visibility import REASONS, compute_visibility, observability_reference
+
+from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
+
+PAPER = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
+
+
+def seen_walls(scene, facades, point, **options) -> set[str]:
+    """Which walls of the square ('south', 'east', ...) a point observes whole segments of."""
+    params = {**PAPER, **options}
+    graph = graph_through(scene, [point])
+    vis = compute_visibility(scene, facades, graph, **params)
+    observed = vis.observes.toarray()[0]
+    mid = (facades.start + facades.end) / 2 - ORIGIN
+    names = np.where(
+        np.isclose(mid[:, 1], 0), "south",
+        np.where(np.isclose(mid[:, 0], 10), "east", np.where(np.isclose(mid[:, 1], 10), "north", "west")),
+    )
+    return set(names[observed])
+
+
+@pytest.fixture(scope="module")
+def square():
+    scene = make_scene([SQUARE])
+    return scene, segment_facades(scene.targets, 5.0)
+
+
+def test_square_is_split_into_eight_segments_with_outward_normals(square):
+    scene, facades = square
+    assert len(facades) == 8
+    assert np.allclose(facades.length, 5.0)
+    mid = (facades.start + facades.end) / 2
+    outside = shapely.points(mid + 0.1 * facades.normal)
+    inside = shapely.points(mid - 0.1 * facades.normal)
+    polygon = scene.targets.geometry.iloc[0]
+    assert not shapely.contains(polygon, outside).any()
+    assert shapely.contains(polygon, inside).all()
+    assert np.allclose(np.hypot(*facades.normal.T), 1.0)
+
+
+def test_a_point_in_front_sees_the_front_wall_not_the_back(square):
+    scene, facades = square
+    assert seen_walls(scene, facades, (5, -10)) == {"south"}
+
+
+def test_d_min_excludes_a_point_too_close(square):
+    scene, facades = square
+    assert seen_walls(scene, facades, (5, -1.5)) == set()
+    # the corners are seen at 17°, so relax the incidence as well
+    assert seen_walls(scene, facades, (5, -1.5), d_min=1.0, min_incidence=10.0) == {"south"}
+
+
+def test_d_max_excludes_a_point_too_far(square):
+    scene, facades = square
+    assert seen_walls(scene, facades, (5, -25)) == set()
+    assert seen_walls(scene, facades, (5, -25), d_max=30.0) == {"south"}
+
+
+def test_incidence_angle_excludes_grazing_views(square):
+    scene, facades = square
+    # from (22, -3) the beams meet the east half of the south wall at 10° and 14°
+    assert "south" not in seen_walls(scene, facades, (22, -3))
+    assert "south" in seen_walls(scene, facades, (22, -3), min_incidence=5.0)
+
+
+def test_a_wall_between_blocks_the_view():
+    scene = make_scene([SQUARE], fences=[LineString([(-10, -5), (20, -5)])])
+    facades = segment_facades(scene.targets, 5.0)
+    assert seen_walls(scene, facades, (5, -10)) == set()
+    assert seen_walls(scene, facades, (5, -3)) == {"south"}
+
+
+def test_l_shaped_recess_is_seen_only_from_the_front():
+    scene = make_scene([L_SHAPE])
+    facades = segment_facades(scene.targets, 5.0)
+    mid = (facades.start + facades.end) / 2 - ORIGIN
+    recess = (np.isclose(mid[:, 0], 10) & (mid[:, 1] > 10)) | (np.isclose(mid[:, 1], 10) & (mid[:, 0] > 10))
+    assert recess.sum() == 4
+    for point, sees_recess in (((17, 17), True), ((-8, 5), False), ((5, -8), False), ((30, 5), False)):
+        graph = graph_through(scene, [point])
+        observed = compute_visibility(scene, facades, graph, **PAPER).observes.toarray()[0]
+        assert observed[recess].any() == sees_recess, point
+
+
+def test_courtyard_rings_are_facades_with_normals_into_the_courtyard():
+    block = box(0, 0, 30, 30).difference(box(10, 10, 20, 20))
+    scene = make_scene([block])
+    facades = segment_facades(scene.targets, 5.0)
+    court = facades.ring == 1
+    assert court.sum() == 8
+    mid = (facades.start + facades.end)[court] / 2 - ORIGIN
+    assert np.all(np.hypot(*(mid + facades.normal[court] - 15).T) < np.hypot(*(mid - 15).T))
+
+
+def test_grid_follows_the_longest_facade(campus_scene):
+    walls = ring_edges(campus_scene.targets)
+    longest = int(np.argmax(walls.length))
+    dx, dy = walls.end[longest] - walls.start[longest]
+    expected = math.degrees(math.atan2(dy, dx)) % 90
+    graph = build_navgraph(campus_scene, 10.0, 1.0)
+    assert graph.angle_deg == pytest.approx(expected, abs=0.1)
+    d = graph.xy[graph.edges[:, 1]] - graph.xy[graph.edges[:, 0]]
+    edge_angle = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    # axis edges run at the façade angle (+90°), diagonals at +45°: all ≡ angle (mod 45°)
+    offset = (edge_angle - expected) % 45
+    assert np.all(np.minimum(offset, 45 - offset) < 0.1)
+    north = build_navgraph(campus_scene, 10.0, 1.0, "north")
+    assert north.angle_deg == 0.0
+
+
+@pytest.mark.parametrize("l_grid", [10.0, 5.0])
+def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, l_grid):
+    graph = build_navgraph(campus_scene, l_grid, 1.0)
+    lines = graph.lines()
+    buildings = shapely.union_all(campus_scene.buildings.geometry.to_numpy())
+    assert not shapely.intersects(lines, buildings).any()
+    assert shapely.distance(lines, buildings).min() >= 1.0 - 1e-9
+    gates = shapely.union_all(campus_scene.openings.geometry.buffer(0.75 + 1.0).to_numpy())
+    obstacles = shapely.union_all(campus_scene.obstacles.geometry.to_numpy())
+    away = ~shapely.intersects(lines, gates)
+    assert shapely.distance(lines[away], obstacles).min() >= 1.0 - 1e-9
+    assert shapely.covered_by(lines, campus_scene.boundary).all()
+
+
+def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
+    facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
+    graph = build_navgraph(campus_scene, 5.0, 1.0)
+    vis = compute_visibility(campus_scene, facades, graph, **PAPER)
+    blocked = shapely.union_all(
+        np.concatenate([campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()])
+    )
+    # open space: nothing in a 10 m deep band in front of the segment, 2 m wider on each side
+    n, t = facades.normal, (facades.end - facades.start) / facades.length[:, None]
+    a, b = facades.start - 2 * t + 0.1 * n, facades.end + 2 * t + 0.1 * n
+    front = shapely.polygons(np.stack([a, b, b + 10 * n, a + 10 * n], axis=1))
+    open_front = ~shapely.intersects(front, blocked)
+    assert open_front.sum() > len(facades) // 2
+    assert vis.observable[open_front].all()
+    assert set(vis.reason[~vis.observable]) <= set(REASONS)
+
+
+@st.composite
+def small_scenes(draw):
+    w = draw(st.floats(4, 14))
+    h = draw(st.floats(4, 14))
+    angle = draw(st.floats(0, 90))
+    building = shapely.affinity.rotate(box(0, 0, w, h), angle, origin=(0, 0))
+    fences = []
+    if draw(st.booleans()):
+        y = draw(st.floats(-12, -3))
+        fences.append(LineString([(draw(st.floats(-15, 0)), y), (draw(st.floats(5, 20)), y)]))
+    params = {
+        "l_eval": draw(st.sampled_from([1.0, 2.5])),
+        "d_min": draw(st.floats(0.5, 3)),
+        "d_max": draw(st.floats(8, 16)),
+        "min_incidence": draw(st.floats(0, 60)),
+    }
+    l_seg = draw(st.sampled_from([3.0, 5.0]))
+    l_grid = draw(st.sampled_from([4.0, 6.0]))
+    return building, fences, params, l_seg, l_grid
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_scenes())
+def test_vectorised_observability_equals_the_per_pair_reference(case):
+    building, fences, params, l_seg, l_grid = case
+    scene = make_scene([building], fences=fences, d_max=8.0)
+    facades = segment_facades(scene.targets, l_seg)
+    graph = build_navgraph(scene, l_grid, 0.5)
+    fast = compute_visibility(scene, facades, graph, **params).observes.toarray()
+    slow = observability_reference(scene, facades, graph, **params)
+    assert fast.shape == slow.shape
+    assert np.array_equal(fast, slow)
+
+
+def test_unobservable_reasons_name_the_cause():
+    # a courtyard too small for any node, and a wall hidden behind a fence 1 m in front of it
+    block = box(0, 0, 30, 30).difference(box(12, 12, 16, 16))
+    scene = make_scene([block], fences=[LineString([(-2, -1), (32, -1)])])
+    facades = segment_facades(scene.targets, 5.0)
+    graph = build_navgraph(scene, 5.0, 0.5)
+    vis = compute_visibility(scene, facades, graph, **PAPER)
+    assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
+    south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
+    assert set(vis.reason[south]) == {"occluded"}
+    assert isinstance(osm_kls.PlanConfig().l_seg, float)
