@@ -19,6 +19,7 @@ import numpy as np
 import pyproj
 import shapely
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from . import tags
 from .facades import ring_edges
@@ -29,6 +30,8 @@ __all__ = ["NavGraph", "build_navgraph", "grid_angle"]
 log = logging.getLogger(__name__)
 
 _NEIGHBOURS = np.array([(1, 0), (0, 1), (1, 1), (1, -1)])
+#: ``grid_ij`` of the extra nodes placed at gates and entrances.
+OPENING_INDEX = -(10**9)
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,11 @@ def build_navgraph(
     origin = np.array(scene.boundary.centroid.coords[0])
     grid_ij, xy = _grid_points(scene, origin, angle, l_grid)
     edges = _candidate_edges(grid_ij)
+    gates = _opening_points(scene)
+    if len(gates):
+        edges = np.concatenate([edges, _opening_edges(xy, gates, l_grid)])
+        xy = np.concatenate([xy, gates])
+        grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
     edges = edges[_passable(scene, xy, edges, l_safe)]
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
@@ -179,6 +187,22 @@ def _grid_points(
     xy = origin + (grid_ij * l_grid) @ rotation.T
     inside = shapely.contains_xy(scene.boundary, xy[:, 0], xy[:, 1])
     return grid_ij[inside], xy[inside]
+
+
+def _opening_points(scene: Scene) -> NDArray[np.float64]:
+    """Gates and entrances inside the boundary: extra nodes, so tours can pass them."""
+    points = scene.openings.geometry.to_numpy()
+    points = points[shapely.contains(scene.boundary, points)]
+    return shapely.get_coordinates(points)
+
+
+def _opening_edges(
+    grid_xy: NDArray[np.float64], gates: NDArray[np.float64], l_grid: float
+) -> NDArray[np.int64]:
+    """Edges from every opening node to the grid nodes within ``l_grid``."""
+    near = cKDTree(grid_xy).query_ball_point(gates, r=l_grid)
+    pairs = [(j, len(grid_xy) + i) for i, nodes in enumerate(near) for j in sorted(nodes)]
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
 
 
 def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
