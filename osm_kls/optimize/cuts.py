@@ -1,49 +1,63 @@
-"""Connectivity by cutset inequalities, separated by iterative row generation.
+"""Connectivity by cutset inequalities, separated in our own loop (no solver callbacks).
 
-Solve the covering model without connectivity; if the chosen arcs fall apart into several
-pieces, add for each piece W a cut "a tour that enters W must also leave it" and solve again.
-The cuts are separated on integer solutions in our own loop (no solver callbacks), which keeps
-CBC's threads usable and cannot crash the process. Static cuts from coverage are added up
-front: the edges that can see a segment must be entered from outside when the tour surely has
-a node elsewhere.
+Every tour must visit the *anchor* set A: the start node when given, else a tie node, else the
+end nodes of the arcs that see the hardest-to-see segment (the tour uses one of them). With
+node variables ``y_v`` (1 when the tour visits v), the cutset inequalities
 
-A cut for node set W with arcs leaving W, delta+(W), reads
+    x(δ⁻(W)) >= y_t        for every node set W disjoint from A and every t in W,
+    x(δ⁻(W)) >= 1          when the tour surely visits W (a segment seen only from inside W),
 
-    sum(x[a] for a in delta+(W)) >= 1          when the tour surely touches W and its outside,
-    sum(x[a] for a in delta+(W)) >= x[b]       for a chosen arc b inside W otherwise,
+say that a tour reaching t must enter W from outside. They are separated
 
-where "surely touches W" holds when some segment can only be seen from arcs inside W, and
-"surely touches the outside" when the root lies outside W or some segment has no viewing arc
-inside W.
+1. on fractional LP solutions at the root, by max-flow from A to every visited node
+   (repeated until no cut is violated), which lifts the LP bound close to the optimum;
+2. on integer solutions, by the connected pieces of the chosen arcs; the MILP is solved again
+   until the chosen arcs form one piece.
+
+The loop never calls back into CBC, so CBC may use all threads and cannot take the process
+down with a crash inside a callback.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import mip
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
 from ._model import STATUS_NAMES, ArcModel, arc_model, set_start
 from .heuristic import joined_tour
 from .problem import SurveyProblem
 from .result import MilpResult
 
+__all__ = ["anchor_nodes", "pieces", "solve_cuts"]
+
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
+
+_FLOW_SCALE = 100_000
+_VIOLATION = 1e-4
+_MAX_LP_ROUNDS = 200
+#: Share of the time limit the root cut loop may use at most.
+_ROOT_SHARE = 0.4
+#: The root loop stops when the bound rose by less than this share over the last rounds.
+_TAIL_ROUNDS, _TAIL_GAIN = 8, 0.005
 
 
 def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     """Node sets of the weakly connected pieces formed by some arcs."""
     if len(arcs) == 0:
         return []
-    matrix = coo_matrix(
+    matrix = csr_matrix(
         (np.ones(len(arcs)), (problem.tail[arcs], problem.head[arcs])),
         shape=(problem.n_nodes, problem.n_nodes),
     )
@@ -52,56 +66,136 @@ def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.i
     return [used[label[used] == k] for k in np.unique(label[used])]
 
 
-class _CutSeparator:
-    """Finds valid cutset inequalities for node sets of the problem."""
+def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
+    """Nodes of which every feasible tour visits at least one (see the module docstring)."""
+    if problem.root is not None:
+        return np.array([problem.root])
+    if problem.tie_nodes:
+        return np.array([problem.tie_nodes[0][0]])
+    sets = [np.unique(np.concatenate([problem.tail[a], problem.head[a]])) for a in problem.cover]
+    return min(sets, key=lambda s: (len(s), s.tolist()))
 
-    def __init__(self, problem: SurveyProblem) -> None:
+
+class _CutModel:
+    """The arc model plus node variables and the cut pool."""
+
+    def __init__(self, problem: SurveyProblem, *, seed: int, threads: int) -> None:
         self.problem = problem
-        self.seen = set()  # type: set[bytes]
+        self.base: ArcModel = arc_model(problem, seed=seed, threads=threads, name="osm_kls_cuts")
+        model, x = self.base.model, self.base.x
+        self.y: dict[int, mip.Var] = {}
+        for node in self.base.out_arcs:
+            self.y[node] = model.add_var(lb=0.0, ub=1.0, name=f"y_{node}")
+            model.add_constr(self.y[node] <= mip.xsum(x[a] for a in self.base.in_arcs[node]))
+            for a in self.base.in_arcs[node]:
+                model.add_constr(self.y[node] >= x[a])
+        self.anchor = np.zeros(problem.n_nodes, dtype=bool)
+        self.anchor[anchor_nodes(problem)] = True
+        self.arc_inside_rows = [(problem.tail[r], problem.head[r]) for r in problem.cover]
+        self.tie = np.zeros(problem.n_nodes, dtype=bool)
+        self.tie[[n for n, _ in problem.tie_nodes]] = True
+        self.pool: set[bytes] = set()
+        self.n_cuts = 0
 
-    def cut(
-        self, inside: NDArray[np.bool_], chosen: NDArray[np.int64]
-    ) -> tuple[NDArray[np.int64], int | None] | None:
-        """Return ``(leaving arcs, rhs arc or None for rhs 1)`` for W = ``inside``, if valid."""
-        p = self.problem
-        arc_inside = inside[p.tail] & inside[p.head]
-        touches_outside = (p.root is not None and not inside[p.root]) or any(
-            not arc_inside[rows].any() for rows in p.cover
-        )
-        if not touches_outside:
-            return None
+    def add_cut(self, inside: NDArray[np.bool_], target: int) -> bool:
+        """Add x(δ⁻(W)) >= y_target, or >= 1 when the tour surely visits W.
+
+        Valid when the tour surely visits a node outside W: W holds no anchor, or some segment
+        has no viewing arc inside W. Returns False for invalid or known cuts.
+        """
         key = np.packbits(inside).tobytes()
-        if key in self.seen:
-            return None
-        self.seen.add(key)
-        leaving = np.flatnonzero(inside[p.tail] & ~inside[p.head])
-        touches_inside = any(arc_inside[rows].all() for rows in p.cover) or any(
-            inside[n] for n, _ in p.tie_nodes
+        if key in self.pool:
+            return False
+        arc_inside = [inside[t] & inside[h] for t, h in self.arc_inside_rows]
+        outside_sure = not inside[self.anchor].any() or any(not a.any() for a in arc_inside)
+        if not outside_sure:
+            return False
+        self.pool.add(key)
+        surely_inside = (
+            inside[self.anchor].all() or self.tie[inside].any() or any(a.all() for a in arc_inside)
         )
-        if touches_inside:
-            return leaving, None
-        inner = chosen[arc_inside[chosen]]
-        return (leaving, int(inner[0])) if len(inner) else None
+        entering = np.flatnonzero(~inside[self.problem.tail] & inside[self.problem.head])
+        lhs = mip.xsum(self.base.x[int(a)] for a in entering)
+        self.base.model.add_constr(lhs >= (1 if surely_inside else self.y[target]))
+        self.n_cuts += 1
+        return True
+
+    def separate_fractional(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> int:
+        """Max-flow separation from the anchors to every segment's viewing nodes and to every
+        node the LP visits."""
+        p = self.problem
+        n = p.n_nodes
+        source, sink = n, n + 1
+        keep = x > 1e-9
+        cap = np.round(x[keep] * _FLOW_SCALE).astype(np.int64)
+        big = int(cap.sum()) + 1
+        anchors = np.flatnonzero(self.anchor)
+        base_tails = np.concatenate([p.tail[keep], np.full(len(anchors), source)])
+        base_heads = np.concatenate([p.head[keep], anchors])
+        base_caps = np.concatenate([cap, np.full(len(anchors), big)])
+        targets: list[tuple[NDArray[np.int64], float, int]] = []
+        for tails, heads in self.arc_inside_rows:
+            nodes = np.unique(np.concatenate([tails, heads]))
+            if not self.anchor[nodes].any():
+                targets.append((nodes, 1.0, int(nodes[0])))
+        targets += [
+            (np.array([t]), float(y[t]), int(t))
+            for t in np.argsort(-y)
+            if y[t] >= 1e-3 and not self.anchor[t]
+        ]
+        added = 0
+        for nodes, need, target in targets:
+            graph = csr_matrix(
+                (
+                    np.concatenate([base_caps, np.full(len(nodes), big)]).astype(np.int32),
+                    (np.concatenate([base_tails, nodes]), np.concatenate([base_heads, np.full(len(nodes), sink)])),
+                ),
+                shape=(n + 2, n + 2),
+            )
+            graph.sum_duplicates()
+            flow = maximum_flow(graph, source, sink)
+            if flow.flow_value >= (need - _VIOLATION) * _FLOW_SCALE:
+                continue
+            residual = graph - flow.flow
+            residual.data = np.maximum(residual.data, 0)
+            residual.eliminate_zeros()
+            reached = breadth_first_order(residual, source, directed=True, return_predecessors=False)
+            inside = np.ones(n + 2, dtype=bool)
+            inside[reached] = False
+            if self.add_cut(inside[:n], target):
+                added += 1
+        return added
+
+    def separate_integer(self, chosen: NDArray[np.int64]) -> int:
+        """Cuts around the pieces of the chosen arcs."""
+        added = 0
+        for part in pieces(self.problem, chosen):
+            inside = np.zeros(self.problem.n_nodes, dtype=bool)
+            inside[part] = True
+            if self.add_cut(inside, int(part[0])):
+                added += 1
+        return added
+
+    def values(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        x = np.array([v.x or 0.0 for v in self.base.x])
+        y = np.zeros(self.problem.n_nodes)
+        for node, var in self.y.items():
+            y[node] = var.x or 0.0
+        return x, y
 
 
-def _add_cut(base: ArcModel, leaving: NDArray[np.int64], rhs_arc: int | None) -> None:
-    lhs = mip.xsum(base.x[int(a)] for a in leaving)
-    base.model.add_constr(lhs >= (1 if rhs_arc is None else base.x[rhs_arc]))
-
-
-def static_cuts(
-    problem: SurveyProblem, separator: _CutSeparator
-) -> list[tuple[NDArray[np.int64], int | None]]:
-    """Cuts around the nodes that can see each segment (rhs 1 where valid)."""
-    cuts = []
-    for rows in problem.cover:
-        inside = np.zeros(problem.n_nodes, dtype=bool)
-        inside[problem.tail[rows]] = True
-        inside[problem.head[rows]] = True
-        found = separator.cut(inside, np.zeros(0, np.int64))
-        if found is not None and found[1] is None:
-            cuts.append(found)
-    return cuts
+@contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence CBC's LP solver, which prints to file descriptor 1 whatever its log level."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def solve_cuts(
@@ -114,74 +208,86 @@ def solve_cuts(
     start: NDArray[np.int64] | None = None,
     progress: Progress | None = None,
 ) -> MilpResult:
-    """Solve the covering tour by cutset row generation with CBC.
+    """Solve the covering tour by cutset separation with CBC.
 
-    Returns the best connected tour: the MILP's when it is connected, else ``start``.
+    Returns the best connected tour found: the MILP's when it is connected, else the best
+    repaired or warm-start tour, with the best proven bound.
     """
     began = time.perf_counter()
-    base = arc_model(problem, seed=seed, threads=threads or -1, name="osm_kls_cuts")
-    base.model.max_mip_gap = mip_gap
-    separator = _CutSeparator(problem)
-    for leaving, rhs in static_cuts(problem, separator):
-        _add_cut(base, leaving, rhs)
+    say = progress or (lambda message: None)
+    cm = _CutModel(problem, seed=seed, threads=threads or -1)
+    model = cm.base.model
+    model.max_mip_gap = mip_gap
     best = start
     best_value = float(problem.weight[start].sum()) if start is not None else float("inf")
+
+    def remaining() -> float:
+        return time_limit - (time.perf_counter() - began)
+
     bound = -float("inf")
-    status = "no_solution"
+    history: list[float] = []
+    for round_ in range(1, _MAX_LP_ROUNDS + 1):
+        if remaining() <= time_limit * (1 - _ROOT_SHARE):
+            break
+        if len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
+            history[-1]
+        ):
+            break
+        with _quiet_stdout():
+            status = model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
+        if status != mip.OptimizationStatus.OPTIMAL:
+            break
+        bound = max(bound, float(model.objective_value))
+        history.append(bound)
+        added = cm.separate_fractional(*cm.values())
+        if round_ % 5 == 1 or not added:
+            say(f"root LP round {round_}: bound {bound:.2f}, {cm.n_cuts} cuts")
+        if not added:
+            break
+
+    status_name = "no_solution"
     iteration = 0
-    while True:
+    while remaining() > 0:
         iteration += 1
-        remaining = time_limit - (time.perf_counter() - began)
-        if remaining <= 0:
-            status = "feasible" if best is not None else "no_solution"
+        set_start(cm.base, best)
+        status = model.optimize(max_seconds=remaining())
+        status_name = STATUS_NAMES.get(status, "no_solution")
+        if status_name in ("infeasible", "no_solution"):
             break
-        set_start(base, best)
-        result = base.model.optimize(max_seconds=remaining)
-        name = STATUS_NAMES.get(result, "no_solution")
-        if name == "infeasible":
-            status = "infeasible"
-            best = None
-            break
-        if name == "no_solution":
-            status = "feasible" if best is not None else "no_solution"
-            break
-        bound = max(bound, float(base.model.objective_bound))
-        chosen = base.selected()
+        bound = max(bound, float(model.objective_bound))
+        chosen = cm.base.selected()
         parts = pieces(problem, chosen)
-        value = float(base.model.objective_value)
-        if progress:
-            progress(
-                f"round {iteration}: {len(parts)} piece(s), objective {value:.2f}, bound {bound:.2f}"
-            )
-        repaired = joined_tour(problem, chosen)
+        repaired = chosen if len(parts) == 1 else joined_tour(problem, chosen)
         if repaired is not None and problem.weight[repaired].sum() < best_value - 1e-9:
             best, best_value = repaired, float(problem.weight[repaired].sum())
-        if len(parts) <= 1:
-            if value <= best_value:
-                best, best_value = chosen, value
-            status = "optimal" if name == "optimal" else "feasible"
+        say(
+            f"MILP round {iteration}: {len(parts)} piece(s), incumbent {best_value:.2f}, "
+            f"bound {bound:.2f}"
+        )
+        if len(parts) == 1:
             break
-        added = 0
-        for part in parts:
-            inside = np.zeros(problem.n_nodes, dtype=bool)
-            inside[part] = True
-            for mask in (inside, ~inside):
-                found = separator.cut(mask, chosen)
-                if found is not None:
-                    _add_cut(base, *found)
-                    added += 1
-        if added == 0:
-            log.warning("cut separation found no violated cut; stopping with the best tour")
-            status = "feasible" if best is not None else "no_solution"
+        if not cm.separate_integer(chosen):
+            log.warning("no violated cut for a disconnected solution; stopping")
+            status_name = "feasible"
             break
+    if status_name == "infeasible" and best is None:
+        final = "infeasible"
+    elif best is None:
+        final = "no_solution"
+    elif status_name == "optimal" and len(pieces(problem, cm.base.selected())) == 1:
+        final = "optimal"
+    elif best_value - bound <= max(mip_gap * abs(best_value), 1e-2):
+        final = "optimal"
+    else:
+        final = "feasible"
     return MilpResult(
-        status=status,
+        status=final,
         arcs=best if best is not None else np.zeros(0, np.int64),
         objective=best_value if best is not None else float("nan"),
         bound=bound,
         seconds=time.perf_counter() - began,
         formulation="cuts",
-        n_vars=base.model.num_cols,
-        n_constraints=base.model.num_rows,
+        n_vars=model.num_cols,
+        n_constraints=model.num_rows,
         iterations=iteration,
     )
