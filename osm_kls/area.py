@@ -7,6 +7,7 @@ shapely polygon in EPSG:4326, or a place name that osmnx geocodes.
 from __future__ import annotations
 
 import logging
+import math
 import re
 from collections.abc import Sequence
 
@@ -71,7 +72,7 @@ def _validated_bbox(values: Sequence[float]) -> tuple[float, float, float, float
 
 
 def _finite(value: float) -> bool:
-    return value == value and abs(value) != float("inf")
+    return math.isfinite(value)
 
 
 def area_km2(polygon: BaseGeometry) -> float:

@@ -33,7 +33,8 @@ _EXAMPLES = """
 examples:
   osm-kls info --area 24.94459,60.17498,24.94991,60.17641 --osm data/helsinki.osm.pbf
   osm-kls plan --area 24.94459,60.17498,24.94991,60.17641 --osm data/helsinki.osm.pbf --out plan/
-  osm-kls plan --area "Kaisaniemi, Helsinki" --out plan/ --weighting vrf --tie-point 24.9470,60.1755,2
+  osm-kls plan --area "Kaisaniemi, Helsinki" --out plan/ --weighting vrf \
+          --tie-point 24.9470,60.1755,2
 """
 
 
@@ -198,7 +199,12 @@ def _run_plan(args: argparse.Namespace) -> int:
         raise OutputExistsError(
             f"output folder {args.out} exists; choose another --out or pass --overwrite"
         )
-    result = plan(args.area, config=config, source=args.osm, progress=not args.no_progress and sys.stderr.isatty())
+    result = plan(
+        args.area,
+        config=config,
+        source=args.osm,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
     result.save(args.out, overwrite=args.overwrite)
     s = result.summary()
     print(

@@ -1,5 +1,7 @@
-"""The navigation graph G: an 8-connected grid of spacing ``l_grid`` inside the routable space,
-rotated to the longest façade, with both directions of every edge.
+"""The navigation graph G: an 8-connected grid inside the routable space.
+
+The grid has spacing ``l_grid``, is rotated to the longest façade and every edge stands for
+both directions.
 
 An edge exists only when it stays inside the boundary, crosses no building or obstacle and
 keeps ``l_safe`` from all of them. Gates and entrances open a gap of

@@ -1,5 +1,6 @@
-"""The survey scene: targets P, blockers A_v, no-go areas A_n, openings and boundary B, in a
-local metric CRS.
+"""The survey scene: targets P, blockers A_v, no-go areas A_n, openings and boundary B.
+
+Every geometry is in a local metric CRS.
 
 Built from the normalised features of :mod:`osm_kls.sources` by the rules of :mod:`osm_kls.tags`.
 """

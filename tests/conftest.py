@@ -37,7 +37,13 @@ def local_osm_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
     saved = {
         name: getattr(osmnx.settings, name)
-        for name in ("overpass_url", "nominatim_url", "cache_folder", "use_cache", "requests_timeout")
+        for name in (
+            "overpass_url",
+            "nominatim_url",
+            "cache_folder",
+            "use_cache",
+            "requests_timeout",
+        )
     }
     with LocalOsmServer(XML, {CAMPUS_PLACE: box(*CAMPUS)}) as server:
         osmnx.settings.overpass_url = server.url + "/api"

@@ -98,9 +98,9 @@ class OsmStore:
             table = {"node": self.nodes, "way": self.ways, "relation": self.relations}[kind]
             for element in table.values():
                 tags = element.get("tags", {})
-                if key in tags and (not value or tags[key] == value):
-                    if self._inside(kind, element, polygon):
-                        self._down(kind, element, found)
+                matches = key in tags and (not value or tags[key] == value)
+                if matches and self._inside(kind, element, polygon):
+                    self._down(kind, element, found)
         order = {"node": 0, "way": 1, "relation": 2}
         elements = [found[k] for k in sorted(found, key=lambda k: (order[k[0]], k[1]))]
         return {"version": 0.6, "generator": "osm_kls test Overpass", "elements": elements}

@@ -43,8 +43,14 @@ def test_area_without_buildings_is_reported(capsys, tmp_path: Path):
     out = tmp_path / "plan"
     # open lawn of the botanic garden
     code, err = run(
-        capsys, "plan", "--area", "24.9470,60.1760,24.9474,60.1762", "--osm", str(PBF),
-        "--out", str(out),
+        capsys,
+        "plan",
+        "--area",
+        "24.9470,60.1760,24.9474,60.1762",
+        "--osm",
+        str(PBF),
+        "--out",
+        str(out),
     )
     assert code == 2
     assert "no target building" in err
@@ -75,8 +81,16 @@ def test_unknown_place_is_reported(capsys, local_osm_server):
 def test_zero_time_limit_is_reported(capsys, tmp_path: Path):
     out = tmp_path / "plan"
     code, err = run(
-        capsys, "plan", "--area", CAMPUS_TEXT, "--osm", str(PBF), "--out", str(out),
-        "--time-limit", "0",
+        capsys,
+        "plan",
+        "--area",
+        CAMPUS_TEXT,
+        "--osm",
+        str(PBF),
+        "--out",
+        str(out),
+        "--time-limit",
+        "0",
     )
     assert code == 2
     assert "time_limit must be > 0" in err
@@ -101,9 +115,15 @@ def test_info_prints_scene_statistics(capsys):
 def test_console_script_help_teaches_units_and_defaults():
     result = subprocess.run(
         [sys.executable, "-m", "osm_kls.cli", "plan", "--help"],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     text = " ".join(result.stdout.split())
-    for expected in ("--l-grid", "grid spacing of the navigation graph, m (default: 10.0)",
-                     "--tie-point", "--strict"):
+    for expected in (
+        "--l-grid",
+        "grid spacing of the navigation graph, m (default: 10.0)",
+        "--tie-point",
+        "--strict",
+    ):
         assert expected in text

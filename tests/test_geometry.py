@@ -29,8 +29,11 @@ def seen_walls(scene, facades, point, **options) -> set[str]:
     observed = vis.observes.toarray()[0]
     mid = (facades.start + facades.end) / 2 - ORIGIN
     names = np.where(
-        np.isclose(mid[:, 1], 0), "south",
-        np.where(np.isclose(mid[:, 0], 10), "east", np.where(np.isclose(mid[:, 1], 10), "north", "west")),
+        np.isclose(mid[:, 1], 0),
+        "south",
+        np.where(
+            np.isclose(mid[:, 0], 10), "east", np.where(np.isclose(mid[:, 1], 10), "north", "west")
+        ),
     )
     return set(names[observed])
 
@@ -90,9 +93,16 @@ def test_l_shaped_recess_is_seen_only_from_the_front():
     scene = make_scene([L_SHAPE])
     facades = segment_facades(scene.targets, 5.0)
     mid = (facades.start + facades.end) / 2 - ORIGIN
-    recess = (np.isclose(mid[:, 0], 10) & (mid[:, 1] > 10)) | (np.isclose(mid[:, 1], 10) & (mid[:, 0] > 10))
+    recess = (np.isclose(mid[:, 0], 10) & (mid[:, 1] > 10)) | (
+        np.isclose(mid[:, 1], 10) & (mid[:, 0] > 10)
+    )
     assert recess.sum() == 4
-    for point, sees_recess in (((17, 17), True), ((-8, 5), False), ((5, -8), False), ((30, 5), False)):
+    for point, sees_recess in (
+        ((17, 17), True),
+        ((-8, 5), False),
+        ((5, -8), False),
+        ((30, 5), False),
+    ):
         graph = graph_through(scene, [point])
         observed = compute_visibility(scene, facades, graph, **PAPER).observes.toarray()[0]
         assert observed[recess].any() == sees_recess, point
@@ -143,7 +153,9 @@ def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     graph = build_navgraph(campus_scene, 5.0, 1.0)
     vis = compute_visibility(campus_scene, facades, graph, **PAPER)
     blocked = shapely.union_all(
-        np.concatenate([campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()])
+        np.concatenate(
+            [campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()]
+        )
     )
     # open space: nothing in a 10 m deep band in front of the segment, 2 m wider on each side
     n, t = facades.normal, (facades.end - facades.start) / facades.length[:, None]

@@ -61,9 +61,9 @@ def arc_model(problem: SurveyProblem, *, seed: int, threads: int | None, name: s
         in_arcs[int(v)].append(a)
     for row, arcs in zip(problem.cover_segments, problem.cover, strict=True):
         model.add_constr(mip.xsum(x[int(a)] for a in arcs) >= 1, name=f"cover_{row}")
-    for node in out_arcs:
+    for node, leaving in out_arcs.items():
         model.add_constr(
-            mip.xsum(x[a] for a in in_arcs[node]) == mip.xsum(x[a] for a in out_arcs[node]),
+            mip.xsum(x[a] for a in in_arcs[node]) == mip.xsum(x[a] for a in leaving),
             name=f"balance_{node}",
         )
     for node, m_t in problem.tie_nodes:

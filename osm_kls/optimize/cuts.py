@@ -26,6 +26,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import mip
 import numpy as np
@@ -33,7 +34,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
-from ._model import STATUS_NAMES, ArcModel, arc_model, set_start
+from ._model import ABSOLUTE_GAP, STATUS_NAMES, ArcModel, arc_model, set_start
 from .heuristic import joined_tour
 from .problem import SurveyProblem
 from .result import MilpResult
@@ -121,8 +122,10 @@ class _CutModel:
         return True
 
     def separate_fractional(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> int:
-        """Max-flow separation from the anchors to every segment's viewing nodes and to every
-        node the LP visits."""
+        """Separate cuts by max-flow from the anchors.
+
+        Targets are the viewing nodes of every segment (rhs 1) and every node the LP visits.
+        """
         p = self.problem
         n = p.n_nodes
         source, sink = n, n + 1
@@ -148,7 +151,10 @@ class _CutModel:
             graph = csr_matrix(
                 (
                     np.concatenate([base_caps, np.full(len(nodes), big)]).astype(np.int32),
-                    (np.concatenate([base_tails, nodes]), np.concatenate([base_heads, np.full(len(nodes), sink)])),
+                    (
+                        np.concatenate([base_tails, nodes]),
+                        np.concatenate([base_heads, np.full(len(nodes), sink)]),
+                    ),
                 ),
                 shape=(n + 2, n + 2),
             )
@@ -159,7 +165,9 @@ class _CutModel:
             residual = graph - flow.flow
             residual.data = np.maximum(residual.data, 0)
             residual.eliminate_zeros()
-            reached = breadth_first_order(residual, source, directed=True, return_predecessors=False)
+            reached = breadth_first_order(
+                residual, source, directed=True, return_predecessors=False
+            )
             inside = np.ones(n + 2, dtype=bool)
             inside[reached] = False
             if self.add_cut(inside[:n], target):
@@ -190,7 +198,7 @@ def _quiet_stdout() -> Iterator[None]:
     sys.stdout.flush()
     saved = os.dup(1)
     try:
-        with open(os.devnull, "wb") as devnull:
+        with Path(os.devnull).open("wb") as devnull:
             os.dup2(devnull.fileno(), 1)
             yield
     finally:
@@ -274,9 +282,9 @@ def solve_cuts(
         final = "infeasible"
     elif best is None:
         final = "no_solution"
-    elif status_name == "optimal" and len(pieces(problem, cm.base.selected())) == 1:
-        final = "optimal"
-    elif best_value - bound <= max(mip_gap * abs(best_value), 1e-2):
+    elif best_value - bound <= max(mip_gap * abs(best_value), ABSOLUTE_GAP) or (
+        status_name == "optimal" and len(pieces(problem, cm.base.selected())) == 1
+    ):
         final = "optimal"
     else:
         final = "feasible"

@@ -5,6 +5,7 @@ Used as the MIP start and as the fallback plan when the solver finds nothing bet
 
 from __future__ import annotations
 
+import itertools
 import logging
 
 import networkx as nx
@@ -82,7 +83,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
             return None
         (_, target), nearest = min(reachable)
         path = paths[target]
-        for u, v in zip(path[:-1], path[1:], strict=True):
+        for u, v in itertools.pairwise(path):
             used |= {arc_of[(u, v)], arc_of[(v, u)]}
             graph.remove_edge(u, v)
         tree |= set(path) | rest.pop(nearest)

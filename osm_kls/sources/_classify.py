@@ -76,7 +76,8 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
     features = features.set_geometry(gpd.GeoSeries(geometry, crs=4326))
     if dropped.any():
         log.warning(
-            "%s: dropped %d unusable features (invalid, empty, cut at the extract edge or of the wrong shape: %s)",
+            "%s: dropped %d unusable features (invalid, empty, cut at the extract edge or "
+            "of the wrong shape: %s)",
             source_name,
             int(dropped.sum()),
             ", ".join(sorted(set(features.osm_id[dropped].head(5)))),

@@ -13,8 +13,8 @@ import pyogrio
 from pyogrio.errors import DataLayerError, DataSourceError
 from shapely.geometry import Polygon
 
-from .._errors import SourceError
 from .. import tags
+from .._errors import SourceError
 from ._classify import classify
 
 log = logging.getLogger(__name__)

@@ -10,8 +10,8 @@ import logging
 import geopandas as gpd
 from shapely.geometry import Polygon
 
-from .._errors import SourceError
 from .. import tags
+from .._errors import SourceError
 from ._classify import classify_osmnx, empty_features
 
 __all__ = ["read_overpass"]

@@ -1,5 +1,7 @@
-"""Scenes drawn by hand: a GeoPackage with layers ``targets``, ``blockers`` and ``no_go``, or a GeoJSON file whose features carry a ``role`` property with one of
-those names.
+"""Scenes drawn by hand, for sites that are not (well) mapped in OSM.
+
+A GeoPackage with layers ``targets``, ``blockers`` and ``no_go``, or a GeoJSON file whose
+features carry a ``role`` property with one of those names.
 
 Lines and points among blockers and no-go features are buffered by :data:`DRAWN_HALF_WIDTH`.
 """

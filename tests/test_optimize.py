@@ -1,0 +1,92 @@
+"""The MILP finds the true optimum, and every plan is a valid covering tour."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+import osm_kls
+from osm_kls.facades import segment_facades
+from osm_kls.navgraph import NavGraph
+from osm_kls.optimize import build_problem, greedy_tour, solve
+from osm_kls.optimize.cuts import pieces
+from osm_kls.visibility import compute_visibility
+
+from .brute_force import brute_force_optimum
+from .scenes import ORIGIN, make_scene
+
+PARAMS = {"l_eval": 1.0, "d_min": 2.0, "d_max": 12.0, "min_incidence": 30.0}
+
+
+def ring_graph(scene: osm_kls.Scene, extra: list[tuple[int, int]]) -> NavGraph:
+    """Eight nodes on a 16 m square ring around the building at (6..10, 6..10), plus extras."""
+    ring = [(0, 0), (8, 0), (16, 0), (16, 8), (16, 16), (8, 16), (0, 16), (0, 8)]
+    xy = np.array(ring, dtype=float) + ORIGIN
+    edges = [(i, (i + 1) % 8) for i in range(8)] + extra
+    lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
+    return NavGraph(
+        xy=xy,
+        lonlat=np.column_stack([lon, lat]),
+        grid_ij=np.array(ring, dtype=np.int64),
+        edges=np.sort(np.array(edges, dtype=np.int64), axis=1),
+        angle_deg=0.0,
+        spacing=8.0,
+        crs=scene.crs,
+    )
+
+
+@pytest.fixture(
+    scope="module", params=[[(1, 3)], [(1, 7), (3, 5)]], ids=["one-chord", "two-chords"]
+)
+def tiny(request):
+    scene = make_scene([box(6, 6, 10, 10)], d_max=12.0)
+    facades = segment_facades(scene.targets, 4.0)
+    graph = ring_graph(scene, request.param)
+    vis = compute_visibility(scene, facades, graph, **PARAMS)
+    return graph, vis
+
+
+def tiny_problem(graph, vis, weighting, **kwargs):
+    weight = vis.weights(graph.length, weighting)
+    problem, unreachable = build_problem(
+        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length, **kwargs
+    )
+    assert len(unreachable) == 0
+    return problem
+
+
+@pytest.mark.parametrize("formulation", ["cuts", "flow"])
+@pytest.mark.parametrize("weighting", ["length", "vrf"])
+def test_milp_optimum_equals_brute_force(tiny, weighting, formulation):
+    graph, vis = tiny
+    assert vis.observable.all()
+    problem = tiny_problem(graph, vis, weighting)
+    expected = brute_force_optimum(problem)
+    result, _ = solve(problem, formulation=formulation, time_limit=60)
+    assert result.status == "optimal"
+    assert result.objective == pytest.approx(expected, rel=1e-6)
+    assert result.bound <= result.objective + 1e-6
+
+
+def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length", tie_nodes=((1, 2),), root=4)
+    expected = brute_force_optimum(problem)
+    for formulation in ("cuts", "flow"):
+        result, _ = solve(problem, formulation=formulation, time_limit=60)
+        assert result.objective == pytest.approx(expected, rel=1e-6)
+        assert np.count_nonzero(problem.tail[result.arcs] == 1) >= 2
+        assert 4 in problem.tail[result.arcs]
+
+
+def test_greedy_warm_start_alone_is_a_valid_tour(tiny):
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length")
+    arcs = greedy_tour(problem)
+    assert arcs is not None
+    assert len(pieces(problem, arcs)) == 1
+    assert all(np.isin(rows, arcs).any() for rows in problem.cover)
+    out = np.bincount(problem.tail[arcs], minlength=graph.n_nodes)
+    into = np.bincount(problem.head[arcs], minlength=graph.n_nodes)
+    assert np.array_equal(out, into)

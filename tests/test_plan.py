@@ -1,0 +1,178 @@
+"""End-to-end plans on real OSM scenes: valid tours, the paper's Table 1 relation, bad inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import osm_kls
+from osm_kls.cli import main
+
+from .conftest import CAMPUS, PBF
+
+#: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
+MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
+SMALL_BUILDING = (24.944882, 60.175795, 24.944982, 60.175855)
+
+
+def assert_valid_tour(plan: osm_kls.Plan) -> None:
+    """The route is one closed walk over graph edges that observes every observable segment."""
+    route, graph = plan.route, plan.graph
+    assert route.nodes[0] == route.nodes[-1]
+    walked = graph.arcs[route.arcs]
+    assert np.array_equal(walked[:, 0], route.nodes[:-1])
+    assert np.array_equal(walked[:, 1], route.nodes[1:])
+    assert len(np.unique(route.arcs)) == len(route.arcs)  # every arc at most once
+    observed = np.asarray(plan.visibility.observes[graph.arc_edge[route.arcs]].sum(axis=0)).ravel()
+    reachable = plan.segment_reason == ""
+    assert (observed[reachable] > 0).all()
+    assert np.isclose(route.length, graph.length[graph.arc_edge[route.arcs]].sum())
+    for node, m_t in plan.tie_nodes:
+        assert np.count_nonzero(route.nodes[:-1] == node) >= m_t
+
+
+@pytest.fixture(scope="module")
+def main_building_plans() -> dict[str, osm_kls.Plan]:
+    return {
+        w: osm_kls.plan(
+            MAIN_BUILDING,
+            source=PBF,
+            config=osm_kls.PlanConfig(weighting=w, time_limit=120),
+            progress=False,
+        )
+        for w in ("length", "vrf")
+    }
+
+
+def test_both_weightings_give_optimal_valid_tours(main_building_plans):
+    for plan in main_building_plans.values():
+        assert plan.result.status == "optimal"
+        assert plan.result.gap == 0.0
+        assert_valid_tour(plan)
+
+
+def test_vrf_weighting_is_longer_and_sees_more_per_metre(main_building_plans):
+    length, vrf = (main_building_plans[w].summary() for w in ("length", "vrf"))
+    assert vrf["length_m"] >= length["length_m"] - 1e-6
+    assert vrf["mean_vrf"] >= length["mean_vrf"] - 1e-9
+
+
+def test_start_and_tie_point_are_honoured():
+    first = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
+    graph = first.graph
+    off_route = np.setdiff1d(np.arange(graph.n_nodes), first.route.nodes)
+    near = off_route[
+        np.argsort(np.hypot(*(graph.xy[off_route] - graph.xy[first.route.nodes].mean(0)).T))
+    ]
+    tie_lonlat, start_lonlat = graph.lonlat[near[0]], graph.lonlat[near[1]]
+    config = osm_kls.PlanConfig(
+        tie_points=((*tie_lonlat, 2),), start=tuple(start_lonlat), time_limit=120
+    )
+    plan = osm_kls.plan(first.scene, config=config, progress=False)
+    assert plan.route.nodes[0] == near[1] == plan.route.nodes[-1]
+    assert plan.tie_nodes == ((int(near[0]), 2),)
+    assert_valid_tour(plan)
+    assert plan.route.length > first.route.length
+
+
+def test_tie_point_inside_a_building_is_infeasible(capsys, tmp_path: Path):
+    out = tmp_path / "plan"
+    centre = ",".join(
+        str((a + b) / 2) for a, b in zip(MAIN_BUILDING[:2], MAIN_BUILDING[2:], strict=True)
+    )
+    code = main(
+        [
+            "plan",
+            "--area",
+            ",".join(map(str, MAIN_BUILDING)),
+            "--osm",
+            str(PBF),
+            "--out",
+            str(out),
+            "--tie-point",
+            centre + ",2",
+            "--l-grid",
+            "5",
+        ]
+    )
+    assert code == 3
+    assert "tie point" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
+    out = tmp_path / "plan"
+    code = main(
+        [
+            "plan",
+            "--area",
+            ",".join(map(str, CAMPUS)),
+            "--osm",
+            str(PBF),
+            "--out",
+            str(out),
+            "--strict",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "cannot be observed (strict mode)" in err
+    assert "occluded" in err
+    assert not out.exists()
+
+
+def test_default_campus_plans_end_to_end(tmp_path: Path):
+    out = tmp_path / "campus"
+    code = main(
+        [
+            "plan",
+            "--area",
+            ",".join(map(str, CAMPUS)),
+            "--osm",
+            str(PBF),
+            "--out",
+            str(out),
+            "--time-limit",
+            "30",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    assert (out / "plan.gpkg").is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    for key in [
+        "status",
+        "objective",
+        "bound",
+        "gap",
+        "length_m",
+        "n_selected_edges",
+        "mean_vrf",
+        "n_segments",
+        "n_observable",
+        "n_covered",
+        "n_unobservable",
+        "model",
+        "timings_s",
+        "config",
+        "versions",
+        "heuristic_length_m",
+    ]:
+        assert key in summary
+    assert summary["status"] in ("optimal", "feasible")
+    assert summary["n_covered"] == summary["n_observable"]
+    assert summary["n_covered"] + summary["n_unobservable"] == summary["n_segments"]
+    assert summary["length_m"] <= summary["heuristic_length_m"] + 1e-6
+    assert set(summary["timings_s"]) >= {
+        "scene",
+        "facades",
+        "navgraph",
+        "visibility",
+        "solve",
+        "route",
+        "export",
+        "total",
+    }
