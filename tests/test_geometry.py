@@ -13,7 +13,7 @@ from shapely.geometry import LineString, box
 
 import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
-from osm_kls.navgraph import build_navgraph
+from osm_kls.navgraph import OPENING_INDEX, build_navgraph
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
 from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
@@ -125,7 +125,10 @@ def test_grid_follows_the_longest_facade(campus_scene):
     expected = math.degrees(math.atan2(dy, dx)) % 90
     graph = build_navgraph(campus_scene, 10.0, 1.0)
     assert graph.angle_deg == pytest.approx(expected, abs=0.1)
-    d = graph.xy[graph.edges[:, 1]] - graph.xy[graph.edges[:, 0]]
+    on_grid = (graph.grid_ij[graph.edges] != OPENING_INDEX).all(axis=(1, 2))
+    assert on_grid.sum() > 0.95 * len(graph.edges)  # the rest join gate nodes
+    edges = graph.edges[on_grid]
+    d = graph.xy[edges[:, 1]] - graph.xy[edges[:, 0]]
     edge_angle = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     # axis edges run at the façade angle (+90°), diagonals at +45°: all ≡ angle (mod 45°)
     offset = (edge_angle - expected) % 45
