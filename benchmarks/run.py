@@ -1,0 +1,195 @@
+"""``make bench``: the geometry core and the solvers, measured in one run.
+
+Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run [--part geometry|solver|all]
+[--time-limit S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import osm_kls
+from osm_kls.facades import segment_facades
+from osm_kls.navgraph import build_navgraph
+from osm_kls.optimize import build_problem, solve
+from osm_kls.visibility import compute_visibility, observability_reference
+
+DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
+CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
+AREAS = {
+    "campus": CAMPUS,
+    "trees": (24.94721, 60.17358, 24.94982, 60.17497),
+    "hedges": (24.94054, 60.17635, 24.94316, 60.17774),
+    "main-building": (24.946048, 60.175299, 24.946148, 60.175359),
+}
+VISIBILITY = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
+
+
+def _table(header: list[str], rows: list[list[object]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def geometry_core(scene: osm_kls.Scene, l_grid: float) -> dict[str, float]:
+    """Time façades, graph and visibility of a scene; return counts and seconds."""
+    t0 = time.perf_counter()
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    t1 = time.perf_counter()
+    graph = build_navgraph(scene, l_grid, 1.0)
+    t2 = time.perf_counter()
+    vis = compute_visibility(scene, facades, graph, **VISIBILITY)
+    t3 = time.perf_counter()
+    return {
+        "nodes": graph.n_nodes,
+        "edges": len(graph.edges),
+        "segments": len(facades),
+        **vis.counts,
+        "facades_s": t1 - t0,
+        "navgraph_s": t2 - t1,
+        "visibility_s": t3 - t2,
+        "total_s": t3 - t0,
+    }
+
+
+def bench_geometry() -> str:
+    """The geometry table for the campus at 10 and 5 m, and the speed-up over the reference."""
+    campus = osm_kls.load_scene(CAMPUS, source=DATA)
+    rows = []
+    for l_grid in (10.0, 5.0):
+        m = geometry_core(campus, l_grid)
+        rows.append(
+            [
+                f"campus {l_grid:g} m",
+                m["nodes"],
+                m["edges"],
+                m["segments"],
+                m["sample_points"],
+                m["candidate_pairs"],
+                m["sight_tests"],
+                f"{m['facades_s']:.3f}",
+                f"{m['navgraph_s']:.3f}",
+                f"{m['visibility_s']:.3f}",
+                f"{m['total_s']:.3f}",
+            ]
+        )
+    text = "## Geometry core\n\n" + _table(
+        [
+            "instance",
+            "nodes",
+            "edges",
+            "segments",
+            "sample points",
+            "candidate pairs",
+            "sight tests",
+            "facades s",
+            "navgraph s",
+            "visibility s",
+            "total s",
+        ],
+        rows,
+    )
+    small = osm_kls.load_scene(AREAS["trees"], source=DATA)
+    facades = segment_facades(small.targets, 5.0, small.neighbour_walls)
+    graph = build_navgraph(small, 10.0, 1.0)
+    t0 = time.perf_counter()
+    fast = compute_visibility(small, facades, graph, **VISIBILITY).observes.toarray()
+    t1 = time.perf_counter()
+    slow = observability_reference(small, facades, graph, **VISIBILITY)
+    t2 = time.perf_counter()
+    same = bool((fast == slow).all())
+    text += (
+        f"\n\nVectorised vs per-pair reference on `trees` at 10 m ({len(graph.edges)} "
+        f"edges × {len(facades)} segments), one run: {t1 - t0:.3f} s vs {t2 - t1:.1f} s, "
+        f"speed-up **{(t2 - t1) / (t1 - t0):.0f}x**, identical matrices: {same}.\n"
+    )
+    return text
+
+
+def bench_solver(time_limit: float) -> str:
+    """Every formulation on every bench instance, side by side, with the speed-up to flow."""
+    rows, ratios = [], []
+    for name, area in AREAS.items():
+        scene = osm_kls.load_scene(area, source=DATA)
+        facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+        for l_grid in (10.0, 7.5):
+            graph = build_navgraph(scene, l_grid, 1.0)
+            vis = compute_visibility(scene, facades, graph, **VISIBILITY)
+            for weighting in ("length", "vrf"):
+                weight = vis.weights(graph.length, weighting)
+                problem, _ = build_problem(
+                    graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length
+                )
+                seconds = {}
+                for formulation in ("flow", "cuts"):
+                    result, _ = solve(problem, formulation=formulation, time_limit=time_limit)
+                    seconds[formulation] = result.seconds
+                    speed = seconds["flow"] / result.seconds
+                    rows.append(
+                        [
+                            f"{name} {l_grid:g} m {weighting}",
+                            graph.n_nodes,
+                            len(graph.edges),
+                            len(facades),
+                            formulation,
+                            "cbc",
+                            result.status,
+                            f"{result.objective:.2f}",
+                            f"{result.bound:.2f}",
+                            f"{result.gap:.4f}",
+                            f"{result.seconds:.1f}",
+                            f"{speed:.1f}x",
+                        ]
+                    )
+                ratios.append(seconds["flow"] / seconds["cuts"])
+    return (
+        f"## Solvers (time limit {time_limit:g} s per solve)\n\n"
+        + _table(
+            [
+                "instance",
+                "nodes",
+                "edges",
+                "segments",
+                "formulation",
+                "solver",
+                "status",
+                "objective",
+                "bound",
+                "gap",
+                "seconds",
+                "speed-up vs flow",
+            ],
+            rows,
+        )
+        + f"\n\nMedian speed-up of `cuts` over `flow` (wall seconds, capped at the time limit): "
+        f"**{statistics.median(ratios):.1f}x**.\n"
+    )
+
+
+def main() -> None:
+    """Run the benchmarks and write ``benchmarks/results.md``."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--part", choices=("geometry", "solver", "all"), default="all")
+    parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.ERROR)
+    parts = [
+        f"# osm_kls benchmarks\n\nMachine: {platform.machine()}, Python "
+        f"{platform.python_version()}, osm_kls {osm_kls.__version__}.\n"
+    ]
+    if args.part in ("geometry", "all"):
+        parts.append(bench_geometry())
+    if args.part in ("solver", "all"):
+        parts.append(bench_solver(args.time_limit))
+    text = "\n".join(parts)
+    print(text)
+    (Path(__file__).resolve().parent / "results.md").write_text(text, encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
