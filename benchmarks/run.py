@@ -105,7 +105,7 @@ def bench_geometry() -> str:
     same = bool((fast == slow).all())
     text += (
         f"\n\nVectorised vs per-pair reference on `trees` at 10 m ({len(graph.edges)} "
-        f"edges × {len(facades)} segments), one run: {t1 - t0:.3f} s vs {t2 - t1:.1f} s, "
+        f"edges x {len(facades)} segments), one run: {t1 - t0:.3f} s vs {t2 - t1:.1f} s, "
         f"speed-up **{(t2 - t1) / (t1 - t0):.0f}x**, identical matrices: {same}.\n"
     )
     return text
