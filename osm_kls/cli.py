@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 from ._errors import (
     InfeasiblePlanError,
@@ -160,6 +162,21 @@ def _build_parser() -> argparse.ArgumentParser:
         help="fail (exit 3) when a façade segment cannot be observed, listing them",
     )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    verify = commands.add_parser(
+        "verify",
+        help="re-check which façades a route observes (e.g. one edited by hand in QGIS)",
+        description="Re-simulate the scanner along a route, independently of the solver: "
+        "exit 0 only when every façade segment the plan marks observable is covered, no leg "
+        "crosses a building or obstacle or comes closer than l_safe, and the tour is closed.",
+    )
+    verify.add_argument("plan_gpkg", type=Path, metavar="PLAN.gpkg", help="plan written by plan")
+    verify.add_argument(
+        "--route",
+        type=Path,
+        help="route to check: .gpkg (layer 'route' or the first), .gpx (track) or .kml; "
+        "default: the plan's own route",
+    )
     return parser
 
 
@@ -215,6 +232,27 @@ def _run_plan(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run_verify(args: argparse.Namespace) -> int:
+    from .verify import verify_route
+
+    check = verify_route(args.plan_gpkg, args.route)
+    print(
+        f"covered {len(np.intersect1d(check.required, check.covered))}/{len(check.required)} "
+        "observable façade segments"
+    )
+    if len(check.missed):
+        print(f"not covered: segments {', '.join(map(str, check.missed))}")
+    if len(check.blocked_legs):
+        print(
+            f"legs crossing a building or obstacle or closer than l_safe: "
+            f"{', '.join(map(str, check.blocked_legs + 1))}"
+        )
+    if not check.closed:
+        print("the route does not end where it starts")
+    print("OK" if check.ok else "FAILED")
+    return EXIT_OK if check.ok else EXIT_INFEASIBLE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     args = _build_parser().parse_args(argv)
@@ -222,7 +260,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if args.verbose < 2:
         logging.getLogger("pyogrio").setLevel(logging.WARNING)
-    handlers = {"info": _run_info, "plan": _run_plan}
+    handlers = {"info": _run_info, "plan": _run_plan, "verify": _run_verify}
     try:
         return handlers[args.command](args)
     except InfeasiblePlanError as exc:

@@ -27,7 +27,7 @@ from . import tags
 from .facades import ring_edges
 from .scene import Scene
 
-__all__ = ["NavGraph", "build_navgraph", "grid_angle"]
+__all__ = ["NavGraph", "build_navgraph", "grid_angle", "passable_edges"]
 
 log = logging.getLogger(__name__)
 
@@ -157,7 +157,7 @@ def build_navgraph(
         edges = np.concatenate([edges, _opening_edges(xy, gates, l_grid)])
         xy = np.concatenate([xy, gates])
         grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
-    edges = edges[_passable(scene, xy, edges, l_safe)]
+    edges = edges[passable_edges(scene, xy, edges, l_safe)]
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
@@ -223,7 +223,7 @@ def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.sort(np.concatenate(pairs), axis=1)
 
 
-def _passable(
+def passable_edges(
     scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64], l_safe: float
 ) -> NDArray[np.bool_]:
     """Edges inside the boundary that cross no obstacle and keep ``l_safe`` from all."""

@@ -104,6 +104,12 @@ class Plan:
 
         return save_plan(self, Path(out_dir), overwrite=overwrite)
 
+    def plot(self, ax: Any = None) -> Any:
+        """Draw the plan with matplotlib and return the axes."""
+        from .export.figure import plot_plan
+
+        return plot_plan(self, ax)
+
     def _repr_html_(self) -> str:
         s = self.summary()
         keys = (

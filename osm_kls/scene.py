@@ -164,8 +164,23 @@ def load_scene(
     crs = local_crs(polygon)
     fetch = _expanded_lonlat(polygon, crs, config.d_max + FETCH_MARGIN)
     features = read_features(fetch, source, engine=engine)
+    needed = _expanded_lonlat(_area_and_targets(features, polygon), crs, config.d_max + 1.0)
+    if not fetch.contains(needed):  # targets reach beyond what was read: read around them
+        fetch = _expanded_lonlat(needed, crs, FETCH_MARGIN)
+        features = read_features(fetch, source, engine=engine)
     name = "Overpass" if source is None else Path(source).name
     return build_scene(features, polygon, crs=crs, d_max=config.d_max, source=name, fetched=fetch)
+
+
+def _area_and_targets(features: gpd.GeoDataFrame, area: Polygon) -> Polygon:
+    """Envelope (EPSG:4326) of the area and the target buildings that intersect it."""
+    buildings = features[
+        (features.role == "building") & ~features.kind.isin(tags.NON_TARGET_BUILDINGS)
+    ]
+    targets = buildings.geometry[buildings.intersects(area)].to_numpy()
+    envelope = shapely.envelope(shapely.union_all([area, *targets]))
+    assert isinstance(envelope, Polygon)
+    return envelope
 
 
 def _expanded_lonlat(polygon: Polygon, crs: pyproj.CRS, distance: float) -> Polygon:

@@ -1,4 +1,4 @@
-"""Write a plan to disk: GeoPackage for QGIS, KML and GPX for the field, summary.json.
+"""Write a plan to disk: GeoPackage for QGIS, KML and GPX for the field, VRF GeoTIFF, map.
 
 Everything is written into a temporary folder beside the target and moved into place only when
 complete, so a failure never leaves a half-written plan or damages an earlier one.
@@ -16,7 +16,9 @@ from typing import TYPE_CHECKING
 
 from .._errors import OutputExistsError
 from .fieldfiles import write_gpx, write_kml
+from .figure import write_map
 from .gpkg import write_geopackage
+from .raster import write_vrf_raster
 
 if TYPE_CHECKING:
     from ..plan import Plan
@@ -25,7 +27,7 @@ __all__ = ["OUTPUT_FILES", "save_plan"]
 
 log = logging.getLogger(__name__)
 
-OUTPUT_FILES = ("plan.gpkg", "route.kml", "route.gpx", "summary.json")
+OUTPUT_FILES = ("plan.gpkg", "route.kml", "route.gpx", "vrf.tif", "map.png", "summary.json")
 
 
 def save_plan(plan: Plan, out_dir: Path, *, overwrite: bool = False) -> Path:
@@ -68,3 +70,5 @@ def _write_all(plan: Plan, folder: Path) -> None:
     write_geopackage(plan.to_geodataframes(), folder / "plan.gpkg")
     write_kml(plan, folder / "route.kml")
     write_gpx(plan, folder / "route.gpx")
+    write_vrf_raster(plan, folder / "vrf.tif")
+    write_map(plan, folder / "map.png")

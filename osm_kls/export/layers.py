@@ -23,6 +23,8 @@ LAYERS = (
     "obstacles",
     "boundary",
     "tie_points",
+    "targets",
+    "openings",
 )
 
 
@@ -70,6 +72,8 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
         ),
         "buildings": plan.scene.buildings.assign(building_id=_block_of_building(plan)),
         "obstacles": plan.scene.obstacles,
+        "targets": plan.scene.targets,
+        "openings": plan.scene.openings,
         "boundary": gpd.GeoDataFrame(
             {"area_km2": [plan.scene.statistics()["area_km2"]]},
             geometry=[plan.scene.boundary],

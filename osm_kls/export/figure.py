@@ -1,0 +1,117 @@
+"""``map.png`` and ``Plan.plot``: buildings, obstacles, façade coverage and the tour."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from ..plan import Plan
+
+__all__ = ["plot_plan", "write_map"]
+
+_COVERED, _UNOBSERVABLE, _ROUTE = "#1a9641", "#d7191c", "#2b83ba"
+
+
+def plot_plan(plan: Plan, ax: Axes | None = None, *, arrows: int = 40) -> Axes:
+    """Draw the plan on ``ax`` (a new figure when ``None``) and return the axes."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(11, 8))
+    scene = plan.scene
+    obstacles = scene.obstacles
+    facades = plan.facades.to_geodataframe()
+    covered = plan.segment_status == "covered"
+    for frame, style in (
+        (scene.buildings[~scene.buildings.is_target], {"color": "#bdbdbd", "linewidth": 0}),
+        (scene.targets, {"color": "#e0c89c", "edgecolor": "#8c6d31", "linewidth": 0.5}),
+        (obstacles[obstacles.role == "blocker"], {"color": "#4d9221", "linewidth": 0}),
+        (obstacles[obstacles.role == "no_go"], {"color": "#6baed6", "linewidth": 0}),
+        (facades[covered], {"color": _COVERED, "linewidth": 2.5}),
+        (facades[~covered], {"color": _UNOBSERVABLE, "linewidth": 2.5}),
+    ):
+        if len(frame):
+            frame.plot(ax=ax, **style)
+    xy = plan.route.xy
+    ax.plot(xy[:, 0], xy[:, 1], color=_ROUTE, linewidth=1.8, zorder=5)
+    step = max(1, len(xy) // arrows)
+    mid = (xy[:-1] + xy[1:]) / 2
+    d = np.diff(xy, axis=0)
+    ax.quiver(
+        mid[::step, 0],
+        mid[::step, 1],
+        d[::step, 0],
+        d[::step, 1],
+        color=_ROUTE,
+        angles="xy",
+        scale_units="xy",
+        scale=None,
+        width=0.004,
+        zorder=6,
+        headwidth=4,
+        pivot="mid",
+    )
+    ax.plot(*xy[0], marker="*", color="black", markersize=16, zorder=7)
+    for node, _ in plan.tie_nodes:
+        ax.plot(*plan.graph.xy[node], marker="D", color="#ff7f00", markersize=9, zorder=7)
+    _scale_bar(ax)
+    _north_arrow(ax)
+    handles = [
+        Line2D([], [], color=_ROUTE, linewidth=2, label=f"tour ({plan.route.length:.0f} m)"),
+        Line2D([], [], color=_COVERED, linewidth=3, label="façade covered"),
+        Line2D([], [], color=_UNOBSERVABLE, linewidth=3, label="façade unobservable"),
+        Line2D([], [], color="black", marker="*", linestyle="", markersize=12, label="start"),
+        Line2D([], [], color="#ff7f00", marker="D", linestyle="", label="tie point"),
+        Line2D([], [], color="#4d9221", linewidth=4, label="blocker"),
+    ]
+    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    result = plan.result
+    gap = "" if result.status == "optimal" else f", gap {result.gap:.1%}"
+    ax.set_title(
+        f"osm_kls survey tour: {plan.route.length:.1f} m, {plan.config.weighting} weighting, "
+        f"{result.status}{gap}"
+    )
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return ax
+
+
+def _scale_bar(ax: Axes) -> None:
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    target = (x1 - x0) / 5
+    length = next(v for v in (500, 200, 100, 50, 20, 10, 5, 2, 1) if v <= target)
+    x, y = x0 + (x1 - x0) * 0.04, y0 + (y1 - y0) * 0.04
+    ax.plot([x, x + length], [y, y], color="black", linewidth=3, solid_capstyle="butt")
+    ax.text(x + length / 2, y + (y1 - y0) * 0.012, f"{length} m", ha="center", fontsize=9)
+
+
+def _north_arrow(ax: Axes) -> None:
+    ax.annotate(
+        "N",
+        xy=(0.04, 0.95),
+        xytext=(0.04, 0.85),
+        xycoords="axes fraction",
+        ha="center",
+        fontsize=12,
+        fontweight="bold",
+        arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5},
+    )
+
+
+def write_map(plan: Plan, path: Path, **savefig: Any) -> None:
+    """Write the plan figure as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ax = plot_plan(plan)
+    ax.figure.savefig(path, dpi=savefig.get("dpi", 150), bbox_inches="tight")
+    plt.close(ax.figure)

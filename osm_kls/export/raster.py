@@ -1,0 +1,54 @@
+"""``vrf.tif``: the VRF heat map of the candidate edges (the paper's Figure 4) as a GeoTIFF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import rasterio
+from rasterio.features import rasterize
+from rasterio.transform import from_origin
+
+if TYPE_CHECKING:
+    from ..plan import Plan
+
+__all__ = ["NODATA", "write_vrf_raster"]
+
+NODATA = -9999.0
+
+
+def write_vrf_raster(plan: Plan, path: Path, cell: float = 1.0) -> None:
+    """Write a float32 raster in the local CRS: per cell, the highest VRF of the edges through it.
+
+    Cells no edge passes through hold :data:`NODATA`.
+    """
+    west, south, east, north = plan.scene.boundary.bounds
+    width = int(np.ceil((east - west) / cell))
+    height = int(np.ceil((north - south) / cell))
+    transform = from_origin(west, north, cell, cell)
+    vrf = plan.edge_vrf
+    order = np.argsort(vrf, kind="stable")  # later shapes overwrite earlier: the maximum wins
+    lines = plan.graph.lines()
+    image = rasterize(
+        ((lines[i], float(vrf[i])) for i in order),
+        out_shape=(height, width),
+        transform=transform,
+        fill=NODATA,
+        all_touched=True,
+        dtype="float32",
+    )
+    profile = {
+        "driver": "GTiff",
+        "width": width,
+        "height": height,
+        "count": 1,
+        "dtype": "float32",
+        "crs": plan.scene.crs.to_wkt(),
+        "transform": transform,
+        "nodata": NODATA,
+        "compress": "deflate",
+    }
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(image, 1)
+        dst.set_band_description(1, "VRF (façade segments observed per metre)")
