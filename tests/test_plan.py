@@ -35,10 +35,10 @@ def assert_valid_tour(plan: osm_kls.Plan) -> None:
 
 
 @pytest.fixture(scope="module")
-def main_building_plans() -> dict[str, osm_kls.Plan]:
+def small_plans() -> dict[str, osm_kls.Plan]:
     return {
         w: osm_kls.plan(
-            MAIN_BUILDING,
+            SMALL_BUILDING,
             source=PBF,
             config=osm_kls.PlanConfig(weighting=w, time_limit=120),
             progress=False,
@@ -47,17 +47,29 @@ def main_building_plans() -> dict[str, osm_kls.Plan]:
     }
 
 
-def test_both_weightings_give_optimal_valid_tours(main_building_plans):
-    for plan in main_building_plans.values():
+def test_both_weightings_give_optimal_valid_tours(small_plans):
+    for plan in small_plans.values():
         assert plan.result.status == "optimal"
         assert plan.result.gap == 0.0
         assert_valid_tour(plan)
 
 
-def test_vrf_weighting_is_longer_and_sees_more_per_metre(main_building_plans):
-    length, vrf = (main_building_plans[w].summary() for w in ("length", "vrf"))
+def test_main_building_plans_optimally_around_every_open_facade():
+    plan = osm_kls.plan(
+        MAIN_BUILDING, source=PBF, config=osm_kls.PlanConfig(time_limit=120), progress=False
+    )
+    assert plan.result.status == "optimal"
+    assert_valid_tour(plan)
+    assert plan.summary()["n_covered"] >= 0.8 * len(plan.facades)
+
+
+def test_vrf_weighting_is_longer_and_sees_more_per_metre(small_plans):
+    length, vrf = (small_plans[w].summary() for w in ("length", "vrf"))
+    # a theorem: the length-weighted tour is the shortest covering tour
     assert vrf["length_m"] >= length["length_m"] - 1e-6
-    assert vrf["mean_vrf"] >= length["mean_vrf"] - 1e-9
+    # the paper's Table 1 observation (not a theorem: among equally long tours the length
+    # weighting may pick one with a higher mean VRF), checked on this area
+    assert vrf["mean_vrf"] > length["mean_vrf"]
 
 
 def test_start_and_tie_point_are_honoured():
