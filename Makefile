@@ -40,8 +40,10 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run $(ARGS)
 
+## notebook: open Jupyter Lab on notebooks/ (installs jupyterlab into .venv on first use)
 notebook: $(STAMP)
-	$(BIN)/python -m jupyter lab notebooks/ || $(BIN)/python -m notebook notebooks/
+	$(BIN)/python -m pip install --quiet jupyterlab
+	$(BIN)/python -m jupyter lab notebooks/
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

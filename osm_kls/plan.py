@@ -110,6 +110,20 @@ class Plan:
 
         return plot_plan(self, ax)
 
+    def explore(self) -> Any:
+        """Interactive web map (folium): façades coloured by coverage, and the tour."""
+        layers = self.to_geodataframes()
+        facades = layers["facades"].to_crs(4326)
+        web_map = facades.explore(
+            column="status",
+            cmap=["#1a9641", "#d7191c"],
+            categories=["covered", "unobservable"],
+            style_kwds={"weight": 4},
+            tiles="CartoDB positron",
+        )
+        layers["route"].to_crs(4326).explore(m=web_map, color="#2b83ba", style_kwds={"weight": 3})
+        return web_map
+
     def _repr_html_(self) -> str:
         s = self.summary()
         keys = (
