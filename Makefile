@@ -26,9 +26,10 @@ plan: $(STAMP)
 info: $(STAMP)
 	$(BIN)/osm-kls info --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") $(ARGS)
 
-## test: lint, then the whole offline test suite
+## test: lint and type-check, then the whole offline test suite
 test: $(STAMP)
 	$(BIN)/ruff check osm_kls tests benchmarks
+	$(BIN)/mypy
 	$(BIN)/python -m pytest $(ARGS)
 
 lint: $(STAMP)

@@ -6,7 +6,7 @@ so ``except ValueError`` keeps working for callers that do not know osm_kls.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable
 
 __all__ = [
     "EmptySceneError",
@@ -56,7 +56,7 @@ class InfeasiblePlanError(OsmKlsError, RuntimeError):
         Façade segments that cause the infeasibility, if known.
     """
 
-    def __init__(self, message: str, segment_ids: Sequence[int] = ()) -> None:
+    def __init__(self, message: str, segment_ids: Iterable[int] = ()) -> None:
         super().__init__(message)
         self.segment_ids = tuple(int(s) for s in segment_ids)
 

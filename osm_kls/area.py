@@ -10,6 +10,7 @@ import logging
 import math
 import re
 from collections.abc import Sequence
+from typing import TypeAlias
 
 import shapely
 from pyproj import Geod
@@ -22,7 +23,7 @@ __all__ = ["AreaLike", "area_km2", "parse_area", "parse_bbox"]
 
 log = logging.getLogger(__name__)
 
-AreaLike = str | Sequence[float] | BaseGeometry
+AreaLike: TypeAlias = str | Sequence[float] | BaseGeometry
 
 _BBOX_CHARS = re.compile(r"^[\s0-9eE+\-.,;]*$")
 _GEOD = Geod(ellps="WGS84")

@@ -13,7 +13,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -41,7 +41,7 @@ examples:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # exit code 2 with one clear line
+    def error(self, message: str) -> NoReturn:  # exit code 2 with one clear line
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"osm-kls: error: {message}\n")
 

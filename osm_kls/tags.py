@@ -90,9 +90,9 @@ OPENING_WIDTH_M = 1.5
 TAG_KEYS: tuple[str, ...] = tuple(dict.fromkeys(rule.key for rule in RULES))
 
 
-def osmnx_tags() -> dict[str, bool | list[str]]:
+def osmnx_tags() -> dict[str, bool | str | list[str]]:
     """Return the ``tags`` argument for osmnx's ``features_from_*`` matching :data:`RULES`."""
-    tags: dict[str, bool | list[str]] = {}
+    tags: dict[str, bool | str | list[str]] = {}
     for rule in RULES:
         if rule.values is None:
             tags[rule.key] = True

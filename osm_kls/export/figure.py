@@ -112,6 +112,7 @@ def write_map(plan: Plan, path: Path, **savefig: Any) -> None:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    ax = plot_plan(plan)
-    ax.figure.savefig(path, dpi=savefig.get("dpi", 150), bbox_inches="tight")
-    plt.close(ax.figure)
+    figure, ax = plt.subplots(figsize=(11, 8))
+    plot_plan(plan, ax)
+    figure.savefig(path, dpi=savefig.get("dpi", 150), bbox_inches="tight")
+    plt.close(figure)

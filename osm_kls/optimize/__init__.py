@@ -55,12 +55,26 @@ def solve(
     heuristic_value = float(problem.weight[start].sum()) if start is not None else None
     if progress and heuristic_value is not None:
         progress(f"greedy tour: objective {heuristic_value:.2f}")
-    options = {"time_limit": time_limit, "mip_gap": mip_gap, "threads": threads, "seed": seed}
     try:
         if formulation == "flow":
-            result = solve_flow(problem, start=start, **options)
+            result = solve_flow(
+                problem,
+                time_limit=time_limit,
+                mip_gap=mip_gap,
+                threads=threads,
+                seed=seed,
+                start=start,
+            )
         else:
-            result = solve_cuts(problem, start=start, progress=progress, **options)
+            result = solve_cuts(
+                problem,
+                time_limit=time_limit,
+                mip_gap=mip_gap,
+                threads=threads,
+                seed=seed,
+                start=start,
+                progress=progress,
+            )
     except (MemoryError, RecursionError) as exc:
         raise SolverError(f"the MILP solver failed: {exc}") from exc
     if result.status == "infeasible":

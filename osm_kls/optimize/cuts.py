@@ -48,6 +48,8 @@ Progress = Callable[[str], None]
 _FLOW_SCALE = 100_000
 _VIOLATION = 1e-4
 _MAX_LP_ROUNDS = 200
+#: Cuts separated per target and round (nested cuts).
+_NESTED = 4
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
 #: The root loop stops when the bound rose by less than this share over the last rounds.
@@ -125,17 +127,9 @@ class _CutModel:
         """Separate cuts by max-flow from the anchors.
 
         Targets are the viewing nodes of every segment (rhs 1) and every node the LP visits.
+        Cuts are nested: after each cut its arcs are saturated and the flow recomputed, so one
+        target yields up to :data:`_NESTED` cuts per round.
         """
-        p = self.problem
-        n = p.n_nodes
-        source, sink = n, n + 1
-        keep = x > 1e-9
-        cap = np.round(x[keep] * _FLOW_SCALE).astype(np.int64)
-        big = int(cap.sum()) + 1
-        anchors = np.flatnonzero(self.anchor)
-        base_tails = np.concatenate([p.tail[keep], np.full(len(anchors), source)])
-        base_heads = np.concatenate([p.head[keep], anchors])
-        base_caps = np.concatenate([cap, np.full(len(anchors), big)])
         targets: list[tuple[NDArray[np.int64], float, int]] = []
         for tails, heads in self.arc_inside_rows:
             nodes = np.unique(np.concatenate([tails, heads]))
@@ -146,22 +140,31 @@ class _CutModel:
             for t in np.argsort(-y)
             if y[t] >= 1e-3 and not self.anchor[t]
         ]
+        capacity = np.round(np.clip(x, 0, None) * _FLOW_SCALE).astype(np.int64)
+        return sum(self._nested_cuts(capacity, nodes, need, t) for nodes, need, t in targets)
+
+    def _nested_cuts(
+        self, capacity: NDArray[np.int64], nodes: NDArray[np.int64], need: float, target: int
+    ) -> int:
+        """Add up to ``_NESTED`` violated cuts separating the anchors from ``nodes``."""
+        p = self.problem
+        n = p.n_nodes
+        source, sink = n, n + 1
+        anchors = np.flatnonzero(self.anchor)
+        capacity = capacity.copy()
+        big = int(capacity.sum()) + _FLOW_SCALE
+        tails = np.concatenate([p.tail, np.full(len(anchors), source), nodes])
+        heads = np.concatenate([p.head, anchors, np.full(len(nodes), sink)])
+        fixed = np.full(len(anchors) + len(nodes), big)
         added = 0
-        for nodes, need, target in targets:
+        for _ in range(_NESTED):
             graph = csr_matrix(
-                (
-                    np.concatenate([base_caps, np.full(len(nodes), big)]).astype(np.int32),
-                    (
-                        np.concatenate([base_tails, nodes]),
-                        np.concatenate([base_heads, np.full(len(nodes), sink)]),
-                    ),
-                ),
+                (np.concatenate([capacity, fixed]).astype(np.int32), (tails, heads)),
                 shape=(n + 2, n + 2),
             )
-            graph.sum_duplicates()
             flow = maximum_flow(graph, source, sink)
             if flow.flow_value >= (need - _VIOLATION) * _FLOW_SCALE:
-                continue
+                break
             residual = graph - flow.flow
             residual.data = np.maximum(residual.data, 0)
             residual.eliminate_zeros()
@@ -170,8 +173,12 @@ class _CutModel:
             )
             inside = np.ones(n + 2, dtype=bool)
             inside[reached] = False
-            if self.add_cut(inside[:n], target):
-                added += 1
+            inside = inside[:n]
+            if not self.add_cut(inside, target):
+                break
+            added += 1
+            entering = ~inside[p.tail] & inside[p.head]
+            capacity[entering] = np.maximum(capacity[entering], int(need * _FLOW_SCALE))
         return added
 
     def separate_integer(self, chosen: NDArray[np.int64]) -> int:
