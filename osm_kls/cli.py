@@ -24,6 +24,7 @@ from ._errors import (
     InvalidConfigError,
     OsmKlsError,
     OutputExistsError,
+    SolverError,
 )
 from .config import PlanConfig
 
@@ -153,6 +154,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--start", type=_lonlat, metavar="LON,LAT", help="start and end the tour near this point"
     )
     plan.add_argument("--formulation", choices=("cuts", "flow"), help="MILP model (default: cuts)")
+    plan.add_argument(
+        "--solver", choices=("cbc", "highs"), help="MILP solver behind python-mip (default: cbc)"
+    )
     plan.add_argument("--threads", type=int, help="solver threads, 0 = all cores (default: 0)")
     plan.add_argument("--seed", type=int, help="solver random seed (default: 0)")
     plan.add_argument(
@@ -183,7 +187,7 @@ def _build_parser() -> argparse.ArgumentParser:
 def _config(args: argparse.Namespace) -> PlanConfig:
     names = (
         "l_grid l_seg l_eval l_safe d_min d_max min_incidence time_limit mip_gap weighting "
-        "grid_alignment start formulation threads seed strict"
+        "grid_alignment start formulation solver threads seed strict"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:
@@ -266,6 +270,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InfeasiblePlanError as exc:
         print(f"osm-kls: infeasible: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE
+    except SolverError as exc:
+        print(f"osm-kls: solver failure: {exc}", file=sys.stderr)
+        return EXIT_ERROR
     except (InvalidAreaError, InvalidConfigError, OutputExistsError, OsmKlsError) as exc:
         print(f"osm-kls: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

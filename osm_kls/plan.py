@@ -237,6 +237,7 @@ def plan(
             result, heuristic = solve(
                 problem,
                 formulation=config.formulation,
+                solver=config.solver,
                 time_limit=config.time_limit,
                 mip_gap=config.mip_gap,
                 threads=config.threads,

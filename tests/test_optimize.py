@@ -56,14 +56,15 @@ def tiny_problem(graph, vis, weighting, **kwargs):
     return problem
 
 
+@pytest.mark.parametrize("solver", ["cbc", "highs"])
 @pytest.mark.parametrize("formulation", ["cuts", "flow"])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
-def test_milp_optimum_equals_brute_force(tiny, weighting, formulation):
+def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver):
     graph, vis = tiny
     assert vis.observable.all()
     problem = tiny_problem(graph, vis, weighting)
     expected = brute_force_optimum(problem)
-    result, _ = solve(problem, formulation=formulation, time_limit=60)
+    result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected, rel=1e-6)
     assert result.bound <= result.objective + 1e-6
@@ -90,3 +91,25 @@ def test_greedy_warm_start_alone_is_a_valid_tour(tiny):
     out = np.bincount(problem.tail[arcs], minlength=graph.n_nodes)
     into = np.bincount(problem.head[arcs], minlength=graph.n_nodes)
     assert np.array_equal(out, into)
+
+
+def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog):
+    import mip
+
+    from osm_kls import optimize
+
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length")
+
+    def crash(*args, **kwargs):
+        raise mip.InterfacingError("simulated CBC failure")
+
+    monkeypatch.setitem(optimize.FORMULATIONS, "cuts", crash)
+    result, _ = solve(problem, formulation="cuts", time_limit=30)
+    assert result.formulation == "flow"
+    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert "simulated CBC failure" in caplog.text
+
+    monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
+    with pytest.raises(osm_kls.SolverError, match="simulated CBC failure"):
+        solve(problem, formulation="cuts", time_limit=30)

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import Any
 
+import mip
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,7 +22,10 @@ from .heuristic import greedy_tour
 from .problem import SurveyProblem, build_problem
 from .result import MilpResult
 
-__all__ = ["MilpResult", "SurveyProblem", "build_problem", "greedy_tour", "solve"]
+__all__ = ["FORMULATIONS", "MilpResult", "SurveyProblem", "build_problem", "greedy_tour", "solve"]
+
+#: The formulations, tried in this order after the requested one fails.
+FORMULATIONS = {"cuts": solve_cuts, "flow": solve_flow}
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +34,7 @@ def solve(
     problem: SurveyProblem,
     *,
     formulation: str = "cuts",
+    solver: str = "cbc",
     time_limit: float = 600.0,
     mip_gap: float = 0.0,
     threads: int = 0,
@@ -49,34 +55,32 @@ def solve(
     InfeasiblePlanError
         When no tour satisfies coverage, tie points and the start together.
     SolverError
-        When CBC fails.
+        When the solver fails in every formulation (the requested one is tried first, then the
+        others, each failure logged).
     """
     start = greedy_tour(problem)
     heuristic_value = float(problem.weight[start].sum()) if start is not None else None
     if progress and heuristic_value is not None:
         progress(f"greedy tour: objective {heuristic_value:.2f}")
-    try:
-        if formulation == "flow":
-            result = solve_flow(
-                problem,
-                time_limit=time_limit,
-                mip_gap=mip_gap,
-                threads=threads,
-                seed=seed,
-                start=start,
+    options: dict[str, Any] = {
+        "time_limit": time_limit,
+        "mip_gap": mip_gap,
+        "threads": threads,
+        "seed": seed,
+    }
+    order = [formulation] + [f for f in FORMULATIONS if f != formulation]
+    failures = []
+    for name in order:
+        try:
+            result = FORMULATIONS[name](
+                problem, start=start, progress=progress, solver=solver, **options
             )
-        else:
-            result = solve_cuts(
-                problem,
-                time_limit=time_limit,
-                mip_gap=mip_gap,
-                threads=threads,
-                seed=seed,
-                start=start,
-                progress=progress,
-            )
-    except (MemoryError, RecursionError) as exc:
-        raise SolverError(f"the MILP solver failed: {exc}") from exc
+            break
+        except (mip.exceptions.MipBaseException, MemoryError, OSError) as exc:
+            log.warning("the %s formulation failed (%s); trying the next", name, exc)
+            failures.append(f"{name}: {type(exc).__name__}: {exc}")
+    else:
+        raise SolverError(f"the MILP solver {solver} failed: {'; '.join(failures)}")
     if result.status == "infeasible":
         raise InfeasiblePlanError(
             "no closed tour satisfies the coverage, start and tie point constraints; "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from collections import defaultdict
 from dataclasses import dataclass, field
 
@@ -41,16 +42,21 @@ class ArcModel:
         return np.flatnonzero(np.array([(v.x or 0.0) > 0.5 for v in self.x]))
 
 
-def arc_model(problem: SurveyProblem, *, seed: int, threads: int | None, name: str) -> ArcModel:
+SOLVERS = {"cbc": mip.CBC, "highs": mip.HIGHS}
+
+
+def arc_model(
+    problem: SurveyProblem, *, seed: int, threads: int, name: str, solver: str = "cbc"
+) -> ArcModel:
     """Build x (eq. 2), the objective (eq. 3), coverage (6), balance (7) and tie points (8).
 
     With ``problem.root`` set, at least one arc must leave the root.
     """
-    model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=mip.CBC)
+    model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=SOLVERS[solver])
     model.verbose = 0
     model.seed = seed
-    if threads is not None:
-        model.threads = threads
+    # 0 means all cores: CBC takes -1 for that, HiGHS a count
+    model.threads = threads if threads > 0 else (-1 if solver == "cbc" else os.cpu_count() or 1)
     model.max_mip_gap_abs = ABSOLUTE_GAP
     x = [model.add_var(var_type=mip.BINARY, name=f"x_{a}") for a in range(problem.n_arcs)]
     model.objective = mip.xsum(float(w) * v for w, v in zip(problem.weight, x, strict=True))

@@ -82,9 +82,13 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
 class _CutModel:
     """The arc model plus node variables and the cut pool."""
 
-    def __init__(self, problem: SurveyProblem, *, seed: int, threads: int) -> None:
+    def __init__(
+        self, problem: SurveyProblem, *, seed: int, threads: int, solver: str = "cbc"
+    ) -> None:
         self.problem = problem
-        self.base: ArcModel = arc_model(problem, seed=seed, threads=threads, name="osm_kls_cuts")
+        self.base: ArcModel = arc_model(
+            problem, seed=seed, threads=threads, name="osm_kls_cuts", solver=solver
+        )
         model, x = self.base.model, self.base.x
         self.y: dict[int, mip.Var] = {}
         for node in self.base.out_arcs:
@@ -222,6 +226,7 @@ def solve_cuts(
     seed: int,
     start: NDArray[np.int64] | None = None,
     progress: Progress | None = None,
+    solver: str = "cbc",
 ) -> MilpResult:
     """Solve the covering tour by cutset separation with CBC.
 
@@ -230,7 +235,7 @@ def solve_cuts(
     """
     began = time.perf_counter()
     say = progress or (lambda message: None)
-    cm = _CutModel(problem, seed=seed, threads=threads or -1)
+    cm = _CutModel(problem, seed=seed, threads=threads, solver=solver)
     model = cm.base.model
     model.max_mip_gap = mip_gap
     best = start

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import mip
 import numpy as np
@@ -21,6 +22,8 @@ def solve_flow(
     threads: int,
     seed: int,
     start: NDArray[np.int64] | None = None,
+    progress: Callable[[str], None] | None = None,
+    solver: str = "cbc",
 ) -> MilpResult:
     """Solve the covering tour with the flow connectivity model.
 
@@ -28,7 +31,7 @@ def solve_flow(
     arcs. With a root (the start point) the sink is fixed there.
     """
     began = time.perf_counter()
-    base = arc_model(problem, seed=seed, threads=threads or -1, name="osm_kls_flow")
+    base = arc_model(problem, seed=seed, threads=threads, name="osm_kls_flow", solver=solver)
     model, x = base.model, base.x
     nodes = [int(n) for n in problem.nodes if int(n) in base.out_arcs]
     big = len(nodes)
