@@ -35,7 +35,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, ArcModel, arc_model, set_start
-from .heuristic import joined_tour
+from .heuristic import repaired_tour
 from .problem import SurveyProblem
 from .result import MilpResult
 
@@ -52,6 +52,10 @@ _MAX_LP_ROUNDS = 200
 _NESTED = 4
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
+#: Share of the time limit for the MILP restricted to the root LP's support.
+_SUPPORT_SHARE = 0.1
+#: The root loop removes slack cuts every this many rounds, keeping the LP small.
+_PURGE_EVERY = 5
 #: The root loop stops when the bound rose by less than this share over the last rounds.
 _TAIL_ROUNDS, _TAIL_GAIN = 8, 0.005
 
@@ -102,6 +106,7 @@ class _CutModel:
         self.tie = np.zeros(problem.n_nodes, dtype=bool)
         self.tie[[n for n, _ in problem.tie_nodes]] = True
         self.pool: set[bytes] = set()
+        self.cuts: list[tuple[mip.Constr, bytes]] = []
         self.n_cuts = 0
 
     def add_cut(self, inside: NDArray[np.bool_], target: int) -> bool:
@@ -123,7 +128,8 @@ class _CutModel:
         )
         entering = np.flatnonzero(~inside[self.problem.tail] & inside[self.problem.head])
         lhs = mip.xsum(self.base.x[int(a)] for a in entering)
-        self.base.model.add_constr(lhs >= (1 if surely_inside else self.y[target]))
+        constr = self.base.model.add_constr(lhs >= (1 if surely_inside else self.y[target]))
+        self.cuts.append((constr, key))
         self.n_cuts += 1
         return True
 
@@ -195,6 +201,19 @@ class _CutModel:
                 added += 1
         return added
 
+    def drop_slack_cuts(self) -> int:
+        """Remove the cuts the current LP solution does not touch; return how many.
+
+        Their keys leave the pool, so a dropped cut is added again if it becomes violated.
+        """
+        slack = [(c, k) for c, k in self.cuts if (c.slack or 0.0) > _VIOLATION]
+        if slack:
+            self.base.model.remove([c for c, _ in slack])
+            self.pool -= {k for _, k in slack}
+            gone = {id(c) for c, _ in slack}
+            self.cuts = [(c, k) for c, k in self.cuts if id(c) not in gone]
+        return len(slack)
+
     def values(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         x = np.array([v.x or 0.0 for v in self.base.x])
         y = np.zeros(self.problem.n_nodes)
@@ -215,6 +234,36 @@ def _quiet_stdout() -> Iterator[None]:
     finally:
         os.dup2(saved, 1)
         os.close(saved)
+
+
+def _support_tour(
+    cm: _CutModel, support: NDArray[np.bool_], seconds: float
+) -> NDArray[np.int64] | None:
+    """Best tour using only the arcs of the root LP's support (a small MILP), or ``None``."""
+    if seconds <= 0:
+        return None
+    model, x = cm.base.model, cm.base.x
+    closed = [x[a] for a in np.flatnonzero(~support)]
+    for var in closed:
+        var.ub = 0.0
+    began = time.perf_counter()
+    tour = None
+    try:
+        while (left := seconds - (time.perf_counter() - began)) > 0:
+            status = STATUS_NAMES.get(model.optimize(max_seconds=left), "no_solution")
+            if status not in ("optimal", "feasible"):
+                break
+            chosen = cm.base.selected()
+            if len(pieces(cm.problem, chosen)) == 1:
+                tour = chosen
+                break
+            tour = repaired_tour(cm.problem, chosen)
+            if not cm.separate_integer(chosen):
+                break
+    finally:
+        for var in closed:
+            var.ub = 1.0
+    return tour
 
 
 def solve_cuts(
@@ -259,12 +308,26 @@ def solve_cuts(
             break
         bound = max(bound, float(model.objective_value))
         history.append(bound)
-        added = cm.separate_fractional(*cm.values())
+        x_lp, y_lp = cm.values()
+        if round_ % _PURGE_EVERY == 0:
+            cm.drop_slack_cuts()
+        added = cm.separate_fractional(x_lp, y_lp)
         if round_ % 5 == 1 or not added:
             say(f"root LP round {round_}: bound {bound:.2f}, {cm.n_cuts} cuts")
         if not added:
             break
 
+    if cm.cuts:
+        with _quiet_stdout():
+            model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
+        support = cm.values()[0] > 1e-6
+        dropped = cm.drop_slack_cuts()
+        say(f"root LP: bound {bound:.2f}, kept {len(cm.cuts)} tight cuts of {cm.n_cuts}")
+        log.debug("dropped %d slack cuts", dropped)
+        tour = _support_tour(cm, support, min(remaining(), time_limit * _SUPPORT_SHARE))
+        if tour is not None and problem.weight[tour].sum() < best_value - 1e-9:
+            best, best_value = tour, float(problem.weight[tour].sum())
+            say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
     while remaining() > 0:
@@ -277,7 +340,7 @@ def solve_cuts(
         bound = max(bound, float(model.objective_bound))
         chosen = cm.base.selected()
         parts = pieces(problem, chosen)
-        repaired = chosen if len(parts) == 1 else joined_tour(problem, chosen)
+        repaired = chosen if len(parts) == 1 else repaired_tour(problem, chosen)
         if repaired is not None and problem.weight[repaired].sum() < best_value - 1e-9:
             best, best_value = repaired, float(problem.weight[repaired].sum())
         say(

@@ -90,6 +90,12 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     return _with_tie_loops(problem, used)
 
 
+def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
+    """The cheaper of :func:`joined_tour` and :func:`tour_through` for covering arcs."""
+    tours = [t for t in (joined_tour(problem, arcs), tour_through(problem, arcs)) if t is not None]
+    return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
+
+
 def _pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[set[int]]:
     graph = nx.Graph()
     graph.add_edges_from(zip(problem.tail[arcs].tolist(), problem.head[arcs].tolist(), strict=True))
