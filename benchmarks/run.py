@@ -25,7 +25,7 @@ AREAS = {
     "campus": CAMPUS,
     "trees": (24.94721, 60.17358, 24.94982, 60.17497),
     "hedges": (24.94054, 60.17635, 24.94316, 60.17774),
-    "main-building": (24.946048, 60.175299, 24.946148, 60.175359),
+    "dense": (24.93600, 60.16700, 24.93950, 60.16900),
 }
 VISIBILITY = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
 
@@ -175,7 +175,7 @@ def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--part", choices=("geometry", "solver", "all"), default="all")
-    parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
+    parser.add_argument("--time-limit", type=float, default=40.0, help="seconds per solve")
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     parts = [
