@@ -27,7 +27,7 @@ AREAS = {
     "hedges": (24.94054, 60.17635, 24.94316, 60.17774),
     "dense": (24.93600, 60.16700, 24.93950, 60.16900),
 }
-VISIBILITY = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
+VISIBILITY = osm_kls.PlanConfig().scanner  # the paper's defaults
 
 
 def _table(header: list[str], rows: list[list[object]]) -> str:

@@ -124,6 +124,16 @@ class PlanConfig:
         if self.start is not None:
             _require(_is_lonlat(*self.start), f"start {self.start} is not a lon/lat pair")
 
+    @property
+    def scanner(self) -> dict[str, float]:
+        """The visibility parameters, as keyword arguments of ``compute_visibility``."""
+        return {
+            "l_eval": self.l_eval,
+            "d_min": self.d_min,
+            "d_max": self.d_max,
+            "min_incidence": self.min_incidence,
+        }
+
     def replace(self, **changes: Any) -> PlanConfig:
         """Return a copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)

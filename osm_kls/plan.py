@@ -197,15 +197,7 @@ def plan(
         with _timed(timings, "navgraph", bar):
             graph = build_navgraph(scene, config.l_grid, config.l_safe, config.grid_alignment)
         with _timed(timings, "visibility", bar):
-            visibility = compute_visibility(
-                scene,
-                facades,
-                graph,
-                l_eval=config.l_eval,
-                d_min=config.d_min,
-                d_max=config.d_max,
-                min_incidence=config.min_incidence,
-            )
+            visibility = compute_visibility(scene, facades, graph, **config.scanner)
         with _timed(timings, "solve", bar):
             start_node = _snap(scene, graph, config.start, "start") if config.start else None
             tie_nodes = tuple(

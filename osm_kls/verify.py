@@ -95,15 +95,7 @@ def verify_route(
         spacing=config.l_grid,
         crs=crs,
     )
-    vis = compute_visibility(
-        scene,
-        facades,
-        graph,
-        l_eval=config.l_eval,
-        d_min=config.d_min,
-        d_max=config.d_max,
-        min_incidence=config.min_incidence,
-    )
+    vis = compute_visibility(scene, facades, graph, **config.scanner)
     seen = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
     ok_legs = passable_edges(scene, xy, edges, config.l_safe)
     status = layers["facades"]["status"].to_numpy()
