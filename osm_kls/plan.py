@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -225,7 +225,7 @@ def plan(
                     "l_safe, or widen the scanner range",
                     segment_ids=np.flatnonzero(reason != ""),
                 )
-            say = (lambda message: log.info("solver: %s", message)) if progress else None
+            say = _solver_progress(bar) if progress else None
             result, heuristic = solve(
                 problem,
                 formulation=config.formulation,
@@ -266,6 +266,16 @@ def plan(
         heuristic_length_m=None if heuristic is None else float(problem.length[heuristic].sum()),
         timings=timings,
     )
+
+
+def _solver_progress(bar: Any) -> Callable[[str], None]:
+    """Report solver progress in the progress bar's postfix (one line) and the log."""
+
+    def report(message: str) -> None:
+        bar.set_postfix_str(message, refresh=True)
+        log.info("solver: %s", message)
+
+    return report
 
 
 def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str) -> int:
