@@ -113,3 +113,24 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
     with pytest.raises(osm_kls.SolverError, match="simulated CBC failure"):
         solve(problem, formulation="cuts", time_limit=30)
+
+
+def test_cbc_table_rows_become_progress_reports():
+    from osm_kls.optimize._solverlog import _describe
+
+    # rows as CBC (python-mip 2.0) prints them while it solves
+    bnb = "        35        1      3         930.538                          915.356    1.63%      1.68"
+    cut = "     3     2639       57    180      49.03          820.124    0.550"
+    assert _describe(bnb) == (
+        "branch and bound: incumbent 930.538, bound 915.356, gap 1.63%, 35 nodes, 1.68 s"
+    )
+    assert _describe(cut) == "CBC root cuts: pass 3, bound 820.124"
+    assert _describe("▶ Branch and bound") is None
+
+
+def test_solver_progress_is_reported_while_solving(tiny):
+    graph, vis = tiny
+    messages: list[str] = []
+    solve(tiny_problem(graph, vis, "vrf"), time_limit=30, progress=messages.append)
+    assert messages[0].startswith("greedy tour")
+    assert any(m.startswith("MILP round") for m in messages)

@@ -21,12 +21,8 @@ down with a crash inside a callback.
 from __future__ import annotations
 
 import logging
-import os
-import sys
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from pathlib import Path
+from collections.abc import Callable
 
 import mip
 import numpy as np
@@ -35,6 +31,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, ArcModel, arc_model, set_start
+from ._solverlog import quiet_stdout, solver_log
 from .heuristic import repaired_tour
 from .problem import SurveyProblem
 from .result import MilpResult
@@ -222,20 +219,6 @@ class _CutModel:
         return x, y
 
 
-@contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence CBC's LP solver, which prints to file descriptor 1 whatever its log level."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with Path(os.devnull).open("wb") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 def _support_tour(
     cm: _CutModel, support: NDArray[np.bool_], seconds: float
 ) -> NDArray[np.int64] | None:
@@ -250,7 +233,8 @@ def _support_tour(
     tour = None
     try:
         while (left := seconds - (time.perf_counter() - began)) > 0:
-            status = STATUS_NAMES.get(model.optimize(max_seconds=left), "no_solution")
+            with quiet_stdout():
+                status = STATUS_NAMES.get(model.optimize(max_seconds=left), "no_solution")
             if status not in ("optimal", "feasible"):
                 break
             chosen = cm.base.selected()
@@ -302,7 +286,7 @@ def solve_cuts(
             history[-1]
         ):
             break
-        with _quiet_stdout():
+        with quiet_stdout():
             status = model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
         if status != mip.OptimizationStatus.OPTIMAL:
             break
@@ -318,7 +302,7 @@ def solve_cuts(
             break
 
     if cm.cuts:
-        with _quiet_stdout():
+        with quiet_stdout():
             model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
         support = cm.values()[0] > 1e-6
         dropped = cm.drop_slack_cuts()
@@ -330,10 +314,12 @@ def solve_cuts(
             say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
+    model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
     while remaining() > 0:
         iteration += 1
         set_start(cm.base, best)
-        status = model.optimize(max_seconds=remaining())
+        with solver_log(progress):
+            status = model.optimize(max_seconds=remaining())
         status_name = STATUS_NAMES.get(status, "no_solution")
         if status_name in ("infeasible", "no_solution"):
             break

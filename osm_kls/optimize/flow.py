@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._model import STATUS_NAMES, arc_model, set_start
+from ._solverlog import solver_log
 from .problem import SurveyProblem
 from .result import MilpResult
 
@@ -53,7 +54,9 @@ def solve_flow(
     if start is not None:
         set_start(base, start)
     model.max_mip_gap = mip_gap
-    status = model.optimize(max_seconds=time_limit)
+    model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
+    with solver_log(progress):
+        status = model.optimize(max_seconds=time_limit)
     name = STATUS_NAMES.get(status, "no_solution")
     found = name in ("optimal", "feasible")
     return MilpResult(
