@@ -24,7 +24,7 @@ INTERVAL = 3.0
 
 # "  Nodes  OnTree  Depth  BestSol  Method  BestBound  Gap%  Time(s)"
 _ROW = re.compile(
-    r"^\s*\S?\s*(?P<nodes>\d+)\s+\d+\s+\d+\s+(?P<best>[-\d.e+]+)\s+(?:\S+(?:\s\S+)*\s+)?"
+    r"^\s*(?:[^\d\s]\s*)?(?P<nodes>\d+)\s+\d+\s+\d+\s+(?P<best>[-\d.e+]+)\s+(?:\S+(?:\s\S+)*\s+)?"
     r"(?P<bound>[-\d.e+]+)\s+(?P<gap>[-\d.e+]+|inf)%\s+(?P<time>[\d.]+)\s*$"
 )
 # "  Pass  Rows  Tight  Frac  Suminf  Objective  Time(s)" of CBC's root cut loop
