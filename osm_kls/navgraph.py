@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import geopandas as gpd
-import networkx as nx
 import numpy as np
 import pyproj
 import shapely
@@ -93,18 +92,6 @@ class NavGraph:
     def nearest_node(self, x: float, y: float) -> int:
         """Index of the node nearest a local point."""
         return int(np.argmin(np.hypot(self.xy[:, 0] - x, self.xy[:, 1] - y)))
-
-    def to_networkx(self) -> nx.Graph:
-        """Undirected networkx graph with ``x, y`` node and ``length`` edge attributes."""
-        graph = nx.Graph()
-        graph.add_nodes_from(
-            (i, {"x": float(x), "y": float(y)}) for i, (x, y) in enumerate(self.xy)
-        )
-        graph.add_weighted_edges_from(
-            ((int(u), int(v), float(w)) for (u, v), w in zip(self.edges, self.length, strict=True)),
-            weight="length",
-        )
-        return graph
 
     def to_geodataframe(self) -> gpd.GeoDataFrame:
         """Undirected edges as a GeoDataFrame (``edge_id, from_node, to_node, length_m``)."""

@@ -57,10 +57,6 @@ class Route:
         """The tour as one closed LineString in the local CRS."""
         return LineString(self.xy)
 
-    def line_lonlat(self) -> LineString:
-        """The tour as one closed LineString in EPSG:4326."""
-        return LineString(self.lonlat)
-
     def turns(self) -> NDArray[np.int64]:
         """Positions in :attr:`nodes` where the heading changes."""
         if len(self.nodes) < 3:

@@ -82,26 +82,12 @@ class Scene:
         return LocalFrame(self.crs)
 
     @cached_property
-    def sight_blockers(self) -> np.ndarray:
-        """Polygons that block the line of sight: every building and every blocker."""
-        blockers = self.obstacles.geometry[self.obstacles.role == "blocker"]
-        return np.concatenate([self.buildings.geometry.to_numpy(), blockers.to_numpy()])
-
-    @cached_property
     def neighbour_walls(self) -> BaseGeometry:
         """Buildings that are not targets but whose walls targets share (no façades there)."""
         other = self.buildings[
             ~self.buildings.is_target & ~self.buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
         ]
         return shapely.union_all(other.geometry.to_numpy())
-
-    @cached_property
-    def routable(self) -> BaseGeometry:
-        """Routable space R = B minus buildings and obstacles (openings not cut)."""
-        blocked = shapely.union_all(
-            np.concatenate([self.buildings.geometry.to_numpy(), self.obstacles.geometry.to_numpy()])
-        )
-        return self.boundary.difference(blocked)
 
     def statistics(self) -> dict[str, object]:
         """Counts and lengths that describe the scene (used by ``osm-kls info``)."""

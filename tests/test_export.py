@@ -150,6 +150,7 @@ def test_vrf_raster_is_a_local_float32_heat_map(saved):
 
 def test_map_png_is_written(saved):
     _, out = saved
+    assert sorted(p.name for p in out.iterdir()) == sorted(export.OUTPUT_FILES)
     data = (out / "map.png").read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(data) > 20_000
