@@ -103,11 +103,22 @@ def test_every_layer_has_a_parseable_qgis_style(saved):
         ).fetchone()
     assert contents == ("attributes",)
     assert {r[0] for r in rows} == set(LAYERS)
-    for _, qml, default in rows:
+    renderers = {}
+    for name, qml, default in rows:
         root = ET.fromstring(qml.split(">", 1)[1])  # after the DOCTYPE
         assert root.tag == "qgis"
-        assert root.find("renderer-v2") is not None
+        renderers[name] = root.find("renderer-v2")
+        assert renderers[name] is not None
         assert default == 1
+    assert renderers["nav_edges"].get("type") == "graduatedSymbol"
+    assert renderers["nav_edges"].get("attr") == "vrf"
+    assert renderers["route"].find(".//layer[@class='MarkerLine']") is not None  # arrows
+    assert renderers["facades"].get("attr") == "status"
+    assert {c.get("value") for c in renderers["waypoints"].iter("category")} == {
+        "start",
+        "tie",
+        "turn",
+    }
 
 
 def test_kml_parses_and_round_trips_to_the_route(saved):

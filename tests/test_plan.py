@@ -188,3 +188,15 @@ def test_default_campus_plans_end_to_end(tmp_path: Path):
         "export",
         "total",
     }
+
+
+def test_rich_display_shows_the_key_figures(small_plans, campus_scene):
+    plan = small_plans["length"]
+    html = plan._repr_html_()
+    assert "<table" in html
+    for key in ("status", "length_m", "gap", "n_selected_edges", "mean_vrf", "n_covered"):
+        assert key in html
+    assert f"{plan.summary()['length_m']}" in html
+    scene_html = campus_scene._repr_html_()
+    assert "<th>target_buildings</th><td>11</td>" in scene_html
+    assert "facade_length_m" in scene_html

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from xml.sax.saxutils import quoteattr
 
 __all__ = ["layer_style"]
@@ -68,10 +69,57 @@ def _symbol(kind: str, color: str, size: float, name: str) -> str:
     )
 
 
+def _route_symbol() -> str:
+    """A bold line with an arrow head every 15 mm: the direction of travel."""
+    arrow = (
+        '<symbol type="marker" name="@0@1" alpha="1"><layer class="SimpleMarker" pass="0" '
+        'enabled="1" locked="0"><prop k="name" v="arrowhead"/><prop k="color" '
+        'v="228,26,28,255"/><prop k="outline_color" v="228,26,28,255"/><prop k="size" v="3"/>'
+        '<prop k="outline_width" v="0.6"/></layer></symbol>'
+    )
+    return (
+        '<symbol type="line" name="0" alpha="1">'
+        '<layer class="SimpleLine" pass="0" enabled="1" locked="0">'
+        '<prop k="line_color" v="228,26,28,255"/><prop k="line_width" v="1.2"/></layer>'
+        '<layer class="MarkerLine" pass="0" enabled="1" locked="0">'
+        '<prop k="placement" v="interval"/><prop k="interval" v="15"/>'
+        f'<prop k="rotate" v="1"/>{arrow}</layer></symbol>'
+    )
+
+
+def _graduated_vrf() -> str:
+    """Nav edges graduated by VRF, light to dark."""
+    bounds = (0.0, 0.25, 0.5, 1.0, 2.0, 1e9)
+    colours = (
+        "220,220,220,255",
+        "199,233,180,255",
+        "127,205,187,255",
+        "44,127,184,255",
+        "37,52,148,255",
+    )
+    ranges = "".join(
+        f'<range render="true" symbol="{i}" lower="{lo}" upper="{hi}" label="{lo:g} - {hi:g}"/>'
+        for i, (lo, hi) in enumerate(itertools.pairwise(bounds))
+    )
+    symbols = "".join(_symbol("line", c, 0.5, str(i)) for i, c in enumerate(colours))
+    return (
+        '<renderer-v2 type="graduatedSymbol" attr="vrf" graduatedMethod="GraduatedColor" '
+        f'symbollevels="0" enableorderby="0"><ranges>{ranges}</ranges><symbols>{symbols}'
+        "</symbols></renderer-v2>"
+    )
+
+
 def layer_style(layer: str) -> str:
     """The QML document that QGIS applies to ``layer`` when it opens the GeoPackage."""
     kind, color, size, categories = _STYLES[layer]
-    if categories is None:
+    if layer == "route":
+        renderer = (
+            '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'
+            f"{_route_symbol()}</symbols></renderer-v2>"
+        )
+    elif layer == "nav_edges":
+        renderer = _graduated_vrf()
+    elif categories is None:
         renderer = (
             '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'
             f"{_symbol(kind, color, size, '0')}</symbols></renderer-v2>"
