@@ -8,6 +8,7 @@ CAMPUS := 24.94459,60.17498,24.94991,60.17641
 AREA   ?=
 OSM    ?= $(if $(AREA),,data/helsinki.osm.pbf)
 OUT    ?= out/plan
+TIME_LIMIT ?= 120
 ARGS   ?=
 
 .PHONY: plan info test lint bench notebook clean
@@ -20,7 +21,7 @@ $(STAMP): pyproject.toml
 
 ## plan: plan a tour for AREA="W,S,E,N" (default: the bundled campus, offline) into OUT
 plan: $(STAMP)
-	$(BIN)/osm-kls plan --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") --out "$(OUT)" --overwrite $(ARGS)
+	$(BIN)/osm-kls plan --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") --out "$(OUT)" --overwrite --time-limit $(TIME_LIMIT) $(ARGS)
 
 ## info: describe the scene of AREA
 info: $(STAMP)
