@@ -10,7 +10,7 @@ import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import NavGraph
 from osm_kls.optimize import build_problem, greedy_tour, solve
-from osm_kls.optimize.cuts import pieces
+from osm_kls.optimize.problem import pieces
 from osm_kls.visibility import compute_visibility
 
 from .brute_force import brute_force_optimum

@@ -8,6 +8,8 @@ import geopandas as gpd
 import numpy as np
 import shapely
 
+from ..area import area_km2
+
 if TYPE_CHECKING:
     from ..plan import Plan
 
@@ -75,7 +77,7 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
         "targets": plan.scene.targets,
         "openings": plan.scene.openings,
         "boundary": gpd.GeoDataFrame(
-            {"area_km2": [plan.scene.statistics()["area_km2"]]},
+            {"area_km2": [area_km2(plan.scene.area)]},
             geometry=[plan.scene.boundary],
             crs=crs,
         ),

@@ -7,6 +7,7 @@ back to that tour when the solver finds nothing better within the time limit.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable
 from typing import Any
@@ -88,15 +89,7 @@ def solve(
         )
     if not result.has_tour and start is not None:
         log.warning("the solver found no tour in time; returning the greedy tour")
-        result = MilpResult(
-            status="feasible",
-            arcs=start,
-            objective=float(heuristic_value or 0.0),
-            bound=result.bound,
-            seconds=result.seconds,
-            formulation=result.formulation,
-            n_vars=result.n_vars,
-            n_constraints=result.n_constraints,
-            iterations=result.iterations,
+        result = dataclasses.replace(
+            result, status="feasible", arcs=start, objective=float(heuristic_value or 0.0)
         )
     return result, start

@@ -28,15 +28,15 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
+from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, ArcModel, arc_model, set_start
 from ._solverlog import quiet_stdout, solver_log
 from .heuristic import repaired_tour
-from .problem import SurveyProblem
+from .problem import SurveyProblem, pieces
 from .result import MilpResult
 
-__all__ = ["anchor_nodes", "pieces", "solve_cuts"]
+__all__ = ["anchor_nodes", "solve_cuts"]
 
 log = logging.getLogger(__name__)
 
@@ -57,27 +57,13 @@ _PURGE_EVERY = 5
 _TAIL_ROUNDS, _TAIL_GAIN = 8, 0.005
 
 
-def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
-    """Node sets of the weakly connected pieces formed by some arcs."""
-    if len(arcs) == 0:
-        return []
-    matrix = csr_matrix(
-        (np.ones(len(arcs)), (problem.tail[arcs], problem.head[arcs])),
-        shape=(problem.n_nodes, problem.n_nodes),
-    )
-    _, label = connected_components(matrix, directed=False)
-    used = np.unique(np.concatenate([problem.tail[arcs], problem.head[arcs]]))
-    return [used[label[used] == k] for k in np.unique(label[used])]
-
-
 def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
     """Nodes of which every feasible tour visits at least one (see the module docstring)."""
     if problem.root is not None:
         return np.array([problem.root])
     if problem.tie_nodes:
         return np.array([problem.tie_nodes[0][0]])
-    sets = [np.unique(np.concatenate([problem.tail[a], problem.head[a]])) for a in problem.cover]
-    return min(sets, key=lambda s: (len(s), s.tolist()))
+    return min(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
 
 
 class _CutModel:
@@ -138,8 +124,7 @@ class _CutModel:
         target yields up to :data:`_NESTED` cuts per round.
         """
         targets: list[tuple[NDArray[np.int64], float, int]] = []
-        for tails, heads in self.arc_inside_rows:
-            nodes = np.unique(np.concatenate([tails, heads]))
+        for nodes in self.problem.cover_nodes:
             if not self.anchor[nodes].any():
                 targets.append((nodes, 1.0, int(nodes[0])))
         targets += [

@@ -12,7 +12,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from .problem import SurveyProblem
+from .problem import SurveyProblem, pieces
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +63,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     graph.remove_edges_from(
         [(u, v) for u, v in graph.edges if arc_of[(u, v)] in used or arc_of[(v, u)] in used]
     )
-    groups = [set(map(int, nodes)) for nodes in _pieces(problem, balanced)]
+    groups = [set(map(int, nodes)) for nodes in pieces(problem, balanced)]
     fixed = [n for n, _ in problem.tie_nodes] + ([problem.root] if problem.root is not None else [])
     groups += [{n} for n in fixed if not any(n in g for g in groups)]
     if not groups:
@@ -94,12 +94,6 @@ def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np
     """The cheaper of :func:`joined_tour` and :func:`tour_through` for covering arcs."""
     tours = [t for t in (joined_tour(problem, arcs), tour_through(problem, arcs)) if t is not None]
     return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
-
-
-def _pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[set[int]]:
-    graph = nx.Graph()
-    graph.add_edges_from(zip(problem.tail[arcs].tolist(), problem.head[arcs].tolist(), strict=True))
-    return sorted(nx.connected_components(graph), key=min)
 
 
 def _greedy_cover(problem: SurveyProblem) -> list[int]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -16,7 +17,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .._errors import InfeasiblePlanError
 
-__all__ = ["SurveyProblem", "build_problem"]
+__all__ = ["SurveyProblem", "build_problem", "pieces"]
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,24 @@ class SurveyProblem:
     def n_arcs(self) -> int:
         """Number of candidate arcs."""
         return len(self.tail)
+
+    @cached_property
+    def cover_nodes(self) -> tuple[NDArray[np.int64], ...]:
+        """End nodes of the arcs of each covering row (where the tour must pass to see it)."""
+        return tuple(np.unique(np.concatenate([self.tail[a], self.head[a]])) for a in self.cover)
+
+
+def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
+    """Node sets of the weakly connected pieces formed by some arcs, by smallest node."""
+    if len(arcs) == 0:
+        return []
+    matrix = sp.csr_matrix(
+        (np.ones(len(arcs)), (problem.tail[arcs], problem.head[arcs])),
+        shape=(problem.n_nodes, problem.n_nodes),
+    )
+    _, label = connected_components(matrix, directed=False)
+    used = np.unique(np.concatenate([problem.tail[arcs], problem.head[arcs]]))
+    return [used[label[used] == k] for k in np.unique(label[used])]
 
 
 def build_problem(
