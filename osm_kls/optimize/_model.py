@@ -45,6 +45,22 @@ class ArcModel:
 SOLVERS = {"cbc": mip.CBC, "highs": mip.HIGHS}
 
 
+def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.Model:
+    """An empty minimisation model, quiet, seeded, on ``threads`` cores (0: all).
+
+    ``threads=None`` leaves the solver's default: CBC then searches without threads, the one
+    mode in which its constraint callbacks are safe (SOLVER_NOTES.md).
+    """
+    model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=SOLVERS[solver])
+    model.verbose = 0
+    model.seed = seed
+    # 0 means all cores: CBC takes -1 for that, HiGHS a count
+    if threads is not None:
+        model.threads = threads if threads > 0 else (-1 if solver == "cbc" else os.cpu_count() or 1)
+    model.max_mip_gap_abs = ABSOLUTE_GAP
+    return model
+
+
 def arc_model(
     problem: SurveyProblem, *, seed: int, threads: int, name: str, solver: str = "cbc"
 ) -> ArcModel:
@@ -52,12 +68,7 @@ def arc_model(
 
     With ``problem.root`` set, at least one arc must leave the root.
     """
-    model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=SOLVERS[solver])
-    model.verbose = 0
-    model.seed = seed
-    # 0 means all cores: CBC takes -1 for that, HiGHS a count
-    model.threads = threads if threads > 0 else (-1 if solver == "cbc" else os.cpu_count() or 1)
-    model.max_mip_gap_abs = ABSOLUTE_GAP
+    model = new_model(name, seed=seed, threads=threads, solver=solver)
     x = [model.add_var(var_type=mip.BINARY, name=f"x_{a}") for a in range(problem.n_arcs)]
     model.objective = mip.xsum(float(w) * v for w, v in zip(problem.weight, x, strict=True))
     out_arcs: dict[int, list[int]] = defaultdict(list)

@@ -1,36 +1,51 @@
-"""Connectivity by cutset inequalities, separated in our own loop (no solver callbacks).
+"""The edge formulation: undirected edges walked once or twice, connectivity by cutsets.
 
-Every tour must visit the *anchor* set A: the start node when given, else a tie node, else the
-end nodes of the arcs that see the hardest-to-see segment (the tour uses one of them). With
-node variables ``y_v`` (1 when the tour visits v), the cutset inequalities
+Coverage does not depend on the direction of travel, so this model chooses *edges*: ``u_e = 1``
+when the tour walks edge e, ``d_e = 1`` when it walks e a second time, ``z_e = u_e + d_e``. An
+optimal tour never walks an edge more than twice, and every connected multigraph with even
+degrees and ``z_e <= 2`` is walked by a closed tour that uses each direction of an edge at most
+once (a doubled edge there and back, the single edges along Euler circuits of their own), so
+this model has the optimum of the directed one (:mod:`.flow`). Its LP is stronger: a segment
+counts as covered by ``u`` only, and every second pass costs ``d``.
 
-    x(δ⁻(W)) >= y_t        for every node set W disjoint from A and every t in W,
-    x(δ⁻(W)) >= 1          when the tour surely visits W (a segment seen only from inside W),
+With node variables ``y_v`` (1 when the tour visits v) and the *anchor* set A (the start node
+when given, else a tie node, else the end nodes of the edges that see the hardest-to-see
+segment: the tour touches one of them)::
 
-say that a tour reaching t must enter W from outside. They are separated
+    Σ_{e sees s} u_e >= 1                    every covering row
+    z(δ(v)) = 2 w_v,  w_v integer            even degrees
+    y_v >= u_e  for e in δ(v)                visited nodes
+    z(δ(W)) >= 2 y_t                         t in W, W disjoint from A (cutsets),
+    z(δ(W)) >= 2                             when the tour surely visits W and a node outside
+    Σ_F (1 - c) + Σ_{δ(v) - F} c >= 1        parity: F an odd set of the copies u, d at v
 
-1. on fractional LP solutions at the root, by max-flow from A to every visited node
-   (repeated until no cut is violated), which lifts the LP bound close to the optimum;
-2. on integer solutions, by the connected pieces of the chosen arcs; the MILP is solved again
-   until the chosen arcs form one piece.
+Cutsets are separated
 
-The loop never calls back into CBC, so CBC may use all threads and cannot take the process
-down with a crash inside a callback.
+1. on fractional LP solutions at the root, by max-flow from A to every visited node and every
+   covering row (repeated until no cut is violated), together with the parity cuts;
+2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
+   until the chosen edges form one piece.
+
+The loop never calls back into the solver, so CBC may use all threads and cannot take the
+process down with a crash inside a callback.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import mip
+import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+from scipy.sparse.csgraph import connected_components
 
-from ._model import ABSOLUTE_GAP, STATUS_NAMES, ArcModel, arc_model, set_start
+from ._mincut import FlowNetwork
+from ._model import ABSOLUTE_GAP, STATUS_NAMES, new_model
 from ._solverlog import quiet_stdout, solver_log
 from .heuristic import repaired_tour
 from .problem import SurveyProblem, pieces
@@ -47,6 +62,8 @@ _VIOLATION = 1e-4
 _MAX_LP_ROUNDS = 200
 #: Cuts separated per target and round (nested cuts).
 _NESTED = 4
+#: Cheap separation first: pieces of the LP's edges with z above these values.
+_PIECE_THRESHOLDS = (0.0, 0.5, 1.0)
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
@@ -66,173 +83,345 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
     return min(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
 
 
-class _CutModel:
-    """The arc model plus node variables and the cut pool."""
+@dataclass(frozen=True)
+class Row:
+    """A linear inequality Σ coef · var >= rhs over the model's variable indices."""
+
+    index: NDArray[np.int64]
+    coef: NDArray[np.float64]
+    rhs: float
+
+    def on(self, variables: Sequence[mip.Var]) -> mip.LinExpr:
+        """The inequality over ``variables`` (the solver's own or a callback's copy)."""
+        lhs = mip.xsum(
+            float(c) * variables[int(j)] for j, c in zip(self.index, self.coef, strict=True)
+        )
+        return lhs >= self.rhs
+
+    def violation(self, values: NDArray[np.float64]) -> float:
+        """How far a solution falls short of the inequality (positive: violated)."""
+        return self.rhs - float(self.coef @ values[self.index])
+
+
+class _EdgeModel:
+    """The edge model (see the module docstring) and the separation of its cuts."""
 
     def __init__(
-        self, problem: SurveyProblem, *, seed: int, threads: int, solver: str = "cbc"
+        self, problem: SurveyProblem, *, seed: int, threads: int | None, solver: str = "cbc"
     ) -> None:
         self.problem = problem
-        self.base: ArcModel = arc_model(
-            problem, seed=seed, threads=threads, name="osm_kls_cuts", solver=solver
+        self.arcs = problem.edge_arcs
+        self.ends = np.column_stack([problem.tail[self.arcs[:, 0]], problem.head[self.arcs[:, 0]]])
+        self.weight = problem.weight[self.arcs[:, 0]]
+        self.model = model = new_model("osm_kls_cuts", seed=seed, threads=threads, solver=solver)
+        n_edges = len(self.arcs)
+        self.u = [model.add_var(var_type=mip.BINARY, name=f"u_{e}") for e in range(n_edges)]
+        self.d = [model.add_var(var_type=mip.BINARY, name=f"d_{e}") for e in range(n_edges)]
+        model.objective = mip.xsum(
+            float(w) * (u + d) for w, u, d in zip(self.weight, self.u, self.d, strict=True)
         )
-        model, x = self.base.model, self.base.x
-        self.y: dict[int, mip.Var] = {}
-        for node in self.base.out_arcs:
-            self.y[node] = model.add_var(lb=0.0, ub=1.0, name=f"y_{node}")
-            model.add_constr(self.y[node] <= mip.xsum(x[a] for a in self.base.in_arcs[node]))
-            for a in self.base.in_arcs[node]:
-                model.add_constr(self.y[node] >= x[a])
+        edge_of_arc = np.empty(problem.n_arcs, dtype=np.int64)
+        edge_of_arc[self.arcs[:, 0]] = edge_of_arc[self.arcs[:, 1]] = np.arange(n_edges)
+        self.row_edges = [np.unique(edge_of_arc[arcs]) for arcs in problem.cover]
+        for row, edges in zip(problem.cover_segments, self.row_edges, strict=True):
+            model.add_constr(mip.xsum(self.u[int(e)] for e in edges) >= 1, name=f"cover_{row}")
+        self.rows = csr_matrix(
+            (
+                np.ones(sum(map(len, self.row_edges))),
+                (
+                    np.repeat(np.arange(len(self.row_edges)), list(map(len, self.row_edges))),
+                    np.concatenate(self.row_edges),
+                ),
+            ),
+            shape=(len(self.row_edges), n_edges),
+        )
+        self.row_size = np.array([len(r) for r in self.row_edges])
+        self.incident: dict[int, NDArray[np.int64]] = {}
+        order = np.argsort(self.ends.ravel(), kind="stable")
+        nodes, first = np.unique(self.ends.ravel()[order], return_index=True)
+        for node, group in zip(nodes, np.split(order // 2, first[1:]), strict=True):
+            self.incident[int(node)] = group
+        self.y_index = np.full(problem.n_nodes, -1, dtype=np.int64)
+        self.w: dict[int, mip.Var] = {}
+        for node, edges in self.incident.items():
+            self.w[node] = model.add_var(
+                var_type=mip.INTEGER, lb=0, ub=len(edges), name=f"w_{node}"
+            )
+            model.add_constr(self.z(edges) == 2 * self.w[node], name=f"even_{node}")
+            y = model.add_var(lb=0.0, ub=1.0, name=f"y_{node}")
+            self.y_index[node] = y.idx
+            model.add_constr(y <= mip.xsum(self.u[int(e)] for e in edges))
+            for e in edges:
+                model.add_constr(y >= self.u[int(e)])
+        for e in range(n_edges):
+            model.add_constr(self.d[e] <= self.u[e])
+        for node, m_t in problem.tie_nodes:
+            model.add_constr(self.z(self.incident[node]) >= 2 * m_t, name=f"tie_{node}")
+        if problem.root is not None:
+            model.add_constr(self.z(self.incident[problem.root]) >= 2, name="root")
+        self.u_index = np.array([v.idx for v in self.u])
+        self.d_index = np.array([v.idx for v in self.d])
         self.anchor = np.zeros(problem.n_nodes, dtype=bool)
         self.anchor[anchor_nodes(problem)] = True
-        self.arc_inside_rows = [(problem.tail[r], problem.head[r]) for r in problem.cover]
         self.tie = np.zeros(problem.n_nodes, dtype=bool)
         self.tie[[n for n, _ in problem.tie_nodes]] = True
+        self.network = FlowNetwork(problem.n_nodes, self.ends, np.flatnonzero(self.anchor))
         self.pool: set[bytes] = set()
-        self.cuts: list[tuple[mip.Constr, bytes]] = []
+        self.cuts: list[mip.Constr] = []
         self.n_cuts = 0
 
-    def add_cut(self, inside: NDArray[np.bool_], target: int) -> bool:
-        """Add x(δ⁻(W)) >= y_target, or >= 1 when the tour surely visits W.
+    def z(self, edges: NDArray[np.int64]) -> mip.LinExpr:
+        """How often the tour walks the given edges."""
+        return mip.xsum(self.u[int(e)] + self.d[int(e)] for e in edges)
 
-        Valid when the tour surely visits a node outside W: W holds no anchor, or some segment
-        has no viewing arc inside W. Returns False for invalid or known cuts.
+    # -- separation: every method returns new rows and records their keys in the pool -------
+
+    def cutset(self, inside: NDArray[np.bool_], target: int, *, fresh: bool = True) -> Row | None:
+        """z(δ(W)) >= 2 y_target, or >= 2 when the tour surely visits W; ``None`` if invalid.
+
+        Valid when the tour surely visits a node outside W: W holds no anchor, or some covering
+        row has no edge inside W. With ``fresh``, known cuts give ``None`` too.
         """
-        key = np.packbits(inside).tobytes()
-        if key in self.pool:
-            return False
-        arc_inside = [inside[t] & inside[h] for t, h in self.arc_inside_rows]
-        outside_sure = not inside[self.anchor].any() or any(not a.any() for a in arc_inside)
+        key = b"c" + np.packbits(inside).tobytes()
+        if fresh and key in self.pool:
+            return None
+        ends_inside = inside[self.ends]
+        rows_in = self.rows @ ends_inside.all(axis=1)
+        outside_sure = not inside[self.anchor].any() or bool((rows_in == 0).any())
         if not outside_sure:
-            return False
+            return None
         self.pool.add(key)
+        touching = self.rows @ ends_inside.any(axis=1)
         surely_inside = (
-            inside[self.anchor].all() or self.tie[inside].any() or any(a.all() for a in arc_inside)
+            inside[self.anchor].all()
+            or self.tie[inside].any()
+            or bool((touching == self.row_size).any())
         )
-        entering = np.flatnonzero(~inside[self.problem.tail] & inside[self.problem.head])
-        lhs = mip.xsum(self.base.x[int(a)] for a in entering)
-        constr = self.base.model.add_constr(lhs >= (1 if surely_inside else self.y[target]))
-        self.cuts.append((constr, key))
-        self.n_cuts += 1
-        return True
+        crossing = np.flatnonzero(ends_inside[:, 0] != ends_inside[:, 1])
+        index = np.concatenate([self.u_index[crossing], self.d_index[crossing]])
+        coef = np.ones(len(index))
+        if surely_inside:
+            return Row(index, coef, 2.0)
+        return Row(np.append(index, self.y_index[target]), np.append(coef, -2.0), 0.0)
 
-    def separate_fractional(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> int:
-        """Separate cuts by max-flow from the anchors.
+    def separate(self, values: NDArray[np.float64], *, integer: bool) -> list[Row]:
+        """Violated cuts of a solution (all variable values, by index).
 
-        Targets are the viewing nodes of every segment (rhs 1) and every node the LP visits.
-        Cuts are nested: after each cut its arcs are saturated and the flow recomputed, so one
-        target yields up to :data:`_NESTED` cuts per round.
+        Integer solutions: one cutset around every connected piece of the chosen edges.
+        Fractional ones: cutsets around the connected pieces of the LP's support (cheap), else by
+        max-flow from the anchors to every covering row and every visited node; then parity.
         """
-        targets: list[tuple[NDArray[np.int64], float, int]] = []
-        for nodes in self.problem.cover_nodes:
-            if not self.anchor[nodes].any():
-                targets.append((nodes, 1.0, int(nodes[0])))
+        z = values[self.u_index] + values[self.d_index]
+        if integer:
+            chosen = z > 0.5
+            return [
+                row
+                for part in self._pieces(chosen)
+                if (row := self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False))
+            ]
+        y = np.where(self.y_index >= 0, values[np.maximum(self.y_index, 0)], 0.0)
+        rows = self._support_cuts(values, z, y)
+        rows += self._flow_cuts(z, y)
+        return rows + self._parity_cuts(values)
+
+    def _pieces(self, chosen: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
+        """Node masks of the connected pieces formed by the chosen edges."""
+        n = self.problem.n_nodes
+        ends = self.ends[chosen]
+        graph = csr_matrix((np.ones(len(ends)), (ends[:, 0], ends[:, 1])), shape=(n, n))
+        _, label = connected_components(graph, directed=False)
+        used = np.unique(ends)
+        return [label == k for k in np.unique(label[used])]
+
+    def _support_cuts(
+        self, values: NDArray[np.float64], z: NDArray[np.float64], y: NDArray[np.float64]
+    ) -> list[Row]:
+        """Cutsets around pieces of the edges above a threshold that the LP violates."""
+        rows = []
+        for threshold in _PIECE_THRESHOLDS:
+            for inside in self._pieces(z > threshold):
+                if self.anchor[inside].any():
+                    continue
+                target = int(np.flatnonzero(inside)[np.argmax(y[inside])])
+                row = self.cutset(inside, target)
+                if row is not None and row.violation(values) > _VIOLATION:
+                    rows.append(row)
+        return rows
+
+    def _flow_cuts(self, z: NDArray[np.float64], y: NDArray[np.float64]) -> list[Row]:
+        """Nested minimum cuts from the anchors to every covering row and visited node."""
+        targets: list[tuple[NDArray[np.int64], float, int]] = [
+            (nodes, 1.0, int(nodes[0]))
+            for nodes in self.problem.cover_nodes
+            if not self.anchor[nodes].any()
+        ]
         targets += [
             (np.array([t]), float(y[t]), int(t))
-            for t in np.argsort(-y)
+            for t in np.argsort(-y, kind="stable")
             if y[t] >= 1e-3 and not self.anchor[t]
         ]
-        capacity = np.round(np.clip(x, 0, None) * _FLOW_SCALE).astype(np.int64)
-        return sum(self._nested_cuts(capacity, nodes, need, t) for nodes, need, t in targets)
+        self.network.set_capacity(np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64))
+        rows: list[Row] = []
+        for nodes, need, target in targets:
+            threshold = int((need - _VIOLATION) * _FLOW_SCALE)
+            for inside in self.network.min_cuts(nodes, threshold, _NESTED):
+                row = self.cutset(inside, target)
+                if row is None:
+                    break
+                rows.append(row)
+        return rows
 
-    def _nested_cuts(
-        self, capacity: NDArray[np.int64], nodes: NDArray[np.int64], need: float, target: int
-    ) -> int:
-        """Add up to ``_NESTED`` violated cuts separating the anchors from ``nodes``."""
-        p = self.problem
-        n = p.n_nodes
-        source, sink = n, n + 1
-        anchors = np.flatnonzero(self.anchor)
-        capacity = capacity.copy()
-        big = int(capacity.sum()) + _FLOW_SCALE
-        tails = np.concatenate([p.tail, np.full(len(anchors), source), nodes])
-        heads = np.concatenate([p.head, anchors, np.full(len(nodes), sink)])
-        fixed = np.full(len(anchors) + len(nodes), big)
-        added = 0
-        for _ in range(_NESTED):
-            graph = csr_matrix(
-                (np.concatenate([capacity, fixed]).astype(np.int32), (tails, heads)),
-                shape=(n + 2, n + 2),
-            )
-            flow = maximum_flow(graph, source, sink)
-            if flow.flow_value >= (need - _VIOLATION) * _FLOW_SCALE:
-                break
-            residual = graph - flow.flow
-            residual.data = np.maximum(residual.data, 0)
-            residual.eliminate_zeros()
-            reached = breadth_first_order(
-                residual, source, directed=True, return_predecessors=False
-            )
-            inside = np.ones(n + 2, dtype=bool)
-            inside[reached] = False
-            inside = inside[:n]
-            if not self.add_cut(inside, target):
-                break
-            added += 1
-            entering = ~inside[p.tail] & inside[p.head]
-            capacity[entering] = np.maximum(capacity[entering], int(need * _FLOW_SCALE))
-        return added
+    def _parity_cuts(self, values: NDArray[np.float64]) -> list[Row]:
+        """The most violated parity cut at every node where one is violated."""
+        rows = []
+        for node, edges in self.incident.items():
+            index = np.concatenate([self.u_index[edges], self.d_index[edges]])
+            value = values[index]
+            odd = value > 0.5
+            if odd.sum() % 2 == 0:
+                flip = int(np.argmin(np.abs(value - 0.5)))
+                odd[flip] = not odd[flip]
+            if (1 - value[odd]).sum() + value[~odd].sum() >= 1 - _VIOLATION:
+                continue
+            key = b"p" + np.int64(node).tobytes() + np.packbits(odd).tobytes()
+            if key in self.pool:
+                continue
+            self.pool.add(key)
+            rows.append(Row(index, np.where(odd, -1.0, 1.0), 1.0 - odd.sum()))
+        return rows
 
-    def separate_integer(self, chosen: NDArray[np.int64]) -> int:
-        """Cuts around the pieces of the chosen arcs."""
-        added = 0
-        for part in pieces(self.problem, chosen):
-            inside = np.zeros(self.problem.n_nodes, dtype=bool)
-            inside[part] = True
-            if self.add_cut(inside, int(part[0])):
-                added += 1
-        return added
+    # -- the solver's model -------------------------------------------------------------------
+
+    def add(self, rows: list[Row]) -> int:
+        """Add rows to the model as constraints; return how many."""
+        self.cuts += [self.model.add_constr(row.on(self.model.vars)) for row in rows]
+        self.n_cuts += len(rows)
+        return len(rows)
 
     def drop_slack_cuts(self) -> int:
         """Remove the cuts the current LP solution does not touch; return how many.
 
-        Their keys leave the pool, so a dropped cut is added again if it becomes violated.
+        The pool forgets them, so a dropped cut is found again if it becomes violated.
         """
-        slack = [(c, k) for c, k in self.cuts if (c.slack or 0.0) > _VIOLATION]
+        slack = [c for c in self.cuts if (c.slack or 0.0) > _VIOLATION]
         if slack:
-            self.base.model.remove([c for c, _ in slack])
-            self.pool -= {k for _, k in slack}
-            gone = {id(c) for c, _ in slack}
-            self.cuts = [(c, k) for c, k in self.cuts if id(c) not in gone]
+            self.model.remove(slack)
+            self.pool.clear()
+            gone = {id(c) for c in slack}
+            self.cuts = [c for c in self.cuts if id(c) not in gone]
         return len(slack)
 
-    def values(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        x = np.array([v.x or 0.0 for v in self.base.x])
-        y = np.zeros(self.problem.n_nodes)
-        for node, var in self.y.items():
-            y[node] = var.x or 0.0
-        return x, y
+    def values(self) -> NDArray[np.float64]:
+        """The model's current solution, every variable by index."""
+        return np.array([v.x or 0.0 for v in self.model.vars])
+
+    def times(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+        """How often a solution walks every edge."""
+        return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
+
+    def selected(self) -> NDArray[np.int64]:
+        """Arcs of a closed walk through the chosen edges (see :func:`oriented`)."""
+        return oriented(self.problem, self.times(self.values()))
+
+    def set_start(self, arcs: NDArray[np.int64] | None) -> None:
+        """Give the solver a feasible tour (directed arcs) as its MIP start."""
+        if arcs is None or not len(arcs):
+            return
+        times = np.isin(self.arcs, arcs).sum(axis=1)
+        start = [(self.u[e], 1.0) for e in np.flatnonzero(times >= 1)]
+        start += [(self.d[e], 1.0) for e in np.flatnonzero(times == 2)]
+        for node, edges in self.incident.items():
+            start.append((self.w[node], float(times[edges].sum() // 2)))
+        self.model.start = start
+
+    def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
+        """Forbid some edges; return the function that opens them again."""
+        variables = [v for e in np.flatnonzero(closed) for v in (self.u[e], self.d[e])]
+        for var in variables:
+            var.ub = 0.0
+
+        def reopen() -> None:
+            for var in variables:
+                var.ub = 1.0
+
+        return reopen
+
+
+def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Arcs walking every edge ``times[e]`` (0, 1 or 2) times, balanced at every node.
+
+    A doubled edge is walked there and back; the single edges are oriented along an Euler
+    circuit of each connected piece they form (their degrees are even).
+    """
+    arcs = problem.edge_arcs
+    chosen = [arcs[times == 2].ravel()]
+    single = nx.MultiGraph()
+    for e in np.flatnonzero(times == 1):
+        single.add_edge(int(problem.tail[arcs[e, 0]]), int(problem.head[arcs[e, 0]]), edge=int(e))
+    for piece in nx.connected_components(single):
+        for u, v, key in nx.eulerian_circuit(single.subgraph(piece), keys=True):
+            e = single.edges[u, v, key]["edge"]
+            chosen.append(arcs[e, :1] if int(problem.tail[arcs[e, 0]]) == u else arcs[e, 1:])
+    return np.sort(np.concatenate(chosen)).astype(np.int64)
 
 
 def _support_tour(
-    cm: _CutModel, support: NDArray[np.bool_], seconds: float
+    em: _EdgeModel, support: NDArray[np.bool_], seconds: float
 ) -> NDArray[np.int64] | None:
-    """Best tour using only the arcs of the root LP's support (a small MILP), or ``None``."""
+    """Best tour using only the edges of the root LP's support (a small MILP), or ``None``."""
     if seconds <= 0:
         return None
-    model, x = cm.base.model, cm.base.x
-    closed = [x[a] for a in np.flatnonzero(~support)]
-    for var in closed:
-        var.ub = 0.0
+    reopen = em.close_edges(~support)
     began = time.perf_counter()
     tour = None
     try:
         while (left := seconds - (time.perf_counter() - began)) > 0:
             with quiet_stdout():
-                status = STATUS_NAMES.get(model.optimize(max_seconds=left), "no_solution")
+                status = STATUS_NAMES.get(em.model.optimize(max_seconds=left), "no_solution")
             if status not in ("optimal", "feasible"):
                 break
-            chosen = cm.base.selected()
-            if len(pieces(cm.problem, chosen)) == 1:
+            chosen = em.selected()
+            if len(pieces(em.problem, chosen)) == 1:
                 tour = chosen
                 break
-            tour = repaired_tour(cm.problem, chosen)
-            if not cm.separate_integer(chosen):
+            tour = repaired_tour(em.problem, chosen)
+            if not em.add(em.separate(em.values(), integer=True)):
                 break
     finally:
-        for var in closed:
-            var.ub = 1.0
+        reopen()
     return tour
+
+
+def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:
+    """Separate cuts on the LP until none is violated, the bound stalls or time runs out.
+
+    Returns the LP bound reached.
+    """
+    model = em.model
+    bound = -float("inf")
+    history: list[float] = []
+    for round_ in range(1, _MAX_LP_ROUNDS + 1):
+        if time.perf_counter() >= until:
+            break
+        if len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
+            history[-1]
+        ):
+            break
+        with quiet_stdout():
+            status = model.optimize(relax=True, max_seconds=max(until - time.perf_counter(), 1e-3))
+        if status != mip.OptimizationStatus.OPTIMAL:
+            break
+        bound = max(bound, float(model.objective_value))
+        history.append(bound)
+        values = em.values()
+        if round_ % _PURGE_EVERY == 0:
+            em.drop_slack_cuts()
+        added = em.add(em.separate(values, integer=False))
+        if round_ % 5 == 1 or not added:
+            say(f"root LP round {round_}: bound {bound:.2f}, {em.n_cuts} cuts")
+        if not added:
+            break
+    return bound
 
 
 def solve_cuts(
@@ -246,15 +435,15 @@ def solve_cuts(
     progress: Progress | None = None,
     solver: str = "cbc",
 ) -> MilpResult:
-    """Solve the covering tour by cutset separation with CBC.
+    """Solve the covering tour on the edge model with cutset separation.
 
     Returns the best connected tour found: the MILP's when it is connected, else the best
     repaired or warm-start tour, with the best proven bound.
     """
     began = time.perf_counter()
     say = progress or (lambda message: None)
-    cm = _CutModel(problem, seed=seed, threads=threads, solver=solver)
-    model = cm.base.model
+    em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
+    model = em.model
     model.max_mip_gap = mip_gap
     best = start
     best_value = float(problem.weight[start].sum()) if start is not None else float("inf")
@@ -262,38 +451,15 @@ def solve_cuts(
     def remaining() -> float:
         return time_limit - (time.perf_counter() - began)
 
-    bound = -float("inf")
-    history: list[float] = []
-    for round_ in range(1, _MAX_LP_ROUNDS + 1):
-        if remaining() <= time_limit * (1 - _ROOT_SHARE):
-            break
-        if len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
-            history[-1]
-        ):
-            break
-        with quiet_stdout():
-            status = model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
-        if status != mip.OptimizationStatus.OPTIMAL:
-            break
-        bound = max(bound, float(model.objective_value))
-        history.append(bound)
-        x_lp, y_lp = cm.values()
-        if round_ % _PURGE_EVERY == 0:
-            cm.drop_slack_cuts()
-        added = cm.separate_fractional(x_lp, y_lp)
-        if round_ % 5 == 1 or not added:
-            say(f"root LP round {round_}: bound {bound:.2f}, {cm.n_cuts} cuts")
-        if not added:
-            break
-
-    if cm.cuts:
+    bound = _root_loop(em, began + time_limit * _ROOT_SHARE, say)
+    if em.cuts:
         with quiet_stdout():
             model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
-        support = cm.values()[0] > 1e-6
-        dropped = cm.drop_slack_cuts()
-        say(f"root LP: bound {bound:.2f}, kept {len(cm.cuts)} tight cuts of {cm.n_cuts}")
+        support = em.times(em.values() * 1e6) > 0
+        dropped = em.drop_slack_cuts()
+        say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {em.n_cuts}")
         log.debug("dropped %d slack cuts", dropped)
-        tour = _support_tour(cm, support, min(remaining(), time_limit * _SUPPORT_SHARE))
+        tour = _support_tour(em, support, min(remaining(), time_limit * _SUPPORT_SHARE))
         if tour is not None and problem.weight[tour].sum() < best_value - 1e-9:
             best, best_value = tour, float(problem.weight[tour].sum())
             say(f"tour on the root LP support: objective {best_value:.2f}")
@@ -302,14 +468,14 @@ def solve_cuts(
     model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
     while remaining() > 0:
         iteration += 1
-        set_start(cm.base, best)
+        em.set_start(best)
         with solver_log(progress):
             status = model.optimize(max_seconds=remaining())
         status_name = STATUS_NAMES.get(status, "no_solution")
         if status_name in ("infeasible", "no_solution"):
             break
         bound = max(bound, float(model.objective_bound))
-        chosen = cm.base.selected()
+        chosen = em.selected()
         parts = pieces(problem, chosen)
         repaired = chosen if len(parts) == 1 else repaired_tour(problem, chosen)
         if repaired is not None and problem.weight[repaired].sum() < best_value - 1e-9:
@@ -320,7 +486,7 @@ def solve_cuts(
         )
         if len(parts) == 1:
             break
-        if not cm.separate_integer(chosen):
+        if not em.add(em.separate(em.values(), integer=True)):
             log.warning("no violated cut for a disconnected solution; stopping")
             status_name = "feasible"
             break
@@ -329,7 +495,7 @@ def solve_cuts(
     elif best is None:
         final = "no_solution"
     elif best_value - bound <= max(mip_gap * abs(best_value), ABSOLUTE_GAP) or (
-        status_name == "optimal" and len(pieces(problem, cm.base.selected())) == 1
+        status_name == "optimal" and len(pieces(problem, em.selected())) == 1
     ):
         final = "optimal"
     else:

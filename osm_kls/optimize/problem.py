@@ -73,6 +73,13 @@ class SurveyProblem:
         """End nodes of the arcs of each covering row (where the tour must pass to see it)."""
         return tuple(np.unique(np.concatenate([self.tail[a], self.head[a]])) for a in self.cover)
 
+    @cached_property
+    def edge_arcs(self) -> NDArray[np.int64]:
+        """The two arcs of every undirected edge, ``(n_edges, 2)``: forwards, backwards."""
+        low, high = np.minimum(self.tail, self.head), np.maximum(self.tail, self.head)
+        order = np.lexsort((self.tail > self.head, high, low))
+        return order.reshape(-1, 2)
+
 
 def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     """Node sets of the weakly connected pieces formed by some arcs, by smallest node."""
