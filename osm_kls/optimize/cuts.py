@@ -47,7 +47,7 @@ from scipy.sparse.csgraph import connected_components
 from ._mincut import FlowNetwork
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, new_model
 from ._solverlog import quiet_stdout, solver_log
-from .heuristic import repaired_tour
+from .heuristic import repaired_tour, rounded_tour
 from .problem import SurveyProblem, pieces
 from .result import MilpResult
 
@@ -61,7 +61,7 @@ _FLOW_SCALE = 100_000
 _VIOLATION = 1e-4
 _MAX_LP_ROUNDS = 200
 #: Cuts separated per target and round (nested cuts).
-_NESTED = 4
+_NESTED = 10
 #: Cheap separation first: pieces of the LP's edges with z above these values.
 _PIECE_THRESHOLDS = (0.0, 0.5, 1.0)
 #: Share of the time limit the root cut loop may use at most.
@@ -366,30 +366,47 @@ def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int
 
 
 def _support_tour(
-    em: _EdgeModel, support: NDArray[np.bool_], seconds: float
+    em: _EdgeModel, values: NDArray[np.float64], seconds: float
 ) -> NDArray[np.int64] | None:
-    """Best tour using only the edges of the root LP's support (a small MILP), or ``None``."""
+    """A tour from an LP solution, improved by the MILP restricted to its support.
+
+    The LP is rounded into a tour (:func:`.heuristic.rounded_tour`), which is the MIP start of
+    the restricted MILP (CBC rarely finds a first solution of it on its own).
+    """
+    arc_value = np.zeros(em.problem.n_arcs)
+    arc_value[em.arcs[:, 0]] = values[em.u_index]
+    tour = rounded_tour(em.problem, arc_value)
     if seconds <= 0:
-        return None
+        return tour
+    support = (values[em.u_index] > 1e-6) | np.isin(em.arcs, tour if tour is not None else []).any(
+        axis=1
+    )
     reopen = em.close_edges(~support)
     began = time.perf_counter()
-    tour = None
     try:
         while (left := seconds - (time.perf_counter() - began)) > 0:
+            em.set_start(tour)
             with quiet_stdout():
                 status = STATUS_NAMES.get(em.model.optimize(max_seconds=left), "no_solution")
             if status not in ("optimal", "feasible"):
                 break
             chosen = em.selected()
             if len(pieces(em.problem, chosen)) == 1:
-                tour = chosen
-                break
-            tour = repaired_tour(em.problem, chosen)
+                return _cheaper(em.problem, chosen, tour)
+            tour = _cheaper(em.problem, repaired_tour(em.problem, chosen), tour)
             if not em.add(em.separate(em.values(), integer=True)):
                 break
     finally:
         reopen()
     return tour
+
+
+def _cheaper(
+    problem: SurveyProblem, a: NDArray[np.int64] | None, b: NDArray[np.int64] | None
+) -> NDArray[np.int64] | None:
+    """The cheaper of two tours (either may be ``None``)."""
+    tours = [t for t in (a, b) if t is not None]
+    return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 
 def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:
@@ -455,11 +472,11 @@ def solve_cuts(
     if em.cuts:
         with quiet_stdout():
             model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
-        support = em.times(em.values() * 1e6) > 0
+        values = em.values()
         dropped = em.drop_slack_cuts()
         say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {em.n_cuts}")
         log.debug("dropped %d slack cuts", dropped)
-        tour = _support_tour(em, support, min(remaining(), time_limit * _SUPPORT_SHARE))
+        tour = _support_tour(em, values, min(remaining(), time_limit * _SUPPORT_SHARE))
         if tour is not None and problem.weight[tour].sum() < best_value - 1e-9:
             best, best_value = tour, float(problem.weight[tour].sum())
             say(f"tour on the root LP support: objective {best_value:.2f}")

@@ -17,6 +17,8 @@ from .problem import SurveyProblem, pieces
 log = logging.getLogger(__name__)
 
 _COST_SCALE = 1000
+#: LP values from which :func:`rounded_tour` takes an arc as chosen.
+_ROUNDED = 0.99
 
 
 def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
@@ -88,6 +90,18 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
             graph.remove_edge(u, v)
         tree |= set(path) | rest.pop(nearest)
     return _with_tie_loops(problem, used)
+
+
+def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """A tour through the arcs an LP chose fully, plus the best-valued arc of each row they miss.
+
+    ``value`` holds an LP value per arc; the arcs are made into a tour by :func:`tour_through`.
+    """
+    chosen = value >= _ROUNDED
+    for arcs in problem.cover:
+        if not chosen[arcs].any():
+            chosen[arcs[np.argmax(value[arcs])]] = True
+    return tour_through(problem, np.flatnonzero(chosen))
 
 
 def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
