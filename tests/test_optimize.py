@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import faulthandler
+import os
+import time
+
 import numpy as np
 import pytest
 from shapely.geometry import box
@@ -113,6 +117,51 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
     with pytest.raises(osm_kls.SolverError, match="simulated CBC failure"):
         solve(problem, formulation="cuts", time_limit=30)
+
+
+def _abort(**kwargs):
+    faulthandler.disable()  # pytest's handler would print the child's stack
+    os.abort()  # what CBC does on heap corruption: SIGABRT
+
+
+def _hang(**kwargs):
+    time.sleep(120)
+
+
+@pytest.mark.parametrize("failure", [_abort, _hang], ids=["sigabrt", "hang"])
+def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch, caplog, failure):
+    from osm_kls import optimize
+    from osm_kls.optimize import _isolated
+
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length")
+    monkeypatch.setitem(optimize.FORMULATIONS, "cuts", failure)
+    monkeypatch.setattr(_isolated, "grace", lambda time_limit: 1.0)
+    result, _ = solve(problem, formulation="cuts", time_limit=3)
+    assert result.formulation == "flow"
+    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    expected = "signal SIGABRT" if failure is _abort else "did not stop within"
+    assert expected in caplog.text
+
+
+def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
+    from osm_kls.optimize.cuts import oriented
+
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length")
+    times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
+    ring = [
+        e
+        for e, (a, _) in enumerate(problem.edge_arcs)
+        if {int(problem.tail[a]), int(problem.head[a])} in ({0, 1}, {1, 2})
+    ]
+    times[ring] = 2
+    arcs = oriented(problem, times)
+    assert len(arcs) == 4
+    out = np.bincount(problem.tail[arcs], minlength=graph.n_nodes)
+    into = np.bincount(problem.head[arcs], minlength=graph.n_nodes)
+    assert np.array_equal(out, into)
+    assert len(np.unique(arcs)) == 4  # each direction once
 
 
 def test_cbc_table_rows_become_progress_reports():

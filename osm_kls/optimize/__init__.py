@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from collections.abc import Callable
 from typing import Any
 
-import mip
 import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError, SolverError
+from ._isolated import SolverProcessError, run_isolated
 from .cuts import solve_cuts
 from .flow import solve_flow
 from .heuristic import greedy_tour
@@ -57,7 +58,8 @@ def solve(
         When no tour satisfies coverage, tie points and the start together.
     SolverError
         When the solver fails in every formulation (the requested one is tried first, then the
-        others, each failure logged).
+        others with the time left, each failure logged). Every solve runs in a child process
+        (:mod:`._isolated`), so a solver crash or hang ends there, not in the caller.
     """
     start = greedy_tour(problem)
     heuristic_value = float(problem.weight[start].sum()) if start is not None else None
@@ -71,15 +73,22 @@ def solve(
     }
     order = [formulation] + [f for f in FORMULATIONS if f != formulation]
     failures = []
+    began = time.perf_counter()
     for name in order:
+        options["time_limit"] = max(time_limit - (time.perf_counter() - began), 1.0)
         try:
-            result = FORMULATIONS[name](
-                problem, start=start, progress=progress, solver=solver, **options
+            result = run_isolated(
+                FORMULATIONS[name],
+                problem=problem,
+                start=start,
+                progress=progress,
+                solver=solver,
+                **options,
             )
             break
-        except (mip.exceptions.MipBaseException, MemoryError, OSError) as exc:
+        except SolverProcessError as exc:
             log.warning("the %s formulation failed (%s); trying the next", name, exc)
-            failures.append(f"{name}: {type(exc).__name__}: {exc}")
+            failures.append(f"{name}: {exc}")
     else:
         raise SolverError(f"the MILP solver {solver} failed: {'; '.join(failures)}")
     if result.status == "infeasible":
