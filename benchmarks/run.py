@@ -111,9 +111,14 @@ def bench_geometry() -> str:
     return text
 
 
+#: Formulation and solver of every bench run; the first is the baseline of the speed-up.
+RUNS = (("flow", "cbc"), ("cuts", "cbc"), ("cuts", "highs"))
+
+
 def bench_solver(time_limit: float) -> str:
-    """Every formulation on every bench instance, side by side, with the speed-up to flow."""
-    rows, ratios = [], []
+    """Every run of :data:`RUNS` on every bench instance, side by side, with the speed-up."""
+    rows = []
+    ratios: dict[tuple[str, str], list[float]] = {run: [] for run in RUNS[1:]}
     for name, area in AREAS.items():
         scene = osm_kls.load_scene(area, source=DATA)
         facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
@@ -125,11 +130,17 @@ def bench_solver(time_limit: float) -> str:
                 problem, _ = build_problem(
                     graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length
                 )
-                seconds = {}
-                for formulation in ("flow", "cuts"):
-                    result, _ = solve(problem, formulation=formulation, time_limit=time_limit)
-                    seconds[formulation] = result.seconds
-                    speed = seconds["flow"] / result.seconds
+                baseline = None
+                for formulation, solver in RUNS:
+                    result, _ = solve(
+                        problem, formulation=formulation, solver=solver, time_limit=time_limit
+                    )
+                    baseline = baseline or result
+                    speed = baseline.seconds / result.seconds
+                    # a capped baseline only bounds the speed-up from below
+                    at_least = "≥ " if baseline.status != "optimal" else ""
+                    if (formulation, solver) != RUNS[0]:
+                        ratios[formulation, solver].append(speed)
                     rows.append(
                         [
                             f"{name} {l_grid:g} m {weighting}",
@@ -137,16 +148,19 @@ def bench_solver(time_limit: float) -> str:
                             len(graph.edges),
                             len(facades),
                             formulation,
-                            "cbc",
+                            solver,
                             result.status,
                             f"{result.objective:.2f}",
                             f"{result.bound:.2f}",
                             f"{result.gap:.4f}",
                             f"{result.seconds:.1f}",
-                            f"{speed:.1f}x",
+                            f"{at_least}{speed:.1f}x",
                         ]
                     )
-                ratios.append(seconds["flow"] / seconds["cuts"])
+    medians = "; ".join(
+        f"`{formulation}` with {solver}: **{statistics.median(values):.1f}x**"
+        for (formulation, solver), values in ratios.items()
+    )
     return (
         f"## Solvers (time limit {time_limit:g} s per solve)\n\n"
         + _table(
@@ -166,8 +180,8 @@ def bench_solver(time_limit: float) -> str:
             ],
             rows,
         )
-        + f"\n\nMedian speed-up of `cuts` over `flow` (wall seconds, capped at the time limit): "
-        f"**{statistics.median(ratios):.1f}x**.\n"
+        + "\n\nMedian speed-up over `flow` with cbc (wall seconds; where `flow` hit the time "
+        f"limit, its time is the limit and the ratio a lower bound): {medians}.\n"
     )
 
 
@@ -175,7 +189,9 @@ def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--part", choices=("geometry", "solver", "all"), default="all")
-    parser.add_argument("--time-limit", type=float, default=40.0, help="seconds per solve")
+    parser.add_argument(
+        "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     parts = [
