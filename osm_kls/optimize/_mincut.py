@@ -59,11 +59,15 @@ class FlowNetwork:
         data[self.forward] = data[self.backward] = capacity
         data[self.feed] = np.iinfo(np.int32).max // 4
 
-    def min_cuts(self, nodes: NDArray[np.int64], need: int, nested: int) -> list[NDArray[np.bool_]]:
+    def min_cuts(
+        self, nodes: NDArray[np.int64], need: int, nested: int, *, back: bool = True
+    ) -> list[NDArray[np.bool_]]:
         """Up to ``nested`` node sets W holding ``nodes``, no anchor, with capacity below ``need``.
 
-        The first is the largest minimum cut; after each, the edges crossing it are raised to
-        ``need`` and the next minimum cut is sought. Capacities are restored afterwards.
+        With ``back``, each is the smallest minimum cut around ``nodes`` (the nodes that still
+        reach the sink in the residual graph), which lifts the LP fastest at first; else the
+        largest (the nodes the source no longer reaches). After each, the edges crossing it are
+        raised to ``need`` and the next minimum cut is sought. Capacities are restored afterwards.
         """
         data = self.graph.data
         saved = data.copy()
@@ -75,13 +79,10 @@ class FlowNetwork:
                 if flow.flow_value >= need:
                     break
                 residual = self._residual(flow.flow)
-                residual.eliminate_zeros()
-                reached = breadth_first_order(
-                    residual, self.source, directed=True, return_predecessors=False
-                )
-                inside = np.ones(self.n + 2, dtype=bool)
-                inside[reached] = False
-                inside = inside[: self.n]
+                if back:
+                    inside = self._reached(residual.T.tocsr(), self.sink)
+                else:
+                    inside = ~self._reached(residual, self.source)
                 found.append(inside)
                 ends_inside = inside[self.ends]
                 crossing = ends_inside[:, 0] != ends_inside[:, 1]
@@ -90,6 +91,12 @@ class FlowNetwork:
         finally:
             data[:] = saved
         return found
+
+    def _reached(self, graph: csr_matrix, start: int) -> NDArray[np.bool_]:
+        """Graph nodes reached from ``start`` (source and sink excluded)."""
+        reached = np.zeros(self.n + 2, dtype=bool)
+        reached[breadth_first_order(graph, start, directed=True, return_predecessors=False)] = True
+        return reached[: self.n]
 
     def _residual(self, flow: csr_matrix) -> csr_matrix:
         """Residual capacities of a flow, as a graph without zero entries."""

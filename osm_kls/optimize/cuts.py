@@ -61,9 +61,13 @@ _FLOW_SCALE = 100_000
 _VIOLATION = 1e-4
 _MAX_LP_ROUNDS = 200
 #: Cuts separated per target and round (nested cuts).
-_NESTED = 10
+_NESTED = 20
 #: Cheap separation first: pieces of the LP's edges with z above these values.
 _PIECE_THRESHOLDS = (0.0, 0.5, 1.0)
+#: Largest relative perturbation of an edge weight (:func:`tie_broken`); tours differ by
+#: 0.05 m at least (SOLVER_NOTES.md), far more than this on any survey of under 10 km.
+_TIE_BREAK = 1e-6
+_GOLDEN = (5**0.5 - 1) / 2
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
@@ -83,6 +87,22 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
     return min(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
 
 
+def tie_broken(weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights raised by distinct shares below :data:`_TIE_BREAK`, the same in every run.
+
+    Many tours have the same length on a grid; distinct weights leave one optimum for the
+    search to prove. Any tour's perturbed weight lies within a factor ``1 + _TIE_BREAK`` of its
+    true one, so :func:`true_bound` turns a bound of the perturbed model into a true bound.
+    """
+    share = (np.arange(len(weight)) * _GOLDEN) % 1.0
+    return weight * (1.0 + _TIE_BREAK * share)
+
+
+def true_bound(perturbed: float) -> float:
+    """A lower bound on the true objective from one on the :func:`tie_broken` objective."""
+    return perturbed / (1.0 + _TIE_BREAK)
+
+
 @dataclass(frozen=True)
 class Row:
     """A linear inequality Σ coef · var >= rhs over the model's variable indices."""
@@ -93,10 +113,12 @@ class Row:
 
     def on(self, variables: Sequence[mip.Var]) -> mip.LinExpr:
         """The inequality over ``variables`` (the solver's own or a callback's copy)."""
-        lhs = mip.xsum(
-            float(c) * variables[int(j)] for j, c in zip(self.index, self.coef, strict=True)
+        return mip.LinExpr(
+            [variables[int(j)] for j in self.index],
+            self.coef.tolist(),
+            const=-self.rhs,
+            sense=mip.GREATER_OR_EQUAL,
         )
-        return lhs >= self.rhs
 
     def violation(self, values: NDArray[np.float64]) -> float:
         """How far a solution falls short of the inequality (positive: violated)."""
@@ -118,7 +140,8 @@ class _EdgeModel:
         self.u = [model.add_var(var_type=mip.BINARY, name=f"u_{e}") for e in range(n_edges)]
         self.d = [model.add_var(var_type=mip.BINARY, name=f"d_{e}") for e in range(n_edges)]
         model.objective = mip.xsum(
-            float(w) * (u + d) for w, u, d in zip(self.weight, self.u, self.d, strict=True)
+            float(w) * (u + d)
+            for w, u, d in zip(tie_broken(self.weight), self.u, self.d, strict=True)
         )
         edge_of_arc = np.empty(problem.n_arcs, dtype=np.int64)
         edge_of_arc[self.arcs[:, 0]] = edge_of_arc[self.arcs[:, 1]] = np.arange(n_edges)
@@ -197,19 +220,22 @@ class _EdgeModel:
             or self.tie[inside].any()
             or bool((touching == self.row_size).any())
         )
-        crossing = np.flatnonzero(ends_inside[:, 0] != ends_inside[:, 1])
+        crossing = self.crossing(inside)
         index = np.concatenate([self.u_index[crossing], self.d_index[crossing]])
         coef = np.ones(len(index))
         if surely_inside:
             return Row(index, coef, 2.0)
         return Row(np.append(index, self.y_index[target]), np.append(coef, -2.0), 0.0)
 
-    def separate(self, values: NDArray[np.float64], *, integer: bool) -> list[Row]:
+    def separate(
+        self, values: NDArray[np.float64], *, integer: bool, back: bool = True
+    ) -> list[Row]:
         """Violated cuts of a solution (all variable values, by index).
 
         Integer solutions: one cutset around every connected piece of the chosen edges.
-        Fractional ones: cutsets around the connected pieces of the LP's support (cheap), else by
-        max-flow from the anchors to every covering row and every visited node; then parity.
+        Fractional ones: cutsets around the connected pieces of the LP's support (cheap), and
+        by max-flow from the anchors to every covering row and every visited node (smallest or,
+        with ``back=False``, largest minimum cuts); then parity.
         """
         z = values[self.u_index] + values[self.d_index]
         if integer:
@@ -220,9 +246,15 @@ class _EdgeModel:
                 if (row := self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False))
             ]
         y = np.where(self.y_index >= 0, values[np.maximum(self.y_index, 0)], 0.0)
-        rows = self._support_cuts(values, z, y)
-        rows += self._flow_cuts(z, y)
-        return rows + self._parity_cuts(values)
+        found = self._support_cuts(values, z, y) + self._flow_cuts(z, y, back)
+        crossing = [self.crossing(inside) for inside, _ in found]
+        singles = list(self.incident.values())
+        return [row for _, row in found] + self._parity_cuts(values, singles + crossing)
+
+    def crossing(self, inside: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """Edges with one end in the node set."""
+        ends_inside = inside[self.ends]
+        return np.flatnonzero(ends_inside[:, 0] != ends_inside[:, 1])
 
     def _pieces(self, chosen: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
         """Node masks of the connected pieces formed by the chosen edges."""
@@ -235,7 +267,7 @@ class _EdgeModel:
 
     def _support_cuts(
         self, values: NDArray[np.float64], z: NDArray[np.float64], y: NDArray[np.float64]
-    ) -> list[Row]:
+    ) -> list[tuple[NDArray[np.bool_], Row]]:
         """Cutsets around pieces of the edges above a threshold that the LP violates."""
         rows = []
         for threshold in _PIECE_THRESHOLDS:
@@ -245,10 +277,10 @@ class _EdgeModel:
                 target = int(np.flatnonzero(inside)[np.argmax(y[inside])])
                 row = self.cutset(inside, target)
                 if row is not None and row.violation(values) > _VIOLATION:
-                    rows.append(row)
+                    rows.append((inside, row))
         return rows
 
-    def _flow_cuts(self, z: NDArray[np.float64], y: NDArray[np.float64]) -> list[Row]:
+    def _flow_cuts(self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool) -> list[Row]:
         """Nested minimum cuts from the anchors to every covering row and visited node."""
         targets: list[tuple[NDArray[np.int64], float, int]] = [
             (nodes, 1.0, int(nodes[0]))
@@ -261,20 +293,28 @@ class _EdgeModel:
             if y[t] >= 1e-3 and not self.anchor[t]
         ]
         self.network.set_capacity(np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64))
-        rows: list[Row] = []
+        rows: list[tuple[NDArray[np.bool_], Row]] = []
         for nodes, need, target in targets:
             threshold = int((need - _VIOLATION) * _FLOW_SCALE)
-            for inside in self.network.min_cuts(nodes, threshold, _NESTED):
+            for inside in self.network.min_cuts(nodes, threshold, _NESTED, back=back):
                 row = self.cutset(inside, target)
                 if row is None:
                     break
-                rows.append(row)
+                rows.append((inside, row))
         return rows
 
-    def _parity_cuts(self, values: NDArray[np.float64]) -> list[Row]:
-        """The most violated parity cut at every node where one is violated."""
+    def _parity_cuts(
+        self, values: NDArray[np.float64], edge_sets: list[NDArray[np.int64]]
+    ) -> list[Row]:
+        """The most violated parity cut of every edge set δ(W) where one is violated.
+
+        The tour crosses δ(W) an even number of times, so for every odd set F of the copies
+        (u and d of each edge): Σ_F (1 - c) + Σ_rest c >= 1.
+        """
         rows = []
-        for node, edges in self.incident.items():
+        for edges in edge_sets:
+            if not len(edges):
+                continue
             index = np.concatenate([self.u_index[edges], self.d_index[edges]])
             value = values[index]
             odd = value > 0.5
@@ -283,7 +323,7 @@ class _EdgeModel:
                 odd[flip] = not odd[flip]
             if (1 - value[odd]).sum() + value[~odd].sum() >= 1 - _VIOLATION:
                 continue
-            key = b"p" + np.int64(node).tobytes() + np.packbits(odd).tobytes()
+            key = b"p" + index.tobytes() + np.packbits(odd).tobytes()
             if key in self.pool:
                 continue
             self.pool.add(key)
@@ -412,33 +452,41 @@ def _cheaper(
 def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:
     """Separate cuts on the LP until none is violated, the bound stalls or time runs out.
 
+    Smallest minimum cuts first; once they stall, largest ones until those stall too.
     Returns the LP bound reached.
     """
     model = em.model
     bound = -float("inf")
     history: list[float] = []
+    back = True
     for round_ in range(1, _MAX_LP_ROUNDS + 1):
         if time.perf_counter() >= until:
-            break
-        if len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
-            history[-1]
-        ):
             break
         with quiet_stdout():
             status = model.optimize(relax=True, max_seconds=max(until - time.perf_counter(), 1e-3))
         if status != mip.OptimizationStatus.OPTIMAL:
             break
-        bound = max(bound, float(model.objective_value))
+        bound = max(bound, true_bound(float(model.objective_value)))
         history.append(bound)
         values = em.values()
         if round_ % _PURGE_EVERY == 0:
             em.drop_slack_cuts()
-        added = em.add(em.separate(values, integer=False))
+        added = 0 if _stalled(history) else em.add(em.separate(values, integer=False, back=back))
         if round_ % 5 == 1 or not added:
             say(f"root LP round {round_}: bound {bound:.2f}, {em.n_cuts} cuts")
+        if not added and back:
+            back, history = False, history[-1:]
+            added = em.add(em.separate(values, integer=False, back=back))
         if not added:
             break
     return bound
+
+
+def _stalled(history: list[float]) -> bool:
+    """Whether the bound rose by less than :data:`_TAIL_GAIN` over :data:`_TAIL_ROUNDS` rounds."""
+    return len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
+        history[-1]
+    )
 
 
 def solve_cuts(
@@ -491,7 +539,7 @@ def solve_cuts(
         status_name = STATUS_NAMES.get(status, "no_solution")
         if status_name in ("infeasible", "no_solution"):
             break
-        bound = max(bound, float(model.objective_bound))
+        bound = max(bound, true_bound(float(model.objective_bound)))
         chosen = em.selected()
         parts = pieces(problem, chosen)
         repaired = chosen if len(parts) == 1 else repaired_tour(problem, chosen)
