@@ -153,7 +153,12 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--start", type=_lonlat, metavar="LON,LAT", help="start and end the tour near this point"
     )
-    plan.add_argument("--formulation", choices=("cuts", "flow"), help="MILP model (default: cuts)")
+    plan.add_argument(
+        "--formulation",
+        choices=("cuts", "flow"),
+        help="MILP model: cuts (undirected edges, cutsets separated in a loop; proves optima "
+        "far sooner) or flow (the paper's single-commodity flow) (default: cuts)",
+    )
     plan.add_argument(
         "--solver", choices=("cbc", "highs"), help="MILP solver behind python-mip (default: cbc)"
     )

@@ -145,7 +145,7 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
 
 
 def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
-    from osm_kls.optimize.cuts import oriented
+    from osm_kls.optimize.problem import oriented
 
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
@@ -183,3 +183,47 @@ def test_solver_progress_is_reported_while_solving(tiny):
     solve(tiny_problem(graph, vis, "vrf"), time_limit=30, progress=messages.append)
     assert messages[0].startswith("greedy tour")
     assert any(m.startswith("MILP round") for m in messages)
+
+
+@pytest.fixture(scope="module")
+def hedges_problem():
+    from osm_kls.navgraph import build_navgraph
+
+    from .conftest import PBF
+
+    scene = osm_kls.load_scene((24.94054, 60.17635, 24.94316, 60.17774), source=PBF)
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    graph = build_navgraph(scene, 10.0, 1.0)
+    vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
+    problem, _ = build_problem(
+        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
+    )
+    return problem
+
+
+def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem):
+    from osm_kls.optimize.improve import improved_tour
+
+    problem = hedges_problem
+    start = greedy_tour(problem)
+    before = problem.weight[start].sum()
+    # the greedy tour is improved already: improving again keeps it; a raw tour gets shorter
+    assert problem.weight[improved_tour(problem, start)].sum() == pytest.approx(before)
+    raw = np.concatenate([start, problem.reverse[start]])  # every pass there and back
+    tour = improved_tour(problem, raw)
+    assert problem.weight[tour].sum() <= problem.weight[raw].sum() / 1.5
+    assert len(pieces(problem, tour)) == 1
+    assert all(np.isin(rows, tour).any() for rows in problem.cover)
+    out = np.bincount(problem.tail[tour], minlength=problem.n_nodes)
+    into = np.bincount(problem.head[tour], minlength=problem.n_nodes)
+    assert np.array_equal(out, into)
+    assert len(np.unique(tour)) == len(tour)
+
+
+def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem):
+    result, heuristic = solve(hedges_problem, formulation="cuts", time_limit=120)
+    assert result.status == "optimal"
+    assert result.bound >= result.objective - 0.011
+    # the optimum proven here in ~10 s; flow ends its 30 s bench limit far above it
+    assert result.objective == pytest.approx(420.4163, abs=1e-3)
+    assert result.objective <= hedges_problem.weight[heuristic].sum()

@@ -14,6 +14,7 @@ import multiprocessing
 import signal
 import time
 import traceback
+import warnings
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
@@ -79,7 +80,11 @@ def run_isolated(
         name="osm_kls-solver",
         daemon=True,
     )
-    child.start()
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns on fork with threads alive (Jupyter, tqdm); the child only
+        # solves and writes to its pipe, and glibc's allocator is fork-safe
+        warnings.filterwarnings("ignore", r".*multi-threaded.*fork", DeprecationWarning)
+        child.start()
     sender.close()
     deadline = time.monotonic() + time_limit + grace(time_limit)
     try:

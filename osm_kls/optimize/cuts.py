@@ -38,7 +38,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mip
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
@@ -48,7 +47,8 @@ from ._mincut import FlowNetwork
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, new_model
 from ._solverlog import quiet_stdout, solver_log
 from .heuristic import repaired_tour, rounded_tour
-from .problem import SurveyProblem, pieces
+from .improve import improved_tour
+from .problem import SurveyProblem, oriented, pieces
 from .result import MilpResult
 
 __all__ = ["anchor_nodes", "solve_cuts"]
@@ -280,7 +280,9 @@ class _EdgeModel:
                     rows.append((inside, row))
         return rows
 
-    def _flow_cuts(self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool) -> list[Row]:
+    def _flow_cuts(
+        self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool
+    ) -> list[tuple[NDArray[np.bool_], Row]]:
         """Nested minimum cuts from the anchors to every covering row and visited node."""
         targets: list[tuple[NDArray[np.int64], float, int]] = [
             (nodes, 1.0, int(nodes[0]))
@@ -387,24 +389,6 @@ class _EdgeModel:
         return reopen
 
 
-def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Arcs walking every edge ``times[e]`` (0, 1 or 2) times, balanced at every node.
-
-    A doubled edge is walked there and back; the single edges are oriented along an Euler
-    circuit of each connected piece they form (their degrees are even).
-    """
-    arcs = problem.edge_arcs
-    chosen = [arcs[times == 2].ravel()]
-    single = nx.MultiGraph()
-    for e in np.flatnonzero(times == 1):
-        single.add_edge(int(problem.tail[arcs[e, 0]]), int(problem.head[arcs[e, 0]]), edge=int(e))
-    for piece in nx.connected_components(single):
-        for u, v, key in nx.eulerian_circuit(single.subgraph(piece), keys=True):
-            e = single.edges[u, v, key]["edge"]
-            chosen.append(arcs[e, :1] if int(problem.tail[arcs[e, 0]]) == u else arcs[e, 1:])
-    return np.sort(np.concatenate(chosen)).astype(np.int64)
-
-
 def _support_tour(
     em: _EdgeModel, values: NDArray[np.float64], seconds: float
 ) -> NDArray[np.int64] | None:
@@ -432,7 +416,7 @@ def _support_tour(
                 break
             chosen = em.selected()
             if len(pieces(em.problem, chosen)) == 1:
-                return _cheaper(em.problem, chosen, tour)
+                return _cheaper(em.problem, improved_tour(em.problem, chosen), tour)
             tour = _cheaper(em.problem, repaired_tour(em.problem, chosen), tour)
             if not em.add(em.separate(em.values(), integer=True)):
                 break
@@ -542,7 +526,9 @@ def solve_cuts(
         bound = max(bound, true_bound(float(model.objective_bound)))
         chosen = em.selected()
         parts = pieces(problem, chosen)
-        repaired = chosen if len(parts) == 1 else repaired_tour(problem, chosen)
+        repaired = (
+            improved_tour(problem, chosen) if len(parts) == 1 else repaired_tour(problem, chosen)
+        )
         if repaired is not None and problem.weight[repaired].sum() < best_value - 1e-9:
             best, best_value = repaired, float(problem.weight[repaired].sum())
         say(

@@ -12,6 +12,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from .improve import improved_tour
 from .problem import SurveyProblem, pieces
 
 log = logging.getLogger(__name__)
@@ -37,6 +38,7 @@ def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[n
     2. Orient along an Euler circuit of the eulerised joint, then balance in- and out-degree
        with a min-cost flow over unused arcs.
     3. Tie points that must be passed m_t > 1 times get extra closed loops.
+    4. Shortcut and reorder by :func:`.improve.improved_tour`.
     """
     graph = _undirected(problem)
     anchors = {int(problem.tail[a]) for a in chosen} | {n for n, _ in problem.tie_nodes}
@@ -48,7 +50,8 @@ def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[n
     arcs = _balanced_arcs(problem, skeleton)
     if arcs is None:
         return None
-    return _with_tie_loops(problem, arcs)
+    tour = _with_tie_loops(problem, arcs)
+    return None if tour is None else improved_tour(problem, tour)
 
 
 def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[np.int64] | None:
@@ -105,8 +108,11 @@ def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[
 
 
 def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
-    """The cheaper of :func:`joined_tour` and :func:`tour_through` for covering arcs."""
-    tours = [t for t in (joined_tour(problem, arcs), tour_through(problem, arcs)) if t is not None]
+    """The cheaper of :func:`joined_tour` (improved) and :func:`tour_through` for covering arcs."""
+    joined = joined_tour(problem, arcs)
+    tours = [t for t in (joined, tour_through(problem, arcs)) if t is not None]
+    if joined is not None:
+        tours.append(improved_tour(problem, joined))
     return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 

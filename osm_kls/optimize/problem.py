@@ -10,6 +10,7 @@ import logging
 from dataclasses import dataclass
 from functools import cached_property
 
+import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
@@ -17,7 +18,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .._errors import InfeasiblePlanError
 
-__all__ = ["SurveyProblem", "build_problem", "pieces"]
+__all__ = ["SurveyProblem", "build_problem", "oriented", "pieces"]
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +80,50 @@ class SurveyProblem:
         low, high = np.minimum(self.tail, self.head), np.maximum(self.tail, self.head)
         order = np.lexsort((self.tail > self.head, high, low))
         return order.reshape(-1, 2)
+
+    @cached_property
+    def edge_of_arc(self) -> NDArray[np.int64]:
+        """Undirected edge (row of :attr:`edge_arcs`) of every arc."""
+        edge = np.empty(self.n_arcs, dtype=np.int64)
+        edge[self.edge_arcs.ravel()] = np.repeat(np.arange(len(self.edge_arcs)), 2)
+        return edge
+
+    @cached_property
+    def reverse(self) -> NDArray[np.int64]:
+        """The arc in the opposite direction of every arc."""
+        back = np.empty(self.n_arcs, dtype=np.int64)
+        back[self.edge_arcs[:, 0]], back[self.edge_arcs[:, 1]] = (
+            self.edge_arcs[:, 1],
+            self.edge_arcs[:, 0],
+        )
+        return back
+
+    @cached_property
+    def rows_of_arc(self) -> tuple[NDArray[np.int64], ...]:
+        """Covering rows that hold each arc."""
+        rows = np.repeat(np.arange(len(self.cover)), [len(c) for c in self.cover])
+        arcs = np.concatenate(self.cover) if self.cover else np.zeros(0, np.int64)
+        order = np.argsort(arcs, kind="stable")
+        split = np.searchsorted(arcs[order], np.arange(1, self.n_arcs))
+        return tuple(np.split(rows[order], split))
+
+
+def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Arcs walking every edge ``times[e]`` (0, 1 or 2) times, balanced at every node.
+
+    A doubled edge is walked there and back; the single edges are oriented along an Euler
+    circuit of each connected piece they form (their degrees are even).
+    """
+    arcs = problem.edge_arcs
+    chosen = [arcs[times == 2].ravel()]
+    single = nx.MultiGraph()
+    for e in np.flatnonzero(times == 1):
+        single.add_edge(int(problem.tail[arcs[e, 0]]), int(problem.head[arcs[e, 0]]), edge=int(e))
+    for piece in nx.connected_components(single):
+        for u, v, key in nx.eulerian_circuit(single.subgraph(piece), keys=True):
+            e = single.edges[u, v, key]["edge"]
+            chosen.append(arcs[e, :1] if int(problem.tail[arcs[e, 0]]) == u else arcs[e, 1:])
+    return np.sort(np.concatenate(chosen)).astype(np.int64)
 
 
 def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
