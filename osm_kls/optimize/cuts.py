@@ -17,12 +17,13 @@ segment: the tour touches one of them)::
     y_v >= u_e  for e in δ(v)                visited nodes
     z(δ(W)) >= 2 y_t                         t in W, W disjoint from A (cutsets),
     z(δ(W)) >= 2                             when the tour surely visits W and a node outside
-    Σ_F (1 - c) + Σ_{δ(v) - F} c >= 1        parity: F an odd set of the copies u, d at v
+    Σ_F (1 - c) + Σ_{δ(W) - F} c >= 1        parity: F an odd set of the copies u, d on δ(W)
 
 Cutsets are separated
 
 1. on fractional LP solutions at the root, by max-flow from A to every visited node and every
-   covering row (repeated until no cut is violated), together with the parity cuts;
+   covering row (smallest minimum cuts until the bound stalls, then the largest; nested), with
+   parity cuts on every node and every separated set;
 2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
    until the chosen edges form one piece.
 
@@ -64,9 +65,10 @@ _MAX_LP_ROUNDS = 200
 _NESTED = 20
 #: Cheap separation first: pieces of the LP's edges with z above these values.
 _PIECE_THRESHOLDS = (0.0, 0.5, 1.0)
-#: Largest relative perturbation of an edge weight (:func:`tie_broken`); tours differ by
-#: 0.05 m at least (SOLVER_NOTES.md), far more than this on any survey of under 10 km.
-_TIE_BREAK = 1e-6
+#: Total perturbation of the edge weights (:func:`tie_broken`), in objective units: half the
+#: absolute gap at which a tour counts as optimal, which stays below the 0.05 m by which
+#: distinct tours differ at least (SOLVER_NOTES.md).
+_TIE_BREAK = ABSOLUTE_GAP / 2
 _GOLDEN = (5**0.5 - 1) / 2
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
@@ -88,19 +90,19 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
 
 
 def tie_broken(weight: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Weights raised by distinct shares below :data:`_TIE_BREAK`, the same in every run.
+    """Weights raised by distinct amounts that sum to less than :data:`_TIE_BREAK`.
 
     Many tours have the same length on a grid; distinct weights leave one optimum for the
-    search to prove. Any tour's perturbed weight lies within a factor ``1 + _TIE_BREAK`` of its
-    true one, so :func:`true_bound` turns a bound of the perturbed model into a true bound.
+    search to prove. The amounts are the same in every run, and as they sum to less than
+    :data:`_TIE_BREAK`, :func:`true_bound` turns a bound of the perturbed model into a true one.
     """
     share = (np.arange(len(weight)) * _GOLDEN) % 1.0
-    return weight * (1.0 + _TIE_BREAK * share)
+    return weight + _TIE_BREAK * share / max(len(weight), 1)
 
 
 def true_bound(perturbed: float) -> float:
     """A lower bound on the true objective from one on the :func:`tie_broken` objective."""
-    return perturbed / (1.0 + _TIE_BREAK)
+    return perturbed - _TIE_BREAK
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 A tour walks some edges because they see segments and others only to get from one to the
 next. Keeping a minimal set of seeing passes, in the order the tour makes them, and joining
 consecutive passes by shortest paths never lengthens the tour; 2-opt on that order (a reversed
-stretch also reverses each pass in it) then shortens it further.
+stretch also reverses each pass in it) and or-opt (one pass moved, either way round) then
+shorten it further.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
     distance, predecessor = dijkstra(graph, indices=ends, return_predecessors=True)
     row = np.full(problem.n_nodes, -1)
     row[ends] = np.arange(len(ends))
-    order, flipped = _two_opt(distance[:, ends], row[tail], row[head])
+    order, flipped = _local_search(distance[:, ends], row[tail], row[head])
     try:
         walk = _walk(passes[order], flipped, tail[order], head[order], row, predecessor)
     except ValueError:
@@ -100,37 +101,79 @@ def _graph(problem: SurveyProblem) -> csr_matrix:
     )
 
 
-def _two_opt(
+class _Order:
+    """A cyclic order of passes: for each position its pass, orientation, tail and head."""
+
+    def __init__(self, tail: NDArray[np.int64], head: NDArray[np.int64]) -> None:
+        self.t, self.h = tail.copy(), head.copy()
+        self.order = np.arange(len(tail))
+        self.flipped = np.zeros(len(tail), dtype=bool)
+
+    def reverse(self, i: int, k: int) -> None:
+        """Reverse positions i..k, and every pass in them."""
+        span = slice(i, k + 1)
+        self.t[span], self.h[span] = self.h[span][::-1].copy(), self.t[span][::-1].copy()
+        self.order[span] = self.order[span][::-1].copy()
+        self.flipped[span] = ~self.flipped[span][::-1]
+
+    def permute(self, permutation: NDArray[np.int64], flip: int | None = None) -> None:
+        """Reorder the positions; then reverse the pass now at position ``flip``."""
+        for name in ("t", "h", "order", "flipped"):
+            setattr(self, name, getattr(self, name)[permutation])
+        if flip is not None:
+            self.reverse(flip, flip)
+
+
+def _local_search(
     distance: NDArray[np.float64], tail: NDArray[np.int64], head: NDArray[np.int64]
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """Order and orientation of the passes that 2-opt reaches from the given ones.
+    """Order and orientation of the passes after 2-opt and or-opt moves until neither helps.
 
     Cost of an order: the sum of shortest distances from each pass's head to the next one's
-    tail (cyclic). Reversing stretch i..j also reverses every pass in it.
+    tail (cyclic).
     """
-    t, h = tail.copy(), head.copy()
-    order = np.arange(len(t))
-    flipped = np.zeros(len(t), dtype=bool)
-    n = len(t)
-    improved = n > 1
-    while improved:
-        improved = False
-        for i in range(n):
-            prev = h[i - 1]
-            j = np.arange(i, n)
-            nxt = t[(j + 1) % n]
-            delta = distance[prev, h[j]] + distance[t[i], nxt] - distance[prev, t[i]]
-            delta -= distance[h[j], nxt]
-            if i == 0:
-                delta[-1] = 0.0  # reversing the whole cycle changes nothing
-            best = int(np.argmin(delta))
-            if delta[best] < -_EPSILON * max(1.0, float(distance[prev, t[i]])):
-                k = int(j[best])
-                t[i : k + 1], h[i : k + 1] = h[i : k + 1][::-1].copy(), t[i : k + 1][::-1].copy()
-                order[i : k + 1] = order[i : k + 1][::-1].copy()
-                flipped[i : k + 1] = ~flipped[i : k + 1][::-1]
-                improved = True
-    return order, flipped
+    state = _Order(tail, head)
+    while len(tail) > 2 and (_two_opt(distance, state) | _or_opt(distance, state)):
+        pass
+    return state.order, state.flipped
+
+
+def _two_opt(distance: NDArray[np.float64], s: _Order) -> bool:
+    """Reverse stretches (and the passes in them) while that shortens the tour."""
+    n, any_move = len(s.t), False
+    for i in range(n):
+        prev = s.h[i - 1]
+        j = np.arange(i, n)
+        nxt = s.t[(j + 1) % n]
+        delta = distance[prev, s.h[j]] + distance[s.t[i], nxt] - distance[prev, s.t[i]]
+        delta -= distance[s.h[j], nxt]
+        if i == 0:
+            delta[-1] = 0.0  # reversing the whole cycle changes nothing
+        best = int(np.argmin(delta))
+        if delta[best] < -_EPSILON * max(1.0, float(distance[prev, s.t[i]])):
+            s.reverse(i, int(j[best]))
+            any_move = True
+    return any_move
+
+
+def _or_opt(distance: NDArray[np.float64], s: _Order) -> bool:
+    """Move single passes (either way round) to where they shorten the tour most."""
+    n, any_move = len(s.t), False
+    for i in range(n):
+        rest = (np.arange(1, n) + i) % n  # the others, from the next one round to the previous
+        before, after = rest[:-1], rest[1:]  # insertion points between consecutive others
+        saved = distance[s.h[rest[-1]], s.t[i]] + distance[s.h[i], s.t[rest[0]]]
+        saved -= distance[s.h[rest[-1]], s.t[rest[0]]]
+        gap = distance[s.h[before], s.t[after]]
+        ahead = distance[s.h[before], s.t[i]] + distance[s.h[i], s.t[after]] - gap
+        reversed_ = distance[s.h[before], s.h[i]] + distance[s.t[i], s.t[after]] - gap
+        cost = np.minimum(ahead, reversed_)
+        k = int(np.argmin(cost)) if len(cost) else 0
+        if len(cost) and cost[k] - saved < -_EPSILON * max(1.0, float(saved)):
+            permutation = np.concatenate([rest[: k + 1], [i], rest[k + 1 :]])
+            s.permute(permutation, flip=k + 1 if reversed_[k] < ahead[k] else None)
+            any_move = True
+    return any_move
 
 
 def _walk(
