@@ -85,6 +85,16 @@ def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
         assert 4 in problem.tail[result.arcs]
 
 
+def test_improved_warm_start_still_passes_the_start_node(tiny):
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length", root=4)
+    arcs = greedy_tour(problem)  # improved: shortcut passes are re-joined through the root
+    assert 4 in problem.tail[arcs]
+    result, _ = solve(problem, formulation="cuts", time_limit=30)
+    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert 4 in problem.tail[result.arcs]
+
+
 def test_greedy_warm_start_alone_is_a_valid_tour(tiny):
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
