@@ -219,7 +219,7 @@ def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem)
     before = problem.weight[start].sum()
     # the greedy tour is improved already: improving again keeps it; a raw tour gets shorter
     assert problem.weight[improved_tour(problem, start)].sum() == pytest.approx(before)
-    raw = np.concatenate([start, problem.reverse[start]])  # every pass there and back
+    raw = np.unique(problem.edge_arcs[problem.edge_of_arc[start]])  # every edge there and back
     tour = improved_tour(problem, raw)
     assert problem.weight[tour].sum() <= problem.weight[raw].sum() / 1.5
     assert len(pieces(problem, tour)) == 1

@@ -90,26 +90,18 @@ def test_start_and_tie_point_are_honoured():
     assert plan.route.length > first.route.length
 
 
+def plan_cli(area: tuple[float, ...], out: Path, *options: str) -> int:
+    """Exit code of ``osm-kls plan`` on an area of the bundled extract."""
+    area_text = ",".join(map(str, area))
+    return main(["plan", "--area", area_text, "--osm", str(PBF), "--out", str(out), *options])
+
+
 def test_tie_point_inside_a_building_is_infeasible(capsys, tmp_path: Path):
     out = tmp_path / "plan"
     centre = ",".join(
         str((a + b) / 2) for a, b in zip(MAIN_BUILDING[:2], MAIN_BUILDING[2:], strict=True)
     )
-    code = main(
-        [
-            "plan",
-            "--area",
-            ",".join(map(str, MAIN_BUILDING)),
-            "--osm",
-            str(PBF),
-            "--out",
-            str(out),
-            "--tie-point",
-            centre + ",2",
-            "--l-grid",
-            "5",
-        ]
-    )
+    code = plan_cli(MAIN_BUILDING, out, "--tie-point", centre + ",2", "--l-grid", "5")
     assert code == 3
     assert "tie point" in capsys.readouterr().err
     assert not out.exists()
@@ -117,18 +109,7 @@ def test_tie_point_inside_a_building_is_infeasible(capsys, tmp_path: Path):
 
 def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
     out = tmp_path / "plan"
-    code = main(
-        [
-            "plan",
-            "--area",
-            ",".join(map(str, CAMPUS)),
-            "--osm",
-            str(PBF),
-            "--out",
-            str(out),
-            "--strict",
-        ]
-    )
+    code = plan_cli(CAMPUS, out, "--strict")
     err = capsys.readouterr().err
     assert code == 3
     assert "cannot be observed (strict mode)" in err
@@ -138,20 +119,7 @@ def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
 
 def test_default_campus_plans_end_to_end(tmp_path: Path):
     out = tmp_path / "campus"
-    code = main(
-        [
-            "plan",
-            "--area",
-            ",".join(map(str, CAMPUS)),
-            "--osm",
-            str(PBF),
-            "--out",
-            str(out),
-            "--time-limit",
-            "30",
-            "--no-progress",
-        ]
-    )
+    code = plan_cli(CAMPUS, out, "--time-limit", "30", "--no-progress")
     assert code == 0
     assert (out / "plan.gpkg").is_file()
     summary = json.loads((out / "summary.json").read_text())

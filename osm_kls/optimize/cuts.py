@@ -42,12 +42,11 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ._mincut import FlowNetwork
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, new_model
 from ._solverlog import quiet_stdout, solver_log
-from .heuristic import repaired_tour, rounded_tour
+from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
 from .problem import SurveyProblem, oriented, pieces
 from .result import MilpResult
@@ -145,9 +144,7 @@ class _EdgeModel:
             float(w) * (u + d)
             for w, u, d in zip(tie_broken(self.weight), self.u, self.d, strict=True)
         )
-        edge_of_arc = np.empty(problem.n_arcs, dtype=np.int64)
-        edge_of_arc[self.arcs[:, 0]] = edge_of_arc[self.arcs[:, 1]] = np.arange(n_edges)
-        self.row_edges = [np.unique(edge_of_arc[arcs]) for arcs in problem.cover]
+        self.row_edges = [np.unique(problem.edge_of_arc[arcs]) for arcs in problem.cover]
         for row, edges in zip(problem.cover_segments, self.row_edges, strict=True):
             model.add_constr(mip.xsum(self.u[int(e)] for e in edges) >= 1, name=f"cover_{row}")
         self.rows = csr_matrix(
@@ -259,13 +256,13 @@ class _EdgeModel:
         return np.flatnonzero(ends_inside[:, 0] != ends_inside[:, 1])
 
     def _pieces(self, chosen: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
-        """Node masks of the connected pieces formed by the chosen edges."""
-        n = self.problem.n_nodes
-        ends = self.ends[chosen]
-        graph = csr_matrix((np.ones(len(ends)), (ends[:, 0], ends[:, 1])), shape=(n, n))
-        _, label = connected_components(graph, directed=False)
-        used = np.unique(ends)
-        return [label == k for k in np.unique(label[used])]
+        """Node masks of the connected pieces formed by the chosen edges (see :func:`pieces`)."""
+        masks = []
+        for part in pieces(self.problem, self.arcs[chosen, 0]):
+            inside = np.zeros(self.problem.n_nodes, dtype=bool)
+            inside[part] = True
+            masks.append(inside)
+        return masks
 
     def _support_cuts(
         self, values: NDArray[np.float64], z: NDArray[np.float64], y: NDArray[np.float64]
@@ -418,21 +415,13 @@ def _support_tour(
                 break
             chosen = em.selected()
             if len(pieces(em.problem, chosen)) == 1:
-                return _cheaper(em.problem, improved_tour(em.problem, chosen), tour)
-            tour = _cheaper(em.problem, repaired_tour(em.problem, chosen), tour)
+                return cheapest(em.problem, improved_tour(em.problem, chosen), tour)
+            tour = cheapest(em.problem, repaired_tour(em.problem, chosen), tour)
             if not em.add(em.separate(em.values(), integer=True)):
                 break
     finally:
         reopen()
     return tour
-
-
-def _cheaper(
-    problem: SurveyProblem, a: NDArray[np.int64] | None, b: NDArray[np.int64] | None
-) -> NDArray[np.int64] | None:
-    """The cheaper of two tours (either may be ``None``)."""
-    tours = [t for t in (a, b) if t is not None]
-    return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 
 def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:

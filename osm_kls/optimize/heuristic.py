@@ -62,9 +62,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     """
     used = {int(a) for a in balanced}
     graph = _undirected(problem)
-    arc_of = {
-        (int(u), int(v)): a for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True))
-    }
+    arc_of = problem.arc_of
     graph.remove_edges_from(
         [(u, v) for u, v in graph.edges if arc_of[(u, v)] in used or arc_of[(v, u)] in used]
     )
@@ -108,12 +106,16 @@ def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[
 
 
 def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
-    """The cheaper of :func:`joined_tour` (improved) and :func:`tour_through` for covering arcs."""
+    """The cheapest of :func:`joined_tour` (improved) and :func:`tour_through` for covering arcs."""
     joined = joined_tour(problem, arcs)
-    tours = [t for t in (joined, tour_through(problem, arcs)) if t is not None]
-    if joined is not None:
-        tours.append(improved_tour(problem, joined))
-    return min(tours, key=lambda t: float(problem.weight[t].sum()), default=None)
+    improved = None if joined is None else improved_tour(problem, joined)
+    return cheapest(problem, joined, improved, tour_through(problem, arcs))
+
+
+def cheapest(problem: SurveyProblem, *tours: NDArray[np.int64] | None) -> NDArray[np.int64] | None:
+    """The tour of least weight among those given (``None`` entries skipped, ``None`` if all)."""
+    found = [t for t in tours if t is not None]
+    return min(found, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 
 def _greedy_cover(problem: SurveyProblem) -> list[int]:
@@ -167,9 +169,7 @@ def _joined(graph: nx.Graph, edges: list[tuple[int, int]], anchors: set[int]) ->
 
 
 def _balanced_arcs(problem: SurveyProblem, skeleton: nx.Graph) -> set[int] | None:
-    arc_of = {
-        (int(u), int(v)): a for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True))
-    }
+    arc_of = problem.arc_of
     weighted = nx.Graph()
     for u, v in skeleton.edges:
         weighted.add_edge(u, v, weight=float(problem.weight[arc_of[(u, v)]]))

@@ -203,17 +203,6 @@ def _walk(
 
 def _times(problem: SurveyProblem, walk: list[tuple[int, int]]) -> NDArray[np.int64]:
     """How often the walk uses each edge, reduced to 1 or 2 (dropping pairs keeps it closed)."""
-    index = {
-        (int(u), int(v)): e
-        for e, (u, v) in enumerate(
-            zip(
-                problem.tail[problem.edge_arcs[:, 0]],
-                problem.head[problem.edge_arcs[:, 0]],
-                strict=True,
-            )
-        )
-    }
-    times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
-    for u, v in walk:
-        times[index[(u, v)] if (u, v) in index else index[(v, u)]] += 1
+    arcs = [problem.arc_of[step] for step in walk]
+    times = np.bincount(problem.edge_of_arc[arcs], minlength=len(problem.edge_arcs))
     return np.where(times > 2, 2 - times % 2, times)

@@ -89,14 +89,11 @@ class SurveyProblem:
         return edge
 
     @cached_property
-    def reverse(self) -> NDArray[np.int64]:
-        """The arc in the opposite direction of every arc."""
-        back = np.empty(self.n_arcs, dtype=np.int64)
-        back[self.edge_arcs[:, 0]], back[self.edge_arcs[:, 1]] = (
-            self.edge_arcs[:, 1],
-            self.edge_arcs[:, 0],
-        )
-        return back
+    def arc_of(self) -> dict[tuple[int, int], int]:
+        """Arc position by its ``(tail, head)`` nodes."""
+        return {
+            (int(u), int(v)): a for a, (u, v) in enumerate(zip(self.tail, self.head, strict=True))
+        }
 
     @cached_property
     def rows_of_arc(self) -> tuple[NDArray[np.int64], ...]:
