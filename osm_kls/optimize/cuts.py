@@ -21,9 +21,11 @@ segment: the tour touches one of them)::
 
 Cutsets are separated
 
-1. on fractional LP solutions at the root, by max-flow from A to every visited node and every
-   covering row (smallest minimum cuts until the bound stalls, then the largest; nested), with
-   parity cuts on every node and every separated set;
+1. on fractional LP solutions at the root, by max-flow from A, and from the nodes of two more
+   covering rows disjoint from A and each other, to every visited node and every covering row
+   (smallest minimum cuts until the bound stalls, then the largest; nested), with parity cuts
+   on every node and every separated set. This LP runs on HiGHS whatever the MILP's solver:
+   its warm-started dual simplex re-solves after new cuts far faster than CBC's;
 2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
    until the chosen edges form one piece.
 
@@ -73,6 +75,11 @@ _GOLDEN = (5**0.5 - 1) / 2
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
 _SUPPORT_SHARE = 0.1
+#: Source sets of the max-flow separation (:func:`_source_sets`).
+_SOURCES = 3
+#: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
+#: simplex (CBC's ``relax`` solves took 10x longer on the bench).
+_LP_SOLVER = "highs"
 #: The root loop removes slack cuts every this many rounds, keeping the LP small.
 _PURGE_EVERY = 5
 #: The root loop stops when the bound rose by less than this share over the last rounds.
@@ -86,6 +93,24 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
     if problem.tie_nodes:
         return np.array([problem.tie_nodes[0][0]])
     return min(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
+
+
+def _source_sets(problem: SurveyProblem, anchor: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
+    """The anchor set, then the smallest covering rows' nodes disjoint from the sets before.
+
+    Every feasible tour visits each set; cuts between them are valid (:meth:`_EdgeModel.cutset`).
+    """
+    sets = [anchor]
+    taken = anchor.copy()
+    for nodes in sorted(problem.cover_nodes, key=lambda s: (len(s), s.tolist())):
+        if len(sets) == _SOURCES:
+            break
+        if not taken[nodes].any():
+            mask = np.zeros(problem.n_nodes, dtype=bool)
+            mask[nodes] = True
+            sets.append(mask)
+            taken |= mask
+    return sets
 
 
 def tie_broken(weight: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -187,9 +212,12 @@ class _EdgeModel:
         self.anchor[anchor_nodes(problem)] = True
         self.tie = np.zeros(problem.n_nodes, dtype=bool)
         self.tie[[n for n, _ in problem.tie_nodes]] = True
-        self.network = FlowNetwork(problem.n_nodes, self.ends, np.flatnonzero(self.anchor))
+        self.networks = [
+            (mask, FlowNetwork(problem.n_nodes, self.ends, np.flatnonzero(mask)))
+            for mask in _source_sets(problem, self.anchor)
+        ]
         self.pool: set[bytes] = set()
-        self.cuts: list[mip.Constr] = []
+        self.cuts: list[tuple[mip.Constr, Row]] = []
         self.n_cuts = 0
 
     def z(self, edges: NDArray[np.int64]) -> mip.LinExpr:
@@ -282,26 +310,29 @@ class _EdgeModel:
     def _flow_cuts(
         self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool
     ) -> list[tuple[NDArray[np.bool_], Row]]:
-        """Nested minimum cuts from the anchors to every covering row and visited node."""
-        targets: list[tuple[NDArray[np.int64], float, int]] = [
-            (nodes, 1.0, int(nodes[0]))
-            for nodes in self.problem.cover_nodes
-            if not self.anchor[nodes].any()
-        ]
-        targets += [
-            (np.array([t]), float(y[t]), int(t))
-            for t in np.argsort(-y, kind="stable")
-            if y[t] >= 1e-3 and not self.anchor[t]
-        ]
-        self.network.set_capacity(np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64))
+        """Nested minimum cuts from each source set to every covering row and visited node."""
+        capacity = np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64)
+        visited = [int(t) for t in np.argsort(-y, kind="stable") if y[t] >= 1e-3]
         rows: list[tuple[NDArray[np.bool_], Row]] = []
-        for nodes, need, target in targets:
-            threshold = int((need - _VIOLATION) * _FLOW_SCALE)
-            for inside in self.network.min_cuts(nodes, threshold, _NESTED, back=back):
-                row = self.cutset(inside, target)
-                if row is None:
-                    break
-                rows.append((inside, row))
+        for source, network in self.networks:
+            targets: list[tuple[NDArray[np.int64], float, int]] = [
+                (nodes, 1.0, int(nodes[0]))
+                for nodes in self.problem.cover_nodes
+                if not source[nodes].any()
+            ]
+            targets += [(np.array([t]), float(y[t]), t) for t in visited if not source[t]]
+            network.set_capacity(capacity)
+            separated = np.zeros(self.problem.n_nodes, dtype=bool)
+            for nodes, need, target in targets:
+                if len(nodes) == 1 and separated[target]:
+                    continue  # inside a cut found this round: the next round tries again
+                threshold = int((need - _VIOLATION) * _FLOW_SCALE)
+                for inside in network.min_cuts(nodes, threshold, _NESTED, back=back):
+                    row = self.cutset(inside, target)
+                    if row is None:
+                        break
+                    separated |= inside
+                    rows.append((inside, row))
         return rows
 
     def _parity_cuts(
@@ -333,24 +364,28 @@ class _EdgeModel:
 
     # -- the solver's model -------------------------------------------------------------------
 
+    @property
+    def cut_rows(self) -> list[Row]:
+        """The cuts in the model."""
+        return [row for _, row in self.cuts]
+
     def add(self, rows: list[Row]) -> int:
         """Add rows to the model as constraints; return how many."""
-        self.cuts += [self.model.add_constr(row.on(self.model.vars)) for row in rows]
+        self.cuts += [(self.model.add_constr(row.on(self.model.vars)), row) for row in rows]
         self.n_cuts += len(rows)
         return len(rows)
 
-    def drop_slack_cuts(self) -> int:
-        """Remove the cuts the current LP solution does not touch; return how many.
+    def drop_slack_cuts(self, values: NDArray[np.float64]) -> int:
+        """Remove the cuts a solution does not touch; return how many.
 
         The pool forgets them, so a dropped cut is found again if it becomes violated.
         """
-        slack = [c for c in self.cuts if (c.slack or 0.0) > _VIOLATION]
-        if slack:
-            self.model.remove(slack)
+        slack = [row.violation(values) < -_VIOLATION for _, row in self.cuts]
+        if any(slack):
+            self.model.remove([c for (c, _), gone in zip(self.cuts, slack, strict=True) if gone])
             self.pool.clear()
-            gone = {id(c) for c in slack}
-            self.cuts = [c for c in self.cuts if id(c) not in gone]
-        return len(slack)
+            self.cuts = [cut for cut, gone in zip(self.cuts, slack, strict=True) if not gone]
+        return sum(slack)
 
     def values(self) -> NDArray[np.float64]:
         """The model's current solution, every variable by index."""
@@ -445,7 +480,7 @@ def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:
         history.append(bound)
         values = em.values()
         if round_ % _PURGE_EVERY == 0:
-            em.drop_slack_cuts()
+            em.drop_slack_cuts(values)
         added = 0 if _stalled(history) else em.add(em.separate(values, integer=False, back=back))
         if round_ % 5 == 1 or not added:
             say(f"root LP round {round_}: bound {bound:.2f}, {em.n_cuts} cuts")
@@ -482,23 +517,24 @@ def solve_cuts(
     """
     began = time.perf_counter()
     say = progress or (lambda message: None)
-    em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
-    model = em.model
-    model.max_mip_gap = mip_gap
     best = start
     best_value = float(problem.weight[start].sum()) if start is not None else float("inf")
 
     def remaining() -> float:
         return time_limit - (time.perf_counter() - began)
 
-    bound = _root_loop(em, began + time_limit * _ROOT_SHARE, say)
-    if em.cuts:
+    lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER)
+    bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
+    em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
+    model = em.model
+    model.max_mip_gap = mip_gap
+    if lp.cuts:
         with quiet_stdout():
-            model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
-        values = em.values()
-        dropped = em.drop_slack_cuts()
-        say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {em.n_cuts}")
-        log.debug("dropped %d slack cuts", dropped)
+            lp.model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
+        values = lp.values()
+        lp.drop_slack_cuts(values)
+        em.add(lp.cut_rows)
+        say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {lp.n_cuts}")
         tour = _support_tour(em, values, min(remaining(), time_limit * _SUPPORT_SHARE))
         if tour is not None and problem.weight[tour].sum() < best_value - 1e-9:
             best, best_value = tour, float(problem.weight[tour].sum())
