@@ -16,7 +16,7 @@ from pathlib import Path
 import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import build_problem, solve
+from osm_kls.optimize import MilpResult, build_problem, solve
 from osm_kls.visibility import compute_visibility, observability_reference
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
@@ -111,14 +111,36 @@ def bench_geometry() -> str:
     return text
 
 
-#: Formulation and solver of every bench run; the first is the baseline of the speed-up.
-RUNS = (("flow", "cbc"), ("cuts", "cbc"), ("cuts", "highs"))
+#: Formulation and solver of every bench run; the speed-up is against :data:`BASELINE`.
+RUNS = (("cuts", "cbc"), ("cuts", "highs"))
+BASELINE = ("flow", "cbc")
+#: The baseline runs until it is proven or this many times longer than the fastest proof by a
+#: run on the same solver (at least the time limit, at most :data:`BASELINE_CAP` of it), so a
+#: capped baseline still shows whether the speed-up reached the target.
+TARGET_SPEED_UP = 20.0
+BASELINE_CAP = 3.0
+
+
+def baseline_limit(time_limit: float, proofs: list[float]) -> float:
+    """Seconds for the baseline given the times of the proofs on its solver."""
+    wanted = TARGET_SPEED_UP * min(proofs) if proofs else time_limit
+    return min(max(time_limit, wanted), BASELINE_CAP * time_limit)
+
+
+def speed_up(baseline: MilpResult, result: MilpResult) -> tuple[float, str]:
+    """The ratio of wall times and how to read it: exact, a lower bound (``≥``), or none."""
+    ratio = baseline.seconds / result.seconds
+    if result.status != "optimal":
+        return 1.0, "—"  # no proof: no speed-up to report, counted as 1x in the median
+    prefix = "" if baseline.status == "optimal" else "≥ "
+    return ratio, f"{prefix}{ratio:.1f}x"
 
 
 def bench_solver(time_limit: float) -> str:
-    """Every run of :data:`RUNS` on every bench instance, side by side, with the speed-up."""
+    """Every run of :data:`RUNS` and the baseline on every bench instance, with the speed-up."""
     rows = []
-    ratios: dict[tuple[str, str], list[float]] = {run: [] for run in RUNS[1:]}
+    ratios: dict[tuple[str, str], list[float]] = {run: [] for run in RUNS}
+    proven = dict.fromkeys(RUNS, 0)
     for name, area in AREAS.items():
         scene = osm_kls.load_scene(area, source=DATA)
         facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
@@ -130,36 +152,48 @@ def bench_solver(time_limit: float) -> str:
                 problem, _ = build_problem(
                     graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length
                 )
-                baseline = None
-                for formulation, solver in RUNS:
-                    result, _ = solve(
-                        problem, formulation=formulation, solver=solver, time_limit=time_limit
-                    )
-                    baseline = baseline or result
-                    speed = baseline.seconds / result.seconds
-                    # a capped baseline only bounds the speed-up from below
-                    at_least = "≥ " if baseline.status != "optimal" else ""
-                    if (formulation, solver) != RUNS[0]:
-                        ratios[formulation, solver].append(speed)
+                results = {
+                    run: solve(problem, formulation=run[0], solver=run[1], time_limit=time_limit)[0]
+                    for run in RUNS
+                }
+                proofs = [
+                    r.seconds
+                    for (_, s), r in results.items()
+                    if s == BASELINE[1] and r.status == "optimal"
+                ]
+                limit = baseline_limit(time_limit, proofs)
+                base, _ = solve(
+                    problem, formulation=BASELINE[0], solver=BASELINE[1], time_limit=limit
+                )
+                for run, result in [(BASELINE, base), *results.items()]:
+                    shown = "(baseline)"
+                    if run != BASELINE and run[1] == BASELINE[1]:
+                        ratio, shown = speed_up(base, result)
+                        ratios[run].append(ratio)
+                    elif run != BASELINE:
+                        shown = "(other solver)"
+                    if run in proven and result.status == "optimal":
+                        proven[run] += 1
                     rows.append(
                         [
                             f"{name} {l_grid:g} m {weighting}",
                             graph.n_nodes,
                             len(graph.edges),
                             len(facades),
-                            formulation,
-                            solver,
+                            *run,
                             result.status,
                             f"{result.objective:.2f}",
                             f"{result.bound:.2f}",
                             f"{result.gap:.4f}",
                             f"{result.seconds:.1f}",
-                            f"{at_least}{speed:.1f}x",
+                            shown,
                         ]
                     )
-    medians = "; ".join(
-        f"`{formulation}` with {solver}: **{statistics.median(values):.1f}x**"
-        for (formulation, solver), values in ratios.items()
+    n = len(rows) // (len(RUNS) + 1)
+    summary = "; ".join(
+        f"`{f}` with {s}: proven {proven[f, s]} of {n}"
+        + (f", median speed-up **{statistics.median(ratios[f, s]):.1f}x**" if ratios[f, s] else "")
+        for f, s in RUNS
     )
     return (
         f"## Solvers (time limit {time_limit:g} s per solve)\n\n"
@@ -176,12 +210,15 @@ def bench_solver(time_limit: float) -> str:
                 "bound",
                 "gap",
                 "seconds",
-                "speed-up vs flow",
+                f"speed-up vs {BASELINE[0]}",
             ],
             rows,
         )
-        + "\n\nMedian speed-up over `flow` with cbc (wall seconds; where `flow` hit the time "
-        f"limit, its time is the limit and the ratio a lower bound): {medians}.\n"
+        + f"\n\nThe baseline `{BASELINE[0]}` with {BASELINE[1]} runs until proven or "
+        f"{TARGET_SPEED_UP:g}x the fastest proof on its solver (at least {time_limit:g} s, at most "
+        f"{BASELINE_CAP * time_limit:g} s); where it was stopped unproven, the speed-up is a lower "
+        "bound (≥). A run without a proof has no speed-up (—, counted as 1x in the median). "
+        f"{summary}.\n"
     )
 
 

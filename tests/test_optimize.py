@@ -14,7 +14,7 @@ import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import NavGraph
 from osm_kls.optimize import build_problem, greedy_tour, solve
-from osm_kls.optimize.problem import pieces
+from osm_kls.optimize.problem import SurveyProblem, pieces
 from osm_kls.visibility import compute_visibility
 
 from .brute_force import brute_force_optimum
@@ -195,20 +195,29 @@ def test_solver_progress_is_reported_while_solving(tiny):
     assert any(m.startswith("MILP round") for m in messages)
 
 
-@pytest.fixture(scope="module")
-def hedges_problem():
+def _hedges(l_grid: float, weighting: str) -> SurveyProblem:
     from osm_kls.navgraph import build_navgraph
 
     from .conftest import PBF
 
     scene = osm_kls.load_scene((24.94054, 60.17635, 24.94316, 60.17774), source=PBF)
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    graph = build_navgraph(scene, 10.0, 1.0)
+    graph = build_navgraph(scene, l_grid, 1.0)
     vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
     problem, _ = build_problem(
-        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
+        graph.arcs,
+        graph.arc_edge,
+        graph.n_nodes,
+        vis.observes,
+        vis.weights(graph.length, weighting),
+        graph.length,
     )
     return problem
+
+
+@pytest.fixture(scope="module")
+def hedges_problem() -> SurveyProblem:
+    return _hedges(10.0, "length")
 
 
 def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem):
@@ -237,3 +246,17 @@ def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem):
     # the optimum proven here in ~10 s; flow ends its 30 s bench limit far above it
     assert result.objective == pytest.approx(420.4163, abs=1e-3)
     assert result.objective <= hedges_problem.weight[heuristic].sum()
+
+
+def test_edge_model_proves_a_tour_that_must_cross_blind_edges():
+    # at 7.5 m the hedges split the seeing edges into two islands, each with façades only it
+    # sees: the tour must walk 2 x 7.5 m of edges that see nothing, each metre costing 1e6 in
+    # the VRF weighting; the cuts must find the islands' boundaries for a bound above 1.5e7
+    problem = _hedges(7.5, "vrf")
+    result, heuristic = solve(problem, formulation="cuts", time_limit=120)
+    assert result.status == "optimal"
+    assert result.bound >= result.objective - 0.011
+    blind = problem.weight > 1e5 * problem.length
+    assert problem.length[result.arcs[blind[result.arcs]]].sum() == pytest.approx(15.0)
+    assert 1.5e7 < result.objective <= problem.weight[heuristic].sum()
+    assert len(pieces(problem, result.arcs)) == 1

@@ -183,6 +183,11 @@ class _EdgeModel:
             shape=(len(self.row_edges), n_edges),
         )
         self.row_size = np.array([len(r) for r in self.row_edges])
+        # one unit more capacity for edges far cheaper than the dearest: among minimum cuts of
+        # equal LP value the max-flow then picks those through dear edges (the VRF weighting's
+        # edges that see nothing), which lift the bound most; 1 / _FLOW_SCALE per edge cannot
+        # hide a violated cut
+        self.cheap = (self.weight < self.weight.max() / 100).astype(np.int64)
         self.incident: dict[int, NDArray[np.int64]] = {}
         order = np.argsort(self.ends.ravel(), kind="stable")
         nodes, first = np.unique(self.ends.ravel()[order], return_index=True)
@@ -311,7 +316,7 @@ class _EdgeModel:
         self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool
     ) -> list[tuple[NDArray[np.bool_], Row]]:
         """Nested minimum cuts from each source set to every covering row and visited node."""
-        capacity = np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64)
+        capacity = np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64) + self.cheap
         visited = [int(t) for t in np.argsort(-y, kind="stable") if y[t] >= 1e-3]
         rows: list[tuple[NDArray[np.bool_], Row]] = []
         for source, network in self.networks:
