@@ -77,6 +77,8 @@ _ROOT_SHARE = 0.4
 _SUPPORT_SHARE = 0.1
 #: Source sets of the max-flow separation (:func:`_source_sets`).
 _SOURCES = 3
+#: Max-flow computations per separation round before targets inside found cuts are skipped.
+_FLOWS_PER_ROUND = 2000
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
@@ -315,10 +317,18 @@ class _EdgeModel:
     def _flow_cuts(
         self, z: NDArray[np.float64], y: NDArray[np.float64], back: bool
     ) -> list[tuple[NDArray[np.bool_], Row]]:
-        """Nested minimum cuts from each source set to every covering row and visited node."""
+        """Nested minimum cuts from each source set to every covering row and visited node.
+
+        After :data:`_FLOWS_PER_ROUND` max-flows, targets inside the cuts found before in the
+        round are left to the next round: on large scenes that makes rounds several times
+        cheaper, while separating every target keeps the bound higher on small ones (the LP
+        takes other turns when cuts are left out).
+        """
         capacity = np.round(np.clip(z, 0, None) / 2 * _FLOW_SCALE).astype(np.int64) + self.cheap
         visited = [int(t) for t in np.argsort(-y, kind="stable") if y[t] >= 1e-3]
         rows: list[tuple[NDArray[np.bool_], Row]] = []
+        separated = np.zeros(self.problem.n_nodes, dtype=bool)
+        flows = 0
         for source, network in self.networks:
             targets: list[tuple[NDArray[np.int64], float, int]] = [
                 (nodes, 1.0, int(nodes[0]))
@@ -327,12 +337,13 @@ class _EdgeModel:
             ]
             targets += [(np.array([t]), float(y[t]), t) for t in visited if not source[t]]
             network.set_capacity(capacity)
-            separated = np.zeros(self.problem.n_nodes, dtype=bool)
             for nodes, need, target in targets:
-                if len(nodes) == 1 and separated[target]:
+                if flows > _FLOWS_PER_ROUND and separated[nodes].all():
                     continue  # inside a cut found this round: the next round tries again
                 threshold = int((need - _VIOLATION) * _FLOW_SCALE)
-                for inside in network.min_cuts(nodes, threshold, _NESTED, back=back):
+                found = network.min_cuts(nodes, threshold, _NESTED, back=back)
+                flows += len(found) + 1
+                for inside in found:
                     row = self.cutset(inside, target)
                     if row is None:
                         break
