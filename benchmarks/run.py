@@ -118,7 +118,7 @@ BASELINE = ("flow", "cbc")
 #: run on the same solver (at least the time limit, at most :data:`BASELINE_CAP` of it), so a
 #: capped baseline still shows whether the speed-up reached the target.
 TARGET_SPEED_UP = 20.0
-BASELINE_CAP = 3.0
+BASELINE_CAP = 4.0
 
 
 def baseline_limit(time_limit: float, proofs: list[float]) -> float:
