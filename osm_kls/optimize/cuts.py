@@ -23,8 +23,9 @@ Cutsets are separated
 
 1. on fractional LP solutions at the root, by max-flow from A, and from the nodes of two more
    covering rows disjoint from A and each other, to every visited node and every covering row
-   (smallest minimum cuts until the bound stalls, then the largest; nested), with parity cuts
-   on every node and every separated set. This LP runs on HiGHS whatever the MILP's solver:
+   (smallest minimum cuts until the bound stalls, then the largest; nested; among cuts of
+   equal LP value those through dear edges), with parity cuts on every node and every
+   separated set. This LP runs on HiGHS whatever the MILP's solver:
    its warm-started dual simplex re-solves after new cuts far faster than CBC's;
 2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
    until the chosen edges form one piece.
