@@ -188,8 +188,8 @@ class _EdgeModel:
         self.row_size = np.array([len(r) for r in self.row_edges])
         # one unit more capacity for edges far cheaper than the dearest: among minimum cuts of
         # equal LP value the max-flow then picks those through dear edges (the VRF weighting's
-        # edges that see nothing), which lift the bound most; 1 / _FLOW_SCALE per edge cannot
-        # hide a violated cut
+        # edges that see nothing), which lift the bound most; a cut is missed only when it is
+        # violated by less than 1 / _FLOW_SCALE per cheap edge crossing it
         self.cheap = (self.weight < self.weight.max() / 100).astype(np.int64)
         self.incident: dict[int, NDArray[np.int64]] = {}
         order = np.argsort(self.ends.ravel(), kind="stable")
