@@ -25,8 +25,8 @@ Cutsets are separated
    covering rows disjoint from A and each other, to every visited node and every covering row
    (smallest minimum cuts until the bound stalls, then the largest; nested; among cuts of
    equal LP value those through dear edges), with parity cuts on every node and every
-   separated set. This LP runs on HiGHS whatever the MILP's solver:
-   its warm-started dual simplex re-solves after new cuts far faster than CBC's;
+   separated set. This LP runs on HiGHS whatever the MILP's solver: its warm-started dual
+   simplex re-solves after new cuts far faster than CBC's;
 2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
    until the chosen edges form one piece.
 
@@ -40,6 +40,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import mip
 import numpy as np
@@ -95,7 +96,12 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
         return np.array([problem.root])
     if problem.tie_nodes:
         return np.array([problem.tie_nodes[0][0]])
-    return min(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
+    return _smallest_rows_first(problem)[0]
+
+
+def _smallest_rows_first(problem: SurveyProblem) -> list[NDArray[np.int64]]:
+    """The nodes of every covering row, fewest first (ties by node ids, so every run alike)."""
+    return sorted(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
 
 
 def _source_sets(problem: SurveyProblem, anchor: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
@@ -105,7 +111,7 @@ def _source_sets(problem: SurveyProblem, anchor: NDArray[np.bool_]) -> list[NDAr
     """
     sets = [anchor]
     taken = anchor.copy()
-    for nodes in sorted(problem.cover_nodes, key=lambda s: (len(s), s.tolist())):
+    for nodes in _smallest_rows_first(problem):
         if len(sets) == _SOURCES:
             break
         if not taken[nodes].any():
@@ -220,13 +226,17 @@ class _EdgeModel:
         self.anchor[anchor_nodes(problem)] = True
         self.tie = np.zeros(problem.n_nodes, dtype=bool)
         self.tie[[n for n, _ in problem.tie_nodes]] = True
-        self.networks = [
-            (mask, FlowNetwork(problem.n_nodes, self.ends, np.flatnonzero(mask)))
-            for mask in _source_sets(problem, self.anchor)
-        ]
         self.pool: set[bytes] = set()
         self.cuts: list[tuple[mip.Constr, Row]] = []
         self.n_cuts = 0
+
+    @cached_property
+    def networks(self) -> list[tuple[NDArray[np.bool_], FlowNetwork]]:
+        """A flow network from each source set (built only where fractional cuts are sought)."""
+        return [
+            (mask, FlowNetwork(self.problem.n_nodes, self.ends, np.flatnonzero(mask)))
+            for mask in _source_sets(self.problem, self.anchor)
+        ]
 
     def z(self, edges: NDArray[np.int64]) -> mip.LinExpr:
         """How often the tour walks the given edges."""
