@@ -160,7 +160,10 @@ def _build_parser() -> argparse.ArgumentParser:
         "far sooner) or flow (the paper's single-commodity flow) (default: cuts)",
     )
     plan.add_argument(
-        "--solver", choices=("cbc", "highs"), help="MILP solver behind python-mip (default: cbc)"
+        "--solver",
+        choices=("cbc", "highs", "scip"),
+        help="MILP solver: cbc or highs (through python-mip), or scip (cuts: connectivity "
+        "checked inside its branch-and-bound, no re-solves) (default: cbc)",
     )
     plan.add_argument("--threads", type=int, help="solver threads, 0 = all cores (default: 0)")
     plan.add_argument("--seed", type=int, help="solver random seed (default: 0)")

@@ -19,7 +19,7 @@ __all__ = ["PlanConfig"]
 
 Weighting = Literal["length", "vrf"]
 Formulation = Literal["flow", "cuts"]
-Solver = Literal["cbc", "highs"]
+Solver = Literal["cbc", "highs", "scip"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,7 +52,8 @@ class PlanConfig:
         MILP connectivity model: ``"cuts"`` (cutset row generation) or ``"flow"`` (the paper's
         single-commodity flow).
     solver
-        ``"cbc"`` (python-mip) or ``"highs"``.
+        ``"cbc"`` or ``"highs"`` (through python-mip), or ``"scip"`` (pyscipopt; connectivity
+        of ``cuts`` then checked inside its search).
     time_limit
         Solver time limit (s), > 0.
     mip_gap
@@ -107,7 +108,7 @@ class PlanConfig:
         )
         _require(self.weighting in ("length", "vrf"), f"unknown weighting {self.weighting!r}")
         _require(self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}")
-        _require(self.solver in ("cbc", "highs"), f"unknown solver {self.solver!r}")
+        _require(self.solver in ("cbc", "highs", "scip"), f"unknown solver {self.solver!r}")
         _require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
         alignment = self.grid_alignment
         if isinstance(alignment, str) and alignment not in ("longest-facade", "north"):

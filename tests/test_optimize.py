@@ -60,7 +60,7 @@ def tiny_problem(graph, vis, weighting, **kwargs):
     return problem
 
 
-@pytest.mark.parametrize("solver", ["cbc", "highs"])
+@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
 @pytest.mark.parametrize("formulation", ["cuts", "flow"])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
 def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver):
@@ -78,8 +78,8 @@ def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length", tie_nodes=((1, 2),), root=4)
     expected = brute_force_optimum(problem)
-    for formulation in ("cuts", "flow"):
-        result, _ = solve(problem, formulation=formulation, time_limit=60)
+    for formulation, solver in (("cuts", "cbc"), ("flow", "cbc"), ("cuts", "scip")):
+        result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
         assert result.objective == pytest.approx(expected, rel=1e-6)
         assert np.count_nonzero(problem.tail[result.arcs] == 1) >= 2
         assert 4 in problem.tail[result.arcs]
@@ -239,8 +239,9 @@ def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem)
     assert len(np.unique(tour)) == len(tour)
 
 
-def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem):
-    result, heuristic = solve(hedges_problem, formulation="cuts", time_limit=120)
+@pytest.mark.parametrize("solver", ["cbc", "scip"])
+def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
+    result, heuristic = solve(hedges_problem, formulation="cuts", solver=solver, time_limit=120)
     assert result.status == "optimal"
     assert result.bound >= result.objective - 0.011
     # the optimum proven here in ~10 s; flow ends its 30 s bench limit far above it
@@ -248,12 +249,13 @@ def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem):
     assert result.objective <= hedges_problem.weight[heuristic].sum()
 
 
-def test_edge_model_proves_a_tour_that_must_cross_blind_edges():
+@pytest.mark.parametrize("solver", ["cbc", "scip"])
+def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     # at 7.5 m the hedges split the seeing edges into two islands, each with façades only it
     # sees: the tour must walk 2 x 7.5 m of edges that see nothing, each metre costing 1e6 in
     # the VRF weighting; the cuts must find the islands' boundaries for a bound above 1.5e7
     problem = _hedges(7.5, "vrf")
-    result, heuristic = solve(problem, formulation="cuts", time_limit=120)
+    result, heuristic = solve(problem, formulation="cuts", solver=solver, time_limit=120)
     assert result.status == "optimal"
     assert result.bound >= result.objective - 0.011
     blind = problem.weight > 1e5 * problem.length

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mip
@@ -28,6 +29,28 @@ STATUS_NAMES = {
 ABSOLUTE_GAP = 0.01
 
 
+@dataclass(frozen=True)
+class Row:
+    """A linear inequality Σ coef · var >= rhs over the model's variable indices."""
+
+    index: NDArray[np.int64]
+    coef: NDArray[np.float64]
+    rhs: float
+
+    def on(self, variables: Sequence[mip.Var]) -> mip.LinExpr:
+        """The inequality over ``variables`` (the solver's own or a callback's copy)."""
+        return mip.LinExpr(
+            [variables[int(j)] for j in self.index],
+            self.coef.tolist(),
+            const=-self.rhs,
+            sense=mip.GREATER_OR_EQUAL,
+        )
+
+    def violation(self, values: NDArray[np.float64]) -> float:
+        """How far a solution falls short of the inequality (positive: violated)."""
+        return self.rhs - float(self.coef @ values[self.index])
+
+
 @dataclass
 class ArcModel:
     """A python-mip model with one binary per candidate arc and the shared constraints."""
@@ -42,7 +65,9 @@ class ArcModel:
         return np.flatnonzero(np.array([(v.x or 0.0) > 0.5 for v in self.x]))
 
 
-SOLVERS = {"cbc": mip.CBC, "highs": mip.HIGHS}
+#: python-mip's solver per solver name; a SCIP model is built on CBC and solved as a copy in
+#: SCIP (:mod:`._scip`), python-mip having no SCIP interface.
+SOLVERS = {"cbc": mip.CBC, "highs": mip.HIGHS, "scip": mip.CBC}
 
 
 def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.Model:

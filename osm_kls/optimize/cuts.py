@@ -38,8 +38,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from functools import cached_property
 
 import mip
@@ -48,7 +47,8 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
 from ._mincut import FlowNetwork
-from ._model import ABSOLUTE_GAP, STATUS_NAMES, new_model
+from ._model import ABSOLUTE_GAP, STATUS_NAMES, Row, new_model
+from ._scip import ScipOutcome, solve_scip
 from ._solverlog import quiet_stdout, solver_log
 from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
@@ -84,6 +84,8 @@ _FLOWS_PER_ROUND = 2000
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
+#: Whether SCIP separates the cheap cutsets and parity cuts in its tree too.
+_TREE_CUTS = True
 #: The root loop removes slack cuts every this many rounds, keeping the LP small.
 _PURGE_EVERY = 5
 #: The root loop stops when the bound rose by less than this share over the last rounds.
@@ -138,28 +140,6 @@ def true_bound(perturbed: float) -> float:
     return perturbed - _TIE_BREAK
 
 
-@dataclass(frozen=True)
-class Row:
-    """A linear inequality Σ coef · var >= rhs over the model's variable indices."""
-
-    index: NDArray[np.int64]
-    coef: NDArray[np.float64]
-    rhs: float
-
-    def on(self, variables: Sequence[mip.Var]) -> mip.LinExpr:
-        """The inequality over ``variables`` (the solver's own or a callback's copy)."""
-        return mip.LinExpr(
-            [variables[int(j)] for j in self.index],
-            self.coef.tolist(),
-            const=-self.rhs,
-            sense=mip.GREATER_OR_EQUAL,
-        )
-
-    def violation(self, values: NDArray[np.float64]) -> float:
-        """How far a solution falls short of the inequality (positive: violated)."""
-        return self.rhs - float(self.coef @ values[self.index])
-
-
 class _EdgeModel:
     """The edge model (see the module docstring) and the separation of its cuts."""
 
@@ -167,6 +147,7 @@ class _EdgeModel:
         self, problem: SurveyProblem, *, seed: int, threads: int | None, solver: str = "cbc"
     ) -> None:
         self.problem = problem
+        self.solver = solver
         self.arcs = problem.edge_arcs
         self.ends = np.column_stack([problem.tail[self.arcs[:, 0]], problem.head[self.arcs[:, 0]]])
         self.weight = problem.weight[self.arcs[:, 0]]
@@ -273,14 +254,14 @@ class _EdgeModel:
         return Row(np.append(index, self.y_index[target]), np.append(coef, -2.0), 0.0)
 
     def separate(
-        self, values: NDArray[np.float64], *, integer: bool, back: bool = True
+        self, values: NDArray[np.float64], *, integer: bool, back: bool = True, flows: bool = True
     ) -> list[Row]:
         """Violated cuts of a solution (all variable values, by index).
 
         Integer solutions: one cutset around every connected piece of the chosen edges.
         Fractional ones: cutsets around the connected pieces of the LP's support (cheap), and
         by max-flow from the anchors to every covering row and every visited node (smallest or,
-        with ``back=False``, largest minimum cuts); then parity.
+        with ``back=False``, largest minimum cuts; not with ``flows=False``); then parity.
         """
         z = values[self.u_index] + values[self.d_index]
         if integer:
@@ -291,7 +272,7 @@ class _EdgeModel:
                 if (row := self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False))
             ]
         y = np.where(self.y_index >= 0, values[np.maximum(self.y_index, 0)], 0.0)
-        found = self._support_cuts(values, z, y) + self._flow_cuts(z, y, back)
+        found = self._support_cuts(values, z, y) + (self._flow_cuts(z, y, back) if flows else [])
         crossing = [self.crossing(inside) for inside, _ in found]
         singles = list(self.incident.values())
         return [row for _, row in found] + self._parity_cuts(values, singles + crossing)
@@ -422,20 +403,48 @@ class _EdgeModel:
         """How often a solution walks every edge."""
         return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
 
+    def walk(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
+        return oriented(self.problem, self.times(values))
+
     def selected(self) -> NDArray[np.int64]:
-        """Arcs of a closed walk through the chosen edges (see :func:`oriented`)."""
-        return oriented(self.problem, self.times(self.values()))
+        """Arcs of a closed walk through the chosen edges of the model's current solution."""
+        return self.walk(self.values())
+
+    def start_values(self, arcs: NDArray[np.int64]) -> list[tuple[int, float]]:
+        """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
+        times = np.isin(self.arcs, arcs).sum(axis=1)
+        start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
+        start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
+        for node, edges in self.incident.items():
+            passes = int(times[edges].sum())
+            start += [
+                (self.w[node].idx, float(passes // 2)),
+                (int(self.y_index[node]), float(passes > 0)),
+            ]
+        return start
 
     def set_start(self, arcs: NDArray[np.int64] | None) -> None:
         """Give the solver a feasible tour (directed arcs) as its MIP start."""
-        if arcs is None or not len(arcs):
-            return
-        times = np.isin(self.arcs, arcs).sum(axis=1)
-        start = [(self.u[e], 1.0) for e in np.flatnonzero(times >= 1)]
-        start += [(self.d[e], 1.0) for e in np.flatnonzero(times == 2)]
-        for node, edges in self.incident.items():
-            start.append((self.w[node], float(times[edges].sum() // 2)))
-        self.model.start = start
+        if arcs is not None and len(arcs):
+            self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]
+
+    def solve_scip(
+        self, seconds: float, arcs: NDArray[np.int64] | None, progress: Progress | None = None
+    ) -> ScipOutcome:
+        """Solve on SCIP, connectivity enforced in its tree; ``arcs`` is the start tour."""
+        return solve_scip(
+            self.model,
+            time_limit=seconds,
+            mip_gap=self.model.max_mip_gap,
+            seed=self.model.seed,
+            start=self.start_values(arcs) if arcs is not None and len(arcs) else (),
+            lazy=lambda values: self.separate(values, integer=True),
+            separate=(lambda values: self.separate(values, integer=False, flows=False))
+            if _TREE_CUTS
+            else None,
+            progress=progress,
+        )
 
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
         """Forbid some edges; return the function that opens them again."""
@@ -469,6 +478,11 @@ def _support_tour(
     reopen = em.close_edges(~support)
     began = time.perf_counter()
     try:
+        if em.solver == "scip":
+            solution = em.solve_scip(seconds, tour).values
+            if solution is None:
+                return tour
+            return cheapest(em.problem, improved_tour(em.problem, em.walk(solution)), tour)
         while (left := seconds - (time.perf_counter() - began)) > 0:
             em.set_start(tour)
             with quiet_stdout():
@@ -568,8 +582,19 @@ def solve_cuts(
             say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
+    proven = False  # the MILP's optimum is proven and its chosen edges form one piece
+    if solver == "scip":
+        iteration = 1
+        outcome = em.solve_scip(remaining(), best, progress)
+        status_name, proven = outcome.status, outcome.status == "optimal"
+        bound = max(bound, true_bound(outcome.bound))
+        if outcome.values is not None:
+            tour = improved_tour(problem, em.walk(outcome.values))
+            if problem.weight[tour].sum() < best_value - 1e-9:
+                best, best_value = tour, float(problem.weight[tour].sum())
+        say(f"SCIP: {status_name}, incumbent {best_value:.2f}, bound {bound:.2f}")
     model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
-    while remaining() > 0:
+    while solver != "scip" and remaining() > 0:
         iteration += 1
         em.set_start(best)
         with solver_log(progress):
@@ -590,6 +615,7 @@ def solve_cuts(
             f"bound {bound:.2f}"
         )
         if len(parts) == 1:
+            proven = status_name == "optimal"
             break
         if not em.add(em.separate(em.values(), integer=True)):
             log.warning("no violated cut for a disconnected solution; stopping")
@@ -599,9 +625,7 @@ def solve_cuts(
         final = "infeasible"
     elif best is None:
         final = "no_solution"
-    elif best_value - bound <= max(mip_gap * abs(best_value), ABSOLUTE_GAP) or (
-        status_name == "optimal" and len(pieces(problem, em.selected())) == 1
-    ):
+    elif proven or best_value - bound <= max(mip_gap * abs(best_value), ABSOLUTE_GAP):
         final = "optimal"
     else:
         final = "feasible"

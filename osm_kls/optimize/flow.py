@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._model import STATUS_NAMES, arc_model, set_start
+from ._scip import solve_scip
 from ._solverlog import solver_log
 from .problem import SurveyProblem
 from .result import MilpResult
@@ -51,19 +52,38 @@ def solve_flow(
         )
     if problem.root is not None:
         model.add_constr(s[problem.root] == 1)
-    if start is not None:
-        set_start(base, start)
     model.max_mip_gap = mip_gap
-    model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
-    with solver_log(progress):
-        status = model.optimize(max_seconds=time_limit)
-    name = STATUS_NAMES.get(status, "no_solution")
-    found = name in ("optimal", "feasible")
+    if solver == "scip":
+        used = np.isin(np.arange(problem.n_arcs), [] if start is None else start)
+        outcome = solve_scip(
+            model,
+            time_limit=time_limit,
+            mip_gap=mip_gap,
+            seed=seed,
+            start=[]
+            if start is None
+            else [(v.idx, float(u)) for v, u in zip(x, used, strict=True)],
+            progress=progress,
+        )
+        name, objective, bound = outcome.status, outcome.objective, outcome.bound
+        x_index = [v.idx for v in x]
+        arcs = None if outcome.values is None else np.flatnonzero(outcome.values[x_index] > 0.5)
+    else:
+        if start is not None:
+            set_start(base, start)
+        model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
+        with solver_log(progress):
+            status = model.optimize(max_seconds=time_limit)
+        name = STATUS_NAMES.get(status, "no_solution")
+        found = name in ("optimal", "feasible")
+        objective = float(model.objective_value) if found else float("nan")
+        bound = float(model.objective_bound)
+        arcs = base.selected() if found else None
     return MilpResult(
         status=name,
-        arcs=base.selected() if found else np.zeros(0, np.int64),
-        objective=float(model.objective_value) if found else float("nan"),
-        bound=float(model.objective_bound),
+        arcs=arcs if arcs is not None else np.zeros(0, np.int64),
+        objective=objective,
+        bound=bound,
         seconds=time.perf_counter() - began,
         formulation="flow",
         n_vars=model.num_cols,
