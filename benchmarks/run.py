@@ -1,7 +1,7 @@
 """``make bench``: the geometry core and the solvers, measured in one run.
 
 Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run [--part geometry|solver|all]
-[--time-limit S]``.
+[--time-limit S] [--solvers cbc,highs,scip]``.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import MilpResult, build_problem, solve
+from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, solve
 from osm_kls.visibility import compute_visibility, observability_reference
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
@@ -111,19 +111,18 @@ def bench_geometry() -> str:
     return text
 
 
-#: Formulation and solver of every bench run; the speed-up is against :data:`BASELINE`.
-RUNS = (("cuts", "cbc"), ("cuts", "highs"))
-BASELINE = ("flow", "cbc")
-#: The baseline runs until it is proven or this many times longer than the fastest proof by a
-#: run on the same solver (at least the time limit, at most :data:`BASELINE_CAP` of it), so a
-#: capped baseline still shows whether the speed-up reached the target.
+#: Solvers benched by default; each runs ``cuts`` against its own ``flow`` baseline.
+SOLVERS = ("cbc",)
+#: The baseline runs until it is proven or this many times longer than the ``cuts`` proof on
+#: the same solver (at least the time limit, at most :data:`BASELINE_CAP` of it), so a capped
+#: baseline still shows whether the speed-up reached the target.
 TARGET_SPEED_UP = 20.0
 BASELINE_CAP = 4.0
 
 
-def baseline_limit(time_limit: float, proofs: list[float]) -> float:
-    """Seconds for the baseline given the times of the proofs on its solver."""
-    wanted = TARGET_SPEED_UP * min(proofs) if proofs else time_limit
+def baseline_limit(time_limit: float, proof: MilpResult) -> float:
+    """Seconds for the ``flow`` baseline given the ``cuts`` run on its solver."""
+    wanted = TARGET_SPEED_UP * proof.seconds if proof.status == "optimal" else time_limit
     return min(max(time_limit, wanted), BASELINE_CAP * time_limit)
 
 
@@ -136,11 +135,9 @@ def speed_up(baseline: MilpResult, result: MilpResult) -> tuple[float, str]:
     return ratio, f"{prefix}{ratio:.1f}x"
 
 
-def bench_solver(time_limit: float) -> str:
-    """Every run of :data:`RUNS` and the baseline on every bench instance, with the speed-up."""
-    rows = []
-    ratios: dict[tuple[str, str], list[float]] = {run: [] for run in RUNS}
-    proven = dict.fromkeys(RUNS, 0)
+def bench_problems() -> list[tuple[str, int, int, int, SurveyProblem]]:
+    """Every bench instance: name, nodes, edges, segments and the survey problem."""
+    problems = []
     for name, area in AREAS.items():
         scene = osm_kls.load_scene(area, source=DATA)
         facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
@@ -152,73 +149,55 @@ def bench_solver(time_limit: float) -> str:
                 problem, _ = build_problem(
                     graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length
                 )
-                results = {
-                    run: solve(problem, formulation=run[0], solver=run[1], time_limit=time_limit)[0]
-                    for run in RUNS
-                }
-                proofs = [
-                    r.seconds
-                    for (_, s), r in results.items()
-                    if s == BASELINE[1] and r.status == "optimal"
-                ]
-                limit = baseline_limit(time_limit, proofs)
-                base, _ = solve(
-                    problem, formulation=BASELINE[0], solver=BASELINE[1], time_limit=limit
+                label = f"{name} {l_grid:g} m {weighting}"
+                problems.append((label, graph.n_nodes, len(graph.edges), len(facades), problem))
+    return problems
+
+
+def bench_solver(time_limit: float, solvers: tuple[str, ...]) -> str:
+    """``cuts`` and its ``flow`` baseline on every bench instance and solver, with speed-ups."""
+    rows = []
+    summary = []
+    problems = bench_problems()
+    for solver in solvers:
+        ratios, proven = [], 0
+        for label, nodes, edges, segments, problem in problems:
+            result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=time_limit)
+            limit = baseline_limit(time_limit, result)
+            base, _ = solve(problem, formulation="flow", solver=solver, time_limit=limit)
+            ratio, shown = speed_up(base, result)
+            ratios.append(ratio)
+            proven += result.status == "optimal"
+            for run, outcome, note in (("flow", base, "(baseline)"), ("cuts", result, shown)):
+                rows.append(
+                    [
+                        label,
+                        nodes,
+                        edges,
+                        segments,
+                        run,
+                        solver,
+                        outcome.status,
+                        f"{outcome.objective:.2f}",
+                        f"{outcome.bound:.2f}",
+                        f"{outcome.gap:.4f}",
+                        f"{outcome.seconds:.1f}",
+                        note,
+                    ]
                 )
-                for run, result in [(BASELINE, base), *results.items()]:
-                    shown = "(baseline)"
-                    if run != BASELINE and run[1] == BASELINE[1]:
-                        ratio, shown = speed_up(base, result)
-                        ratios[run].append(ratio)
-                    elif run != BASELINE:
-                        shown = "(other solver)"
-                    if run in proven and result.status == "optimal":
-                        proven[run] += 1
-                    rows.append(
-                        [
-                            f"{name} {l_grid:g} m {weighting}",
-                            graph.n_nodes,
-                            len(graph.edges),
-                            len(facades),
-                            *run,
-                            result.status,
-                            f"{result.objective:.2f}",
-                            f"{result.bound:.2f}",
-                            f"{result.gap:.4f}",
-                            f"{result.seconds:.1f}",
-                            shown,
-                        ]
-                    )
-    n = len(rows) // (len(RUNS) + 1)
-    summary = "; ".join(
-        f"`{f}` with {s}: proven {proven[f, s]} of {n}"
-        + (f", median speed-up **{statistics.median(ratios[f, s]):.1f}x**" if ratios[f, s] else "")
-        for f, s in RUNS
-    )
+        summary.append(
+            f"`cuts` with {solver}: proven {proven} of {len(problems)}, median speed-up "
+            f"**{statistics.median(ratios):.1f}x**"
+        )
+    header = ["instance", "nodes", "edges", "segments", "formulation", "solver", "status"]
+    header += ["objective", "bound", "gap", "seconds", "speed-up vs flow"]
     return (
         f"## Solvers (time limit {time_limit:g} s per solve)\n\n"
-        + _table(
-            [
-                "instance",
-                "nodes",
-                "edges",
-                "segments",
-                "formulation",
-                "solver",
-                "status",
-                "objective",
-                "bound",
-                "gap",
-                "seconds",
-                f"speed-up vs {BASELINE[0]}",
-            ],
-            rows,
-        )
-        + f"\n\nThe baseline `{BASELINE[0]}` with {BASELINE[1]} runs until proven or "
-        f"{TARGET_SPEED_UP:g}x the fastest proof on its solver (at least {time_limit:g} s, at most "
-        f"{BASELINE_CAP * time_limit:g} s); where it was stopped unproven, the speed-up is a lower "
-        "bound (≥). A run without a proof has no speed-up (—, counted as 1x in the median). "
-        f"{summary}.\n"
+        + _table(header, rows)
+        + f"\n\nThe baseline `flow` runs on the same solver until proven or {TARGET_SPEED_UP:g}x "
+        f"the `cuts` proof (at least {time_limit:g} s, at most {BASELINE_CAP * time_limit:g} s); "
+        "where it was stopped unproven, the speed-up is a lower bound (≥). A run without a "
+        f"proof has no speed-up (—, counted as 1x in the median). {'; '.join(summary)}.\n"
     )
 
 
@@ -229,6 +208,12 @@ def main() -> None:
     parser.add_argument(
         "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
     )
+    parser.add_argument(
+        "--solvers",
+        default=",".join(SOLVERS),
+        help="comma-separated solvers, each benched as cuts against flow (default: cbc; "
+        "cbc,highs,scip for all, about 20 minutes each)",
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     parts = [
@@ -238,7 +223,7 @@ def main() -> None:
     if args.part in ("geometry", "all"):
         parts.append(bench_geometry())
     if args.part in ("solver", "all"):
-        parts.append(bench_solver(args.time_limit))
+        parts.append(bench_solver(args.time_limit, tuple(args.solvers.split(","))))
     text = "\n".join(parts)
     print(text)
     (Path(__file__).resolve().parent / "results.md").write_text(text, encoding="utf-8")
