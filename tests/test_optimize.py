@@ -129,6 +129,26 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
         solve(problem, formulation="cuts", time_limit=30)
 
 
+def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
+    tiny, monkeypatch, caplog
+):
+    from osm_kls.optimize import cuts
+
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "length")
+
+    def broken(self, values, *, integer, **kwargs):
+        if integer:  # only SCIP's handler separates integer solutions inside the search
+            raise ValueError("simulated separation failure")
+        return []
+
+    monkeypatch.setattr(cuts._EdgeModel, "separate", broken)
+    result, _ = solve(problem, formulation="cuts", solver="scip", time_limit=30)
+    assert result.formulation == "flow"
+    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert "ValueError: simulated separation failure" in caplog.text
+
+
 def _abort(**kwargs):
     faulthandler.disable()  # pytest's handler would print the child's stack
     os.abort()  # what CBC does on heap corruption: SIGABRT

@@ -64,6 +64,7 @@ def solve_scip(
         Violated rows of a fractional LP solution (cuts in SCIP's tree), with ``lazy`` only.
     """
     scip, columns = _copy(model)
+    handler = None
     scip.setParam("limits/time", max(time_limit, 1.0))
     scip.setParam("limits/gap", mip_gap)
     scip.setParam("limits/absgap", ABSOLUTE_GAP)
@@ -95,7 +96,12 @@ def solve_scip(
         for index, value in start:
             scip.setSolVal(solution, columns[index], value)
         scip.addSol(solution)
-    scip.optimize()
+    try:
+        scip.optimize()
+    except Exception as exc:  # SCIP reports a failing callback only as "unspecified error"
+        if handler is not None and handler.error is not None:
+            raise handler.error from exc
+        raise
     status = scip.getStatus()
     found = scip.getNSols() > 0
     values = None
@@ -144,12 +150,18 @@ class _LazyRows(pyscipopt.Conshdlr):
         self.columns = columns
         self.lazy = lazy
         self.separate = separate
+        self.error: Exception | None = None
 
     def _values(self, solution: Any) -> NDArray[np.float64]:
         return np.array([self.model.getSolVal(solution, x) for x in self.columns])
 
-    def _rows(self, solution: Any) -> list[Row]:
-        return self.lazy(self._values(solution))
+    def _rows(self, solution: Any, function: Lazy | None = None) -> list[Row]:
+        """Rows from ``lazy`` (or ``function``) for a solution (``None``: the LP's)."""
+        try:
+            return (function or self.lazy)(self._values(solution))
+        except Exception as exc:
+            self.error = exc  # re-raised after SCIP stops (see solve_scip)
+            raise
 
     def conscheck(
         self, constraints, solution, checkintegrality, checklprows, printreason, completely
@@ -169,7 +181,7 @@ class _LazyRows(pyscipopt.Conshdlr):
     def conssepalp(self, constraints, nusefulconss):
         if self.separate is None:
             return {"result": pyscipopt.SCIP_RESULT.DIDNOTRUN}
-        rows = self.separate(self._values(None))
+        rows = self._rows(None, self.separate)
         self._add(rows)
         return {
             "result": pyscipopt.SCIP_RESULT.CONSADDED if rows else pyscipopt.SCIP_RESULT.DIDNOTFIND
