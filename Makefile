@@ -38,7 +38,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check osm_kls tests benchmarks
 	$(BIN)/mypy
 
-## bench: geometry and solver benchmarks, written to benchmarks/results.md
+## bench: geometry and solver benchmarks, written to benchmarks/results.md (ARGS="--solvers cbc,scip")
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run $(ARGS)
 

@@ -63,6 +63,16 @@ def test_main_building_plans_optimally_around_every_open_facade():
     assert plan.summary()["n_covered"] >= 0.8 * len(plan.facades)
 
 
+def test_scip_plans_the_same_proven_optimum_as_cbc(small_plans):
+    for weighting, cbc in small_plans.items():
+        config = osm_kls.PlanConfig(weighting=weighting, solver="scip", time_limit=120)
+        plan = osm_kls.plan(cbc.scene, config=config, progress=False)
+        assert plan.result.status == "optimal"
+        assert_valid_tour(plan)
+        assert plan.result.objective == pytest.approx(cbc.result.objective, rel=1e-6)
+        assert plan.summary()["model"]["solver"] == "scip"
+
+
 def test_vrf_weighting_is_longer_and_sees_more_per_metre(small_plans):
     length, vrf = (small_plans[w].summary() for w in ("length", "vrf"))
     # a theorem: the length-weighted tour is the shortest covering tour

@@ -23,6 +23,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
     """Return the summary dictionary (keys of DESIGN.md, "Outputs")."""
     import mip
     import pyogrio
+    import pyscipopt
     import shapely
 
     from .. import __version__
@@ -74,6 +75,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
         "versions": {
             "osm_kls": __version__,
             "mip": mip.__version__,
+            "pyscipopt": pyscipopt.__version__,
             "shapely": shapely.__version__,
             "GDAL": pyogrio.__gdal_version_string__,
         },
