@@ -70,8 +70,8 @@ def solve_scip(
     scip.setParam("limits/absgap", ABSOLUTE_GAP)
     scip.setParam("randomization/randomseedshift", seed)
     # SCIP's primal heuristics at their default effort call ``lazy`` (Python) for every
-    # candidate; at "fast" the bench's trees 10 m length was proven in 11 s instead of 22 s,
-    # with the same incumbents (a start tour usually comes with the model)
+    # candidate; at "fast" the bench's trees 10 m length was proven in 11 s instead of 22 s
+    # (one run each), and with heuristics off hedges 7.5 m length ended 3 % worse
     scip.setHeuristics(pyscipopt.SCIP_PARAMSETTING.FAST)
     if lazy is not None:
         scip.setParam("misc/allowstrongdualreds", False)

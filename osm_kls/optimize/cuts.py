@@ -27,11 +27,12 @@ Cutsets are separated
    equal LP value those through dear edges), with parity cuts on every node and every
    separated set. This LP runs on HiGHS whatever the MILP's solver: its warm-started dual
    simplex re-solves after new cuts far faster than CBC's;
-2. on integer solutions, by the connected pieces of the chosen edges; the MILP is solved again
-   until the chosen edges form one piece.
-
-The loop never calls back into the solver, so CBC may use all threads and cannot take the
-process down with a crash inside a callback.
+2. on integer solutions, by the connected pieces of the chosen edges. On CBC and HiGHS the
+   MILP is solved again until the chosen edges form one piece; that loop never calls back into
+   the solver, so CBC may use all threads and cannot crash inside a callback. On SCIP a
+   constraint handler (:mod:`._scip`) adds them inside the search, for every integer LP
+   solution and heuristic candidate, and separates the cheap cutsets (LP support pieces) and
+   parity cuts at the nodes of its tree.
 """
 
 from __future__ import annotations
@@ -84,8 +85,6 @@ _FLOWS_PER_ROUND = 2000
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
-#: Whether SCIP separates the cheap cutsets and parity cuts in its tree too.
-_TREE_CUTS = True
 #: The root loop removes slack cuts every this many rounds, keeping the LP small.
 _PURGE_EVERY = 5
 #: The root loop stops when the bound rose by less than this share over the last rounds.
@@ -440,9 +439,7 @@ class _EdgeModel:
             seed=self.model.seed,
             start=self.start_values(arcs) if arcs is not None and len(arcs) else (),
             lazy=lambda values: self.separate(values, integer=True),
-            separate=(lambda values: self.separate(values, integer=False, flows=False))
-            if _TREE_CUTS
-            else None,
+            separate=lambda values: self.separate(values, integer=False, flows=False),
             progress=progress,
         )
 
