@@ -561,6 +561,14 @@ def solve_cuts(
     def remaining() -> float:
         return time_limit - (time.perf_counter() - began)
 
+    def keep(tour: NDArray[np.int64] | None) -> bool:
+        """Make ``tour`` the best one if it is cheaper; return whether it was."""
+        nonlocal best, best_value
+        if tour is None or problem.weight[tour].sum() >= best_value - 1e-9:
+            return False
+        best, best_value = tour, float(problem.weight[tour].sum())
+        return True
+
     lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER)
     bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
     em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
@@ -573,9 +581,7 @@ def solve_cuts(
         lp.drop_slack_cuts(values)
         em.add(lp.cut_rows)
         say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {lp.n_cuts}")
-        tour = _support_tour(em, values, min(remaining(), time_limit * _SUPPORT_SHARE))
-        if tour is not None and problem.weight[tour].sum() < best_value - 1e-9:
-            best, best_value = tour, float(problem.weight[tour].sum())
+        if keep(_support_tour(em, values, min(remaining(), time_limit * _SUPPORT_SHARE))):
             say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
@@ -586,9 +592,7 @@ def solve_cuts(
         status_name, proven = outcome.status, outcome.status == "optimal"
         bound = max(bound, true_bound(outcome.bound))
         if outcome.values is not None:
-            tour = improved_tour(problem, em.walk(outcome.values))
-            if problem.weight[tour].sum() < best_value - 1e-9:
-                best, best_value = tour, float(problem.weight[tour].sum())
+            keep(improved_tour(problem, em.walk(outcome.values)))
         say(f"SCIP: {status_name}, incumbent {best_value:.2f}, bound {bound:.2f}")
     model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
     while solver != "scip" and remaining() > 0:
@@ -602,11 +606,7 @@ def solve_cuts(
         bound = max(bound, true_bound(float(model.objective_bound)))
         chosen = em.selected()
         parts = pieces(problem, chosen)
-        repaired = (
-            improved_tour(problem, chosen) if len(parts) == 1 else repaired_tour(problem, chosen)
-        )
-        if repaired is not None and problem.weight[repaired].sum() < best_value - 1e-9:
-            best, best_value = repaired, float(problem.weight[repaired].sum())
+        keep(improved_tour(problem, chosen) if len(parts) == 1 else repaired_tour(problem, chosen))
         say(
             f"MILP round {iteration}: {len(parts)} piece(s), incumbent {best_value:.2f}, "
             f"bound {bound:.2f}"
