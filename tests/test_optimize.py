@@ -194,6 +194,36 @@ def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
     assert len(np.unique(arcs)) == 4  # each direction once
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed):
+    from itertools import combinations
+
+    from osm_kls.optimize._mincut import FlowNetwork
+
+    rng = np.random.default_rng(seed)
+    n = 9
+    ends = np.array([e for e in combinations(range(n), 2) if rng.random() < 0.45])
+    capacity = rng.integers(0, 4, len(ends)) * 10  # ties: several minimum cuts of one value
+    anchors, targets = np.array([0, 1]), np.array([n - 1])
+    network = FlowNetwork(n, ends, anchors)
+    network.set_capacity(capacity)
+    cuts = []  # every node set with the targets and no anchor, by capacity
+    for mask in range(2**n):
+        inside = np.array([(mask >> v) & 1 for v in range(n)], dtype=bool)
+        if inside[targets].all() and not inside[anchors].any():
+            cuts.append((int(capacity[inside[ends[:, 0]] != inside[ends[:, 1]]].sum()), inside))
+    least = min(value for value, _ in cuts)
+    minimum = [inside for value, inside in cuts if value == least]
+    smallest = min(minimum, key=lambda inside: inside.sum())
+    largest = max(minimum, key=lambda inside: inside.sum())
+    need = least + 1
+    (found_small, *_) = network.min_cuts(targets, need, 1, back=True)
+    (found_large, *_) = network.min_cuts(targets, need, 1, back=False)
+    assert np.array_equal(found_small, smallest)
+    assert np.array_equal(found_large, largest)
+    assert network.min_cuts(targets, least, 1) == []  # none below the minimum
+
+
 def test_cbc_table_rows_become_progress_reports():
     from osm_kls.optimize._solverlog import _describe
 
