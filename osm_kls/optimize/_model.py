@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mip
+import mip.cbc
+import mip.highs
 import numpy as np
 from numpy.typing import NDArray
 
