@@ -73,6 +73,11 @@ def solve_scip(
     # candidate; at "fast" the bench's trees 10 m length was proven in 11 s instead of 22 s
     # (one run each), and with heuristics off hedges 7.5 m length ended 3 % worse
     scip.setHeuristics(pyscipopt.SCIP_PARAMSETTING.FAST)
+    # the covering rows and cutsets become knapsack rows, whose cover separation took 6.5 s of
+    # the 17 s that SCIP spent on the root of trees 10 m length, and Gomory cuts another 2.6 s;
+    # without both it was proven in 2.4 s (campus 10 m vrf: 15.0 -> 12.6 s; one run each)
+    scip.setParam("constraints/knapsack/sepafreq", -1)
+    scip.setParam("separating/gomory/freq", -1)
     if lazy is not None:
         scip.setParam("misc/allowstrongdualreds", False)
         scip.setParam("misc/allowweakdualreds", False)
