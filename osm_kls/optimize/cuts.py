@@ -457,17 +457,18 @@ class _EdgeModel:
 
 
 def _support_tour(
-    em: _EdgeModel, values: NDArray[np.float64], seconds: float
+    em: _EdgeModel, values: NDArray[np.float64], seconds: float, enough: float
 ) -> NDArray[np.int64] | None:
     """A tour from an LP solution, improved by the MILP restricted to its support.
 
     The LP is rounded into a tour (:func:`.heuristic.rounded_tour`), which is the MIP start of
-    the restricted MILP (CBC rarely finds a first solution of it on its own).
+    the restricted MILP (CBC rarely finds a first solution of it on its own). A rounded tour
+    of objective ``enough`` or less is returned at once (the bound proves it optimal).
     """
     arc_value = np.zeros(em.problem.n_arcs)
     arc_value[em.arcs[:, 0]] = values[em.u_index]
     tour = rounded_tour(em.problem, arc_value)
-    if seconds <= 0:
+    if seconds <= 0 or (tour is not None and em.problem.weight[tour].sum() <= enough):
         return tour
     support = (values[em.u_index] > 1e-6) | np.isin(em.arcs, tour if tour is not None else []).any(
         axis=1
@@ -569,6 +570,14 @@ def solve_cuts(
         best, best_value = tour, float(problem.weight[tour].sum())
         return True
 
+    def slack(value: float) -> float:
+        """How far above the bound a tour may be and still count as optimal."""
+        return max(mip_gap * abs(value), ABSOLUTE_GAP)
+
+    def closed() -> bool:
+        """Whether the bound proves the best tour optimal."""
+        return best is not None and best_value - bound <= slack(best_value)
+
     lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER)
     bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
     em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
@@ -581,12 +590,13 @@ def solve_cuts(
         lp.drop_slack_cuts(values)
         em.add(lp.cut_rows)
         say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {lp.n_cuts}")
-        if keep(_support_tour(em, values, min(remaining(), time_limit * _SUPPORT_SHARE))):
+        seconds = min(remaining(), time_limit * _SUPPORT_SHARE)
+        if keep(_support_tour(em, values, seconds, bound + slack(bound))):
             say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
     proven = False  # the MILP's optimum is proven and its chosen edges form one piece
-    if solver == "scip":
+    if solver == "scip" and not closed():
         iteration = 1
         outcome = em.solve_scip(remaining(), best, progress)
         status_name, proven = outcome.status, outcome.status == "optimal"
@@ -595,7 +605,7 @@ def solve_cuts(
             keep(improved_tour(problem, em.walk(outcome.values)))
         say(f"SCIP: {status_name}, incumbent {best_value:.2f}, bound {bound:.2f}")
     model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
-    while solver != "scip" and remaining() > 0:
+    while solver != "scip" and not closed() and remaining() > 0:
         iteration += 1
         em.set_start(best)
         with solver_log(progress):
@@ -622,7 +632,7 @@ def solve_cuts(
         final = "infeasible"
     elif best is None:
         final = "no_solution"
-    elif proven or best_value - bound <= max(mip_gap * abs(best_value), ABSOLUTE_GAP):
+    elif proven or closed():
         final = "optimal"
     else:
         final = "feasible"
