@@ -114,16 +114,15 @@ def bench_geometry() -> str:
 #: Solvers benched by default; each runs ``cuts`` against its own ``flow`` baseline.
 SOLVERS = ("cbc",)
 #: The baseline runs until it is proven or this many times longer than the ``cuts`` proof on
-#: the same solver (at least the time limit, at most :data:`BASELINE_CAP` of it), so a capped
-#: baseline still shows whether the speed-up reached the target.
+#: the same solver (at least the time limit), so a baseline stopped unproven still shows
+#: whether the speed-up reached the target.
 TARGET_SPEED_UP = 20.0
-BASELINE_CAP = 4.0
 
 
 def baseline_limit(time_limit: float, proof: MilpResult) -> float:
     """Seconds for the ``flow`` baseline given the ``cuts`` run on its solver."""
     wanted = TARGET_SPEED_UP * proof.seconds if proof.status == "optimal" else time_limit
-    return min(max(time_limit, wanted), BASELINE_CAP * time_limit)
+    return max(time_limit, wanted)
 
 
 def speed_up(baseline: MilpResult, result: MilpResult) -> tuple[float, str]:
@@ -195,7 +194,7 @@ def bench_solver(time_limit: float, solvers: tuple[str, ...]) -> str:
         f"## Solvers (time limit {time_limit:g} s per solve)\n\n"
         + _table(header, rows)
         + f"\n\nThe baseline `flow` runs on the same solver until proven or {TARGET_SPEED_UP:g}x "
-        f"the `cuts` proof (at least {time_limit:g} s, at most {BASELINE_CAP * time_limit:g} s); "
+        f"the `cuts` proof (at least {time_limit:g} s); "
         "where it was stopped unproven, the speed-up is a lower bound (≥). A run without a "
         f"proof has no speed-up (—, counted as 1x in the median). {'; '.join(summary)}.\n"
     )
