@@ -140,11 +140,22 @@ def true_bound(perturbed: float) -> float:
 
 
 class _EdgeModel:
-    """The edge model (see the module docstring) and the separation of its cuts."""
+    """The edge model (see the module docstring) and the separation of its cuts.
+
+    ``relaxed`` makes every variable continuous: the LP of the root cut loop, which HiGHS then
+    re-solves from its last basis (python-mip's ``relax=True`` retypes every column per solve).
+    """
 
     def __init__(
-        self, problem: SurveyProblem, *, seed: int, threads: int | None, solver: str = "cbc"
+        self,
+        problem: SurveyProblem,
+        *,
+        seed: int,
+        threads: int | None,
+        solver: str = "cbc",
+        relaxed: bool = False,
     ) -> None:
+        binary, integer = (mip.CONTINUOUS, mip.CONTINUOUS) if relaxed else (mip.BINARY, mip.INTEGER)
         self.problem = problem
         self.solver = solver
         self.arcs = problem.edge_arcs
@@ -152,8 +163,8 @@ class _EdgeModel:
         self.weight = problem.weight[self.arcs[:, 0]]
         self.model = model = new_model("osm_kls_cuts", seed=seed, threads=threads, solver=solver)
         n_edges = len(self.arcs)
-        self.u = [model.add_var(var_type=mip.BINARY, name=f"u_{e}") for e in range(n_edges)]
-        self.d = [model.add_var(var_type=mip.BINARY, name=f"d_{e}") for e in range(n_edges)]
+        self.u = [model.add_var(var_type=binary, ub=1, name=f"u_{e}") for e in range(n_edges)]
+        self.d = [model.add_var(var_type=binary, ub=1, name=f"d_{e}") for e in range(n_edges)]
         model.objective = mip.xsum(
             float(w) * (u + d)
             for w, u, d in zip(tie_broken(self.weight), self.u, self.d, strict=True)
@@ -185,9 +196,7 @@ class _EdgeModel:
         self.y_index = np.full(problem.n_nodes, -1, dtype=np.int64)
         self.w: dict[int, mip.Var] = {}
         for node, edges in self.incident.items():
-            self.w[node] = model.add_var(
-                var_type=mip.INTEGER, lb=0, ub=len(edges), name=f"w_{node}"
-            )
+            self.w[node] = model.add_var(var_type=integer, lb=0, ub=len(edges), name=f"w_{node}")
             model.add_constr(self.z(edges) == 2 * self.w[node], name=f"even_{node}")
             y = model.add_var(lb=0.0, ub=1.0, name=f"y_{node}")
             self.y_index[node] = y.idx
@@ -512,7 +521,7 @@ def _root_loop(em: _EdgeModel, until: float, say: Progress) -> float:
         if time.perf_counter() >= until:
             break
         with quiet_stdout():
-            status = model.optimize(relax=True, max_seconds=max(until - time.perf_counter(), 1e-3))
+            status = model.optimize(max_seconds=max(until - time.perf_counter(), 1e-3))
         if status != mip.OptimizationStatus.OPTIMAL:
             break
         bound = max(bound, true_bound(float(model.objective_value)))
@@ -578,14 +587,14 @@ def solve_cuts(
         """Whether the bound proves the best tour optimal."""
         return best is not None and best_value - bound <= slack(best_value)
 
-    lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER)
+    lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
     em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
     model = em.model
     model.max_mip_gap = mip_gap
     if lp.cuts:
         with quiet_stdout():
-            lp.model.optimize(relax=True, max_seconds=max(remaining(), 1e-3))
+            lp.model.optimize(max_seconds=max(remaining(), 1e-3))
         values = lp.values()
         lp.drop_slack_cuts(values)
         em.add(lp.cut_rows)
