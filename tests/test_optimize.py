@@ -74,6 +74,23 @@ def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver):
     assert result.bound <= result.objective + 1e-6
 
 
+@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
+@pytest.mark.parametrize("weighting", ["length", "vrf"])
+def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver, monkeypatch):
+    # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
+    # loop on CBC and HiGHS, the constraint handler inside SCIP's search (the root loop
+    # alone often proves a small plan, and then no MILP runs)
+    from osm_kls.optimize import cuts
+
+    monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # inherited by the forked solver process
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, weighting)
+    result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=60)
+    assert result.status == "optimal"
+    assert result.iterations >= 1  # the MILP ran
+    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+
+
 def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length", tie_nodes=((1, 2),), root=4)
