@@ -10,6 +10,7 @@ import argparse
 import logging
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -165,6 +166,12 @@ def bench_solver(time_limit: float, solvers: tuple[str, ...]) -> str:
             limit = baseline_limit(time_limit, result)
             base, _ = solve(problem, formulation="flow", solver=solver, time_limit=limit)
             ratio, shown = speed_up(base, result)
+            print(
+                f"{label}, {solver}: cuts {result.status} in {result.seconds:.1f} s, "
+                f"flow {base.status} in {base.seconds:.1f} s, speed-up {shown}",
+                file=sys.stderr,
+                flush=True,
+            )
             ratios.append(ratio)
             proven += result.status == "optimal"
             for run, outcome, note in (("flow", base, "(baseline)"), ("cuts", result, shown)):
