@@ -218,7 +218,7 @@ def main() -> None:
         "--solvers",
         default=",".join(SOLVERS),
         help="comma-separated solvers, each benched as cuts against flow (default: cbc; "
-        "cbc,highs,scip for all, about 20 minutes each)",
+        "cbc,highs,scip for all, about 20 to 25 minutes each)",
     )
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
