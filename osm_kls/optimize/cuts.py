@@ -602,6 +602,8 @@ def solve_cuts(
         seconds = min(remaining(), time_limit * _SUPPORT_SHARE)
         if keep(_support_tour(em, values, seconds, bound + slack(bound))):
             say(f"tour on the root LP support: objective {best_value:.2f}")
+    if closed():
+        say(f"the bound {bound:.2f} proves the tour optimal: no MILP needed")
     status_name = "no_solution"
     iteration = 0
     proven = False  # the MILP's optimum is proven and its chosen edges form one piece

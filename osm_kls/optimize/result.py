@@ -22,6 +22,9 @@ class MilpResult:
         Positions (into the problem's arcs) of the selected arcs.
     objective, bound
         Objective of the tour and the best proven lower bound.
+    iterations
+        MILP solves run (``cuts`` re-solves until the chosen edges connect; 0 when the root LP
+        already proved the tour optimal).
     """
 
     status: str
