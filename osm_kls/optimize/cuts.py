@@ -26,7 +26,8 @@ Cutsets are separated
    (smallest minimum cuts until the bound stalls, then the largest; nested; among cuts of
    equal LP value those through dear edges), with parity cuts on every node and every
    separated set. This LP runs on HiGHS whatever the MILP's solver: its warm-started dual
-   simplex re-solves after new cuts far faster than CBC's;
+   simplex re-solves after new cuts far faster than CBC's. When the tour rounded from its last
+   solution meets its bound, that tour is proven optimal and no MILP runs;
 2. on integer solutions, by the connected pieces of the chosen edges. On CBC and HiGHS the
    MILP is solved again until the chosen edges form one piece; that loop never calls back into
    the solver, so CBC may use all threads and cannot crash inside a callback. On SCIP a
