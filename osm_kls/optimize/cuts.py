@@ -466,19 +466,25 @@ class _EdgeModel:
         return reopen
 
 
-def _support_tour(
-    em: _EdgeModel, values: NDArray[np.float64], seconds: float, enough: float
-) -> NDArray[np.int64] | None:
-    """A tour from an LP solution, improved by the MILP restricted to its support.
-
-    The LP is rounded into a tour (:func:`.heuristic.rounded_tour`), which is the MIP start of
-    the restricted MILP (CBC rarely finds a first solution of it on its own). A rounded tour
-    of objective ``enough`` or less is returned at once (the bound proves it optimal).
-    """
+def _lp_tour(em: _EdgeModel, values: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """A tour rounded from an LP solution of the edge model (:func:`.heuristic.rounded_tour`)."""
     arc_value = np.zeros(em.problem.n_arcs)
     arc_value[em.arcs[:, 0]] = values[em.u_index]
-    tour = rounded_tour(em.problem, arc_value)
-    if seconds <= 0 or (tour is not None and em.problem.weight[tour].sum() <= enough):
+    return rounded_tour(em.problem, arc_value)
+
+
+def _support_tour(
+    em: _EdgeModel,
+    values: NDArray[np.float64],
+    seconds: float,
+    tour: NDArray[np.int64] | None,
+) -> NDArray[np.int64] | None:
+    """The LP-rounded ``tour`` improved by the MILP restricted to the LP solution's support.
+
+    ``tour`` is the restricted MILP's start (CBC rarely finds a first solution of it on its
+    own) and is returned when nothing better is found.
+    """
+    if seconds <= 0:
         return tour
     support = (values[em.u_index] > 1e-6) | np.isin(em.arcs, tour if tour is not None else []).any(
         axis=1
@@ -588,26 +594,54 @@ def solve_cuts(
         """Whether the bound proves the best tour optimal."""
         return best is not None and best_value - bound <= slack(best_value)
 
+    def finish(model: mip.Model, iterations: int, status_name: str, proven: bool) -> MilpResult:
+        """The result; ``proven``: the MILP's optimum is proven and forms one piece."""
+        if status_name == "infeasible" and best is None:
+            final = "infeasible"
+        elif best is None:
+            final = "no_solution"
+        elif proven or closed():
+            final = "optimal"
+        else:
+            final = "feasible"
+        return MilpResult(
+            status=final,
+            arcs=best if best is not None else np.zeros(0, np.int64),
+            objective=best_value if best is not None else float("nan"),
+            bound=bound,
+            seconds=time.perf_counter() - began,
+            formulation="cuts",
+            n_vars=model.num_cols,
+            n_constraints=model.num_rows,
+            iterations=iterations,
+        )
+
     lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
-    em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
-    model = em.model
-    model.max_mip_gap = mip_gap
+    values, rounded = None, None
     if lp.cuts:
         with quiet_stdout():
             lp.model.optimize(max_seconds=max(remaining(), 1e-3))
         values = lp.values()
         lp.drop_slack_cuts(values)
-        em.add(lp.cut_rows)
-        say(f"root LP: bound {bound:.2f}, kept {len(em.cuts)} tight cuts of {lp.n_cuts}")
-        seconds = min(remaining(), time_limit * _SUPPORT_SHARE)
-        if keep(_support_tour(em, values, seconds, bound + slack(bound))):
-            say(f"tour on the root LP support: objective {best_value:.2f}")
+        say(f"root LP: bound {bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
+        rounded = _lp_tour(lp, values)
+        if keep(rounded):
+            say(f"tour rounded from the root LP: objective {best_value:.2f}")
     if closed():
         say(f"the bound {bound:.2f} proves the tour optimal: no MILP needed")
+        return finish(lp.model, 0, "no_solution", proven=False)
+    em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
+    model = em.model
+    model.max_mip_gap = mip_gap
+    em.add(lp.cut_rows)
+    if values is not None:
+        seconds = min(remaining(), time_limit * _SUPPORT_SHARE)
+        if keep(_support_tour(em, values, seconds, rounded)):
+            say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
-    proven = False  # the MILP's optimum is proven and its chosen edges form one piece
+    proven = False
     if solver == "scip" and not closed():
         iteration = 1
         outcome = em.solve_scip(remaining(), best, progress)
@@ -640,22 +674,4 @@ def solve_cuts(
             log.warning("no violated cut for a disconnected solution; stopping")
             status_name = "feasible"
             break
-    if status_name == "infeasible" and best is None:
-        final = "infeasible"
-    elif best is None:
-        final = "no_solution"
-    elif proven or closed():
-        final = "optimal"
-    else:
-        final = "feasible"
-    return MilpResult(
-        status=final,
-        arcs=best if best is not None else np.zeros(0, np.int64),
-        objective=best_value if best is not None else float("nan"),
-        bound=bound,
-        seconds=time.perf_counter() - began,
-        formulation="cuts",
-        n_vars=model.num_cols,
-        n_constraints=model.num_rows,
-        iterations=iteration,
-    )
+    return finish(model, iteration, status_name, proven)
