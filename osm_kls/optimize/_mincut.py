@@ -59,8 +59,7 @@ class FlowNetwork:
         found = []
         for _ in range(nested):
             if back:
-                value, sink_side = self._max_flow(capacity, self.fed, drained)
-                inside = sink_side
+                value, inside = self._max_flow(capacity, self.fed, drained)
             else:  # on the reversed network the sink side is what the source reaches here
                 value, reached = self._max_flow(capacity, drained, self.fed)
                 inside = ~reached

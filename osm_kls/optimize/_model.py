@@ -9,8 +9,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mip
-import mip.cbc
-import mip.highs
+import mip.cbc  # loaded here once, so every forked solver process inherits the bindings
+import mip.highs  # instead of parsing their C headers again (0.6 s per solve)
 import numpy as np
 from numpy.typing import NDArray
 
