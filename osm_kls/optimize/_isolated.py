@@ -9,6 +9,7 @@ the parent relays the reports, and stops the child if it outlives its time limit
 
 from __future__ import annotations
 
+import gc
 import logging
 import multiprocessing
 import signal
@@ -45,6 +46,10 @@ def _context() -> Any:
 
 
 def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: dict) -> None:
+    # the forked child never collects the caller's garbage: destroying there a HiGHS model the
+    # caller had solved aborted the child (std::system_error from HiGHS, seen in the test suite)
+    gc.freeze()
+
     def report(message: str) -> None:
         connection.send(("progress", message))
 
