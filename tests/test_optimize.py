@@ -306,24 +306,6 @@ def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem)
     assert len(np.unique(tour)) == len(tour)
 
 
-def test_the_binding_root_cuts_alone_keep_the_root_bound(hedges_problem):
-    from osm_kls.optimize.cuts import _EdgeModel, _root_loop
-
-    def root_lp() -> _EdgeModel:
-        return _EdgeModel(hedges_problem, seed=0, threads=0, solver="highs", relaxed=True)
-
-    lp = root_lp()
-    _root_loop(lp, time.perf_counter() + 3, lambda message: None)
-    lp.model.optimize()
-    binding = lp.binding_cuts()
-    assert 0 < len(binding) < len(lp.cuts)  # CBC gets fewer rows ...
-    alone = root_lp()
-    alone.add(binding)
-    alone.model.optimize()
-    # ... and the same LP optimum, the bound its search starts from
-    assert alone.model.objective_value == pytest.approx(lp.model.objective_value, rel=1e-9)
-
-
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
     result, heuristic = solve(hedges_problem, formulation="cuts", solver=solver, time_limit=120)

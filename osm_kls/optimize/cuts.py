@@ -65,7 +65,6 @@ Progress = Callable[[str], None]
 
 _FLOW_SCALE = 100_000
 _VIOLATION = 1e-4
-_DUAL_TOLERANCE = 1e-9
 _MAX_LP_ROUNDS = 200
 #: Cuts separated per target and round (nested cuts).
 _NESTED = 20
@@ -393,10 +392,6 @@ class _EdgeModel:
         self.n_cuts += len(rows)
         return len(rows)
 
-    def binding_cuts(self) -> list[Row]:
-        """The cuts with a nonzero dual in the last LP solution: its optimum rests on them alone."""
-        return [row for constr, row in self.cuts if abs(constr.pi or 0.0) > _DUAL_TOLERANCE]
-
     def drop_slack_cuts(self, values: NDArray[np.float64]) -> int:
         """Remove the cuts a solution does not touch; return how many.
 
@@ -623,12 +618,11 @@ def solve_cuts(
 
     lp = _EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     bound = _root_loop(lp, began + time_limit * _ROOT_SHARE, say)
-    values, rounded, binding = None, None, []
+    values, rounded = None, None
     if lp.cuts:
         with quiet_stdout():
             lp.model.optimize(max_seconds=max(remaining(), 1e-3))
         values = lp.values()
-        binding = lp.binding_cuts()
         lp.drop_slack_cuts(values)
         say(f"root LP: bound {bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
         rounded = _lp_tour(lp, values)
@@ -640,11 +634,7 @@ def solve_cuts(
     em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
     model = em.model
     model.max_mip_gap = mip_gap
-    # CBC's node LPs slow down with every dense cutset row, and the cuts without a dual leave its
-    # root bound as it is: it gets the binding cuts only (trees 7.5 m length then proven in
-    # 25-37 s instead of open after 60 s); SCIP, which separates cuts in its own tree, and HiGHS
-    # keep every tight one (SCIP was 1-3 s slower without them)
-    em.add(binding if solver == "cbc" else lp.cut_rows)
+    em.add(lp.cut_rows)
     if values is not None:
         seconds = min(remaining(), time_limit * _SUPPORT_SHARE)
         if keep(_support_tour(em, values, seconds, rounded)):
