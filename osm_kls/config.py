@@ -43,7 +43,8 @@ class PlanConfig:
     grid_alignment
         ``"longest-facade"``, ``"north"`` or a grid angle in degrees counter-clockwise from east.
     weighting
-        ``"length"`` (edge length) or ``"vrf"`` (length / (VRF + 1e-6), paper eq. 5).
+        ``"length"`` (edge length) or ``"vrf"`` (length / VRF, paper eq. 5; an edge that sees
+        nothing costs 100 times the dearest seeing metre, see :meth:`.Visibility.weights`).
     tie_points
         ``(lon, lat, m_t)`` triples: the node nearest each point is left at least m_t times.
     start

@@ -25,7 +25,7 @@ from .navgraph import NavGraph
 from .scene import Scene
 
 __all__ = [
-    "VRF_EPSILON",
+    "BLIND_PENALTY",
     "Visibility",
     "compute_visibility",
     "observability_reference",
@@ -36,8 +36,9 @@ log = logging.getLogger(__name__)
 
 #: The sight line stops this far (m) in front of the wall, so the wall itself does not block it.
 SIGHT_STANDOFF = 0.01
-#: ε of paper eq. 5.
-VRF_EPSILON = 1e-6
+#: In the VRF weighting, a metre of an edge that sees nothing costs this many times the dearest
+#: metre of an edge that sees something (:meth:`Visibility.weights`).
+BLIND_PENALTY = 100.0
 
 REASONS = (
     "enclosed courtyard",
@@ -78,10 +79,23 @@ class Visibility:
         return np.asarray(self.observes.sum(axis=1)).ravel() / length
 
     def weights(self, length: NDArray[np.float64], weighting: str) -> NDArray[np.float64]:
-        """Objective weights of the edges: length, or length / (VRF + ε) (paper eq. 5)."""
+        """Objective weights of the edges: length, or length / VRF (paper eq. 5).
+
+        The paper's ``length / (VRF + ε)`` with ``ε = 1e-6`` charges a metre that sees nothing
+        1e6, so objectives reach 1e8 and a solver's tolerances (0.01 absolute, 1e-9
+        relative) stop meaning anything. Here an edge that sees something weighs
+        ``length / VRF`` (the paper's with ``ε → 0``), and one that sees nothing weighs as if
+        its VRF were the smallest positive VRF of the graph divided by :data:`BLIND_PENALTY`:
+        a blind metre costs 100 times the dearest seeing metre, so tours still avoid blind
+        edges wherever a detour of less than 100 times their length through seeing edges exists.
+        """
+        length = np.asarray(length, float)
         if weighting == "length":
-            return np.asarray(length, float)
-        return length / (self.vrf(length) + VRF_EPSILON)
+            return length
+        vrf = self.vrf(length)
+        seeing = vrf > 0
+        blind_vrf = vrf[seeing].min() / BLIND_PENALTY if seeing.any() else 1.0
+        return length / np.where(seeing, vrf, blind_vrf)
 
 
 def sight_blockers(scene: Scene) -> NDArray[np.object_]:

@@ -1,40 +1,59 @@
-"""The optimum of a tiny survey problem by enumerating every subset of its arcs."""
+"""The optimum of a tiny survey by enumerating every subset of the graph's arcs.
+
+It starts from the raw observability matrix and the whole graph, not from the presolved
+:class:`~osm_kls.optimize.SurveyProblem` (no component chosen, no dominated row dropped), so it
+also checks the presolve.
+"""
 
 from __future__ import annotations
 
 import networkx as nx
 import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
 
-from osm_kls.optimize import SurveyProblem
 
+def brute_force_optimum(
+    arcs: NDArray[np.int64],
+    arc_edge: NDArray[np.int64],
+    observes: sp.spmatrix,
+    edge_weight: NDArray[np.float64],
+    *,
+    tie_nodes: tuple[tuple[int, int], ...] = (),
+    root: int | None = None,
+) -> float:
+    """Smallest weight of a closed tour (arc set: balanced, connected) that observes every
+    observable segment, leaves each tie node m_t times and passes the root; ``inf`` if none.
 
-def brute_force_optimum(problem: SurveyProblem) -> float:
-    """Smallest weight of an arc set that is balanced, connected, covering and meets the tie
-    points and the root; ``inf`` when there is none."""
-    n_arcs = problem.n_arcs
+    ``arcs`` are the directed arcs ``(tail, head)``, ``arc_edge`` the undirected edge of each,
+    ``observes`` the ``(n_edges, n_segments)`` matrix and ``edge_weight`` the weight per edge.
+    """
+    tail, head = np.asarray(arcs).T
+    n_arcs = len(tail)
     assert n_arcs <= 22, "too many arcs to enumerate"
+    weight = np.asarray(edge_weight, float)[arc_edge]
+    seen_by = sp.csc_matrix(observes).astype(bool)
     masks = np.arange(1, 2**n_arcs, dtype=np.int64)
     bits = ((masks[:, None] >> np.arange(n_arcs)) & 1).astype(bool)
     ok = np.ones(len(masks), dtype=bool)
-    for arcs in problem.cover:
-        ok &= bits[:, arcs].any(axis=1)
-    nodes = np.unique(np.concatenate([problem.tail, problem.head]))
-    for v in nodes:
-        out = bits[:, problem.tail == v].sum(axis=1)
-        into = bits[:, problem.head == v].sum(axis=1)
-        ok &= out == into
-    for node, m_t in problem.tie_nodes:
-        ok &= bits[:, problem.tail == node].sum(axis=1) >= m_t
-    if problem.root is not None:
-        ok &= bits[:, problem.tail == problem.root].any(axis=1)
-    cost = bits.astype(float) @ problem.weight
+    for segment in range(seen_by.shape[1]):
+        edges = seen_by.indices[seen_by.indptr[segment] : seen_by.indptr[segment + 1]]
+        if len(edges):
+            ok &= bits[:, np.isin(arc_edge, edges)].any(axis=1)
+    for v in np.unique(np.concatenate([tail, head])):
+        ok &= bits[:, tail == v].sum(axis=1) == bits[:, head == v].sum(axis=1)
+    for node, m_t in tie_nodes:
+        ok &= bits[:, tail == node].sum(axis=1) >= m_t
+    if root is not None:
+        ok &= bits[:, tail == root].any(axis=1)
+    cost = bits.astype(float) @ weight
     best = np.inf
-    for i in np.flatnonzero(ok)[np.argsort(cost[ok])]:
+    for i in np.flatnonzero(ok)[np.argsort(cost[ok], kind="stable")]:
         if cost[i] >= best:
             break
         graph = nx.Graph()
         chosen = np.flatnonzero(bits[i])
-        graph.add_edges_from(zip(problem.tail[chosen], problem.head[chosen], strict=True))
+        graph.add_edges_from(zip(tail[chosen], head[chosen], strict=True))
         if nx.is_connected(graph):
             best = float(cost[i])
     return best

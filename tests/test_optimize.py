@@ -51,6 +51,12 @@ def tiny(request):
     return graph, vis
 
 
+def raw_optimum(graph, vis, weighting, **kwargs):
+    """The brute-force optimum from the whole graph and the raw observability matrix."""
+    weight = vis.weights(graph.length, weighting)
+    return brute_force_optimum(graph.arcs, graph.arc_edge, vis.observes, weight, **kwargs)
+
+
 def tiny_problem(graph, vis, weighting, **kwargs):
     weight = vis.weights(graph.length, weighting)
     problem, unreachable = build_problem(
@@ -60,14 +66,15 @@ def tiny_problem(graph, vis, weighting, **kwargs):
     return problem
 
 
+@pytest.mark.parametrize("root", [None, 4], ids=["no-start", "start"])
 @pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
 @pytest.mark.parametrize("formulation", ["cuts", "flow"])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
-def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver):
+def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, root):
     graph, vis = tiny
     assert vis.observable.all()
-    problem = tiny_problem(graph, vis, weighting)
-    expected = brute_force_optimum(problem)
+    problem = tiny_problem(graph, vis, weighting, root=root)
+    expected = raw_optimum(graph, vis, weighting, root=root)
     result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected, rel=1e-6)
@@ -88,13 +95,13 @@ def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver
     result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=60)
     assert result.status == "optimal"
     assert result.iterations >= 1  # the MILP ran
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert result.objective == pytest.approx(raw_optimum(graph, vis, weighting), rel=1e-6)
 
 
 def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length", tie_nodes=((1, 2),), root=4)
-    expected = brute_force_optimum(problem)
+    expected = raw_optimum(graph, vis, "length", tie_nodes=((1, 2),), root=4)
     for formulation, solver in (("cuts", "cbc"), ("flow", "cbc"), ("cuts", "scip")):
         result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
         assert result.objective == pytest.approx(expected, rel=1e-6)
@@ -108,7 +115,7 @@ def test_improved_warm_start_still_passes_the_start_node(tiny):
     arcs = greedy_tour(problem)  # improved: shortcut passes are re-joined through the root
     assert 4 in problem.tail[arcs]
     result, _ = solve(problem, formulation="cuts", time_limit=30)
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert result.objective == pytest.approx(raw_optimum(graph, vis, "length", root=4), rel=1e-6)
     assert 4 in problem.tail[result.arcs]
 
 
@@ -138,7 +145,7 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     monkeypatch.setitem(optimize.FORMULATIONS, "cuts", crash)
     result, _ = solve(problem, formulation="cuts", time_limit=30)
     assert result.formulation == "flow"
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
     assert "simulated CBC failure" in caplog.text
 
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
@@ -162,7 +169,7 @@ def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
     monkeypatch.setattr(cuts._EdgeModel, "separate", broken)
     result, _ = solve(problem, formulation="cuts", solver="scip", time_limit=30)
     assert result.formulation == "flow"
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
     assert "ValueError: simulated separation failure" in caplog.text
 
 
@@ -186,7 +193,7 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
     monkeypatch.setattr(_isolated, "grace", lambda time_limit: 1.0)
     result, _ = solve(problem, formulation="cuts", time_limit=3)
     assert result.formulation == "flow"
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
     expected = "signal SIGABRT" if failure is _abort else "did not stop within"
     assert expected in caplog.text
 
@@ -310,7 +317,7 @@ def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem)
 def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
     result, heuristic = solve(hedges_problem, formulation="cuts", solver=solver, time_limit=120)
     assert result.status == "optimal"
-    assert result.bound >= result.objective - 0.011
+    assert result.bound >= result.objective - 0.01
     # the optimum proven here in ~10 s; flow ends its 30 s bench limit far above it
     assert result.objective == pytest.approx(420.4163, abs=1e-3)
     assert result.objective <= hedges_problem.weight[heuristic].sum()
@@ -319,13 +326,76 @@ def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     # at 7.5 m the hedges split the seeing edges into two islands, each with façades only it
-    # sees: the tour must walk 2 x 7.5 m of edges that see nothing, each metre costing 1e6 in
-    # the VRF weighting; the cuts must find the islands' boundaries for a bound above 1.5e7
+    # sees: the tour must walk 2 x 7.5 m of edges that see nothing, each metre costing 100
+    # times the dearest seeing metre in the VRF weighting; the cuts must find the islands'
+    # boundaries for a bound above the cost of those 15 m
     problem = _hedges(7.5, "vrf")
     result, heuristic = solve(problem, formulation="cuts", solver=solver, time_limit=120)
     assert result.status == "optimal"
-    assert result.bound >= result.objective - 0.011
-    blind = problem.weight > 1e5 * problem.length
+    assert result.bound >= result.objective - 0.01
+    per_metre = problem.weight / problem.length
+    blind = per_metre > per_metre.max() / 2
+    assert per_metre[blind] == pytest.approx(100 * per_metre[~blind].max())
     assert problem.length[result.arcs[blind[result.arcs]]].sum() == pytest.approx(15.0)
-    assert 1.5e7 < result.objective <= problem.weight[heuristic].sum()
+    assert (
+        15 * per_metre.max() < result.bound <= result.objective <= problem.weight[heuristic].sum()
+    )
+    assert len(pieces(problem, result.arcs)) == 1
+
+
+def two_squares() -> tuple[np.ndarray, np.ndarray, object, np.ndarray]:
+    """Two unit squares joined by a bridge; each sees one segment cheaply, the other's dearly.
+
+    Without a start, the anchor set (the nodes of the hardest row) touches both squares, and
+    each square holds an edge of both covering rows (its dear diagonal): walking the two squares
+    apart is a disconnected solution that no anchored cutset cuts off.
+    """
+    import scipy.sparse as sp
+
+    edges = np.array(
+        [(0, 1), (1, 2), (2, 3), (0, 3), (0, 2), (4, 5), (5, 6), (6, 7), (4, 7), (4, 6), (3, 4)]
+    )
+    weight = np.array([1.0] * 4 + [50.0] + [1.0] * 4 + [50.0] + [5.0])
+    observes = sp.csr_matrix(
+        (np.ones(4), ([5, 4, 0, 9], [0, 0, 1, 1])), shape=(len(edges), 2), dtype=np.float64
+    )
+    arcs = np.vstack([edges, edges[:, ::-1]])
+    arc_edge = np.concatenate([np.arange(len(edges))] * 2)
+    return arcs, arc_edge, observes, weight
+
+
+def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
+    from osm_kls.optimize import cuts
+
+    arcs, arc_edge, observes, weight = two_squares()
+    problem, _ = build_problem(arcs, arc_edge, 8, observes, weight, weight)
+    anchor = set(cuts.anchor_nodes(problem).tolist())
+    assert anchor & {0, 1, 2, 3} and anchor & {4, 5, 6, 7}
+    em = cuts._EdgeModel(problem, seed=0, threads=1)
+    values = np.zeros(em.model.num_cols)
+    ends = {tuple(sorted(map(int, pair))) for pair in em.ends}
+    squares = {(0, 1), (1, 2), (2, 3), (0, 3), (4, 5), (5, 6), (6, 7), (4, 7)}
+    assert squares <= ends
+    for e, (u, v) in enumerate(em.ends):
+        if (min(u, v), max(u, v)) in squares:
+            values[em.u_index[e]] = 1.0
+    values[em.y_index[:8]] = 1.0
+    for w in em.w.values():
+        values[w.idx] = 1.0
+    rows = em.separate(values, integer=True)
+    assert rows and all(row.violation(values) > 0.5 for row in rows)
+
+
+@pytest.mark.parametrize("solver", ["cbc", "scip"])
+def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkeypatch):
+    from osm_kls.optimize import cuts
+
+    monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # the MILP itself meets the two squares
+    arcs, arc_edge, observes, weight = two_squares()
+    problem, _ = build_problem(arcs, arc_edge, 8, observes, weight, weight)
+    expected = brute_force_optimum(arcs, arc_edge, observes, weight)
+    assert expected == pytest.approx(16.0)  # 1-0-3-4-5 and back
+    result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=30)
+    assert result.status == "optimal"
+    assert result.objective == pytest.approx(expected)
     assert len(pieces(problem, result.arcs)) == 1

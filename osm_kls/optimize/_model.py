@@ -29,6 +29,11 @@ STATUS_NAMES = {
 #: Absolute gap (objective units) at which a tour counts as optimal: distinct grid tours differ
 #: by at least ~0.05 m (SOLVER_NOTES.md), so this never hides a shorter tour.
 ABSOLUTE_GAP = 0.01
+#: Most that the tie-breaking perturbation of the edge model's weights adds to any tour.
+TIE_BREAK = ABSOLUTE_GAP / 2
+#: Absolute gap at which the solvers stop: with the perturbation taken off the bound, the true
+#: gap is then at most :data:`ABSOLUTE_GAP`.
+SOLVER_ABSOLUTE_GAP = ABSOLUTE_GAP - TIE_BREAK
 
 
 @dataclass(frozen=True)
@@ -84,7 +89,7 @@ def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.
     # 0 means all cores: CBC takes -1 for that, HiGHS a count
     if threads is not None:
         model.threads = threads if threads > 0 else (-1 if solver == "cbc" else os.cpu_count() or 1)
-    model.max_mip_gap_abs = ABSOLUTE_GAP
+    model.max_mip_gap_abs = SOLVER_ABSOLUTE_GAP
     return model
 
 

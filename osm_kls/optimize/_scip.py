@@ -20,7 +20,7 @@ import numpy as np
 import pyscipopt
 from numpy.typing import NDArray
 
-from ._model import ABSOLUTE_GAP, Row
+from ._model import SOLVER_ABSOLUTE_GAP, Row
 
 __all__ = ["ScipOutcome", "solve_scip"]
 
@@ -67,7 +67,7 @@ def solve_scip(
     handler = None
     scip.setParam("limits/time", max(time_limit, 1.0))
     scip.setParam("limits/gap", mip_gap)
-    scip.setParam("limits/absgap", ABSOLUTE_GAP)
+    scip.setParam("limits/absgap", SOLVER_ABSOLUTE_GAP)
     scip.setParam("randomization/randomseedshift", seed)
     # SCIP's primal heuristics at their default effort call ``lazy`` (Python) for every
     # candidate; at "fast" the bench's trees 10 m length was proven in 11 s instead of 22 s

@@ -17,6 +17,7 @@ segment: the tour touches one of them)::
     y_v >= u_e  for e in δ(v)                visited nodes
     z(δ(W)) >= 2 y_t                         t in W, W disjoint from A (cutsets),
     z(δ(W)) >= 2                             when the tour surely visits W and a node outside
+    z(δ(W)) >= 2 (y_s + y_t - 1)             s in W, t outside (pieces of integer solutions)
     Σ_F (1 - c) + Σ_{δ(W) - F} c >= 1        parity: F an odd set of the copies u, d on δ(W)
 
 Cutsets are separated
@@ -28,12 +29,13 @@ Cutsets are separated
    separated set. This LP runs on HiGHS whatever the MILP's solver: its warm-started dual
    simplex re-solves after new cuts far faster than CBC's. When the tour rounded from its last
    solution meets its bound, that tour is proven optimal and no MILP runs;
-2. on integer solutions, by the connected pieces of the chosen edges. On CBC and HiGHS the
-   MILP is solved again until the chosen edges form one piece; that loop never calls back into
-   the solver, so CBC may use all threads and cannot crash inside a callback. On SCIP a
-   constraint handler (:mod:`._scip`) adds them inside the search, for every integer LP
-   solution and heuristic candidate, and separates the cheap cutsets (LP support pieces) and
-   parity cuts at the nodes of its tree.
+2. on integer solutions, by the connected pieces of the chosen edges (with the two-node form
+   where a piece touches the anchor set and every covering row, as may happen without a start
+   point). On CBC and HiGHS the MILP is solved again until the chosen edges form one piece;
+   that loop never calls back into the solver, so CBC may use all threads and cannot crash
+   inside a callback. On SCIP a constraint handler (:mod:`._scip`) adds them inside the
+   search, for every integer LP solution and heuristic candidate, and separates the cheap
+   cutsets (LP support pieces) and parity cuts at the nodes of its tree.
 """
 
 from __future__ import annotations
@@ -49,13 +51,13 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
 from ._mincut import FlowNetwork
-from ._model import ABSOLUTE_GAP, STATUS_NAMES, Row, new_model
+from ._model import ABSOLUTE_GAP, STATUS_NAMES, TIE_BREAK, Row, new_model
 from ._scip import ScipOutcome, solve_scip
 from ._solverlog import quiet_stdout, solver_log
 from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
 from .problem import SurveyProblem, oriented, pieces
-from .result import MilpResult
+from .result import MilpResult, tour_status
 
 __all__ = ["anchor_nodes", "solve_cuts"]
 
@@ -70,10 +72,6 @@ _MAX_LP_ROUNDS = 200
 _NESTED = 20
 #: Cheap separation first: pieces of the LP's edges with z above these values.
 _PIECE_THRESHOLDS = (0.0, 0.5, 1.0)
-#: Total perturbation of the edge weights (:func:`tie_broken`), in objective units: half the
-#: absolute gap at which a tour counts as optimal, which stays below the 0.05 m by which
-#: distinct tours differ at least (SOLVER_NOTES.md).
-_TIE_BREAK = ABSOLUTE_GAP / 2
 _GOLDEN = (5**0.5 - 1) / 2
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
@@ -125,19 +123,20 @@ def _source_sets(problem: SurveyProblem, anchor: NDArray[np.bool_]) -> list[NDAr
 
 
 def tie_broken(weight: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Weights raised by distinct amounts that sum to less than :data:`_TIE_BREAK`.
+    """Weights raised by distinct amounts that sum to less than half of :data:`TIE_BREAK`.
 
     Many tours have the same length on a grid; distinct weights leave one optimum for the
-    search to prove. The amounts are the same in every run, and as they sum to less than
-    :data:`_TIE_BREAK`, :func:`true_bound` turns a bound of the perturbed model into a true one.
+    search to prove. The amounts are the same in every run. The objective charges them on both
+    copies ``u`` and ``d`` of an edge, so a tour carries less than :data:`TIE_BREAK` of them,
+    and :func:`true_bound` turns a bound of the perturbed model into a true one.
     """
     share = (np.arange(len(weight)) * _GOLDEN) % 1.0
-    return weight + _TIE_BREAK * share / max(len(weight), 1)
+    return weight + TIE_BREAK / 2 * share / max(len(weight), 1)
 
 
 def true_bound(perturbed: float) -> float:
     """A lower bound on the true objective from one on the :func:`tie_broken` objective."""
-    return perturbed - _TIE_BREAK
+    return perturbed - TIE_BREAK
 
 
 class _EdgeModel:
@@ -262,23 +261,42 @@ class _EdgeModel:
             return Row(index, coef, 2.0)
         return Row(np.append(index, self.y_index[target]), np.append(coef, -2.0), 0.0)
 
+    def pair_cutset(self, inside: NDArray[np.bool_], s: int, t: int) -> Row:
+        """z(δ(W)) >= 2 (y_s + y_t - 1) for s in W and t outside: always valid.
+
+        A tour that visits both s and t crosses δ(W) at least twice. It closes the case that
+        :meth:`cutset` cannot: without a start, a disconnected solution whose every piece
+        touches the anchor set and holds an edge of every covering row.
+        """
+        crossing = self.crossing(inside)
+        index = np.concatenate(
+            [self.u_index[crossing], self.d_index[crossing], self.y_index[[s, t]]]
+        )
+        coef = np.concatenate([np.ones(2 * len(crossing)), [-2.0, -2.0]])
+        return Row(index, coef, -2.0)
+
     def separate(
         self, values: NDArray[np.float64], *, integer: bool, back: bool = True, flows: bool = True
     ) -> list[Row]:
         """Violated cuts of a solution (all variable values, by index).
 
-        Integer solutions: one cutset around every connected piece of the chosen edges.
+        Integer solutions: one cutset around every connected piece of the chosen edges when
+        they form more than one (:meth:`pair_cutset` where :meth:`cutset` is not valid).
         Fractional ones: cutsets around the connected pieces of the LP's support (cheap), and
         by max-flow from the anchors to every covering row and every visited node (smallest or,
         with ``back=False``, largest minimum cuts; not with ``flows=False``); then parity.
         """
         z = values[self.u_index] + values[self.d_index]
         if integer:
-            chosen = z > 0.5
+            parts = self._pieces(z > 0.5)
+            if len(parts) < 2:
+                return []
             return [
-                row
-                for part in self._pieces(chosen)
-                if (row := self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False))
+                self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False)
+                or self.pair_cutset(
+                    part, int(np.flatnonzero(part)[0]), int(np.flatnonzero(other)[0])
+                )
+                for part, other in zip(parts, parts[1:] + parts[:1], strict=True)
             ]
         y = np.where(self.y_index >= 0, values[np.maximum(self.y_index, 0)], 0.0)
         found = self._support_cuts(values, z, y) + (self._flow_cuts(z, y, back) if flows else [])
@@ -594,16 +612,12 @@ def solve_cuts(
         """Whether the bound proves the best tour optimal."""
         return best is not None and best_value - bound <= slack(best_value)
 
-    def finish(model: mip.Model, iterations: int, status_name: str, proven: bool) -> MilpResult:
-        """The result; ``proven``: the MILP's optimum is proven and forms one piece."""
-        if status_name == "infeasible" and best is None:
-            final = "infeasible"
-        elif best is None:
-            final = "no_solution"
-        elif proven or closed():
-            final = "optimal"
+    def finish(model: mip.Model, iterations: int, status_name: str) -> MilpResult:
+        """The result: the best tour, its status by its gap to the bound (:func:`tour_status`)."""
+        if best is not None:
+            final = tour_status(best_value, bound, mip_gap)
         else:
-            final = "feasible"
+            final = "infeasible" if status_name == "infeasible" else "no_solution"
         return MilpResult(
             status=final,
             arcs=best if best is not None else np.zeros(0, np.int64),
@@ -630,7 +644,7 @@ def solve_cuts(
             say(f"tour rounded from the root LP: objective {best_value:.2f}")
     if closed():
         say(f"the bound {bound:.2f} proves the tour optimal: no MILP needed")
-        return finish(lp.model, 0, "no_solution", proven=False)
+        return finish(lp.model, 0, "no_solution")
     em = _EdgeModel(problem, seed=seed, threads=threads, solver=solver)
     model = em.model
     model.max_mip_gap = mip_gap
@@ -641,11 +655,10 @@ def solve_cuts(
             say(f"tour on the root LP support: objective {best_value:.2f}")
     status_name = "no_solution"
     iteration = 0
-    proven = False
     if solver == "scip" and not closed():
         iteration = 1
         outcome = em.solve_scip(remaining(), best, progress)
-        status_name, proven = outcome.status, outcome.status == "optimal"
+        status_name = outcome.status
         bound = max(bound, true_bound(outcome.bound))
         if outcome.values is not None:
             keep(improved_tour(problem, em.walk(outcome.values)))
@@ -668,10 +681,9 @@ def solve_cuts(
             f"bound {bound:.2f}"
         )
         if len(parts) == 1:
-            proven = status_name == "optimal"
             break
         if not em.add(em.separate(em.values(), integer=True)):
             log.warning("no violated cut for a disconnected solution; stopping")
             status_name = "feasible"
             break
-    return finish(model, iteration, status_name, proven)
+    return finish(model, iteration, status_name)

@@ -13,7 +13,7 @@ from ._model import STATUS_NAMES, arc_model, set_start
 from ._scip import solve_scip
 from ._solverlog import solver_log
 from .problem import SurveyProblem
-from .result import MilpResult
+from .result import TOUR_STATUSES, MilpResult, tour_status
 
 
 def solve_flow(
@@ -75,10 +75,12 @@ def solve_flow(
         with solver_log(progress):
             status = model.optimize(max_seconds=time_limit)
         name = STATUS_NAMES.get(status, "no_solution")
-        found = name in ("optimal", "feasible")
+        found = name in TOUR_STATUSES
         objective = float(model.objective_value) if found else float("nan")
         bound = float(model.objective_bound)
         arcs = base.selected() if found else None
+    if arcs is not None and name in TOUR_STATUSES:
+        name = tour_status(objective, bound, mip_gap)
     return MilpResult(
         status=name,
         arcs=arcs if arcs is not None else np.zeros(0, np.int64),
