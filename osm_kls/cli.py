@@ -126,7 +126,12 @@ def _build_parser() -> argparse.ArgumentParser:
         ("--d-max", "d_max", "maximal scanner range, m"),
         ("--min-incidence", "min_incidence", "minimal angle between beam and façade, degrees"),
         ("--time-limit", "time_limit", "solver time limit, s"),
-        ("--mip-gap", "mip_gap", "relative optimality gap to stop at (0 = prove optimality)"),
+        (
+            "--mip-gap",
+            "mip_gap",
+            "relative gap to stop at (0 = prove optimality; a tour proven within it is "
+            "reported 'within gap', not 'optimal')",
+        ),
     )
     for flag, name, text in numeric:
         plan.add_argument(
@@ -135,8 +140,8 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--weighting",
         choices=("length", "vrf"),
-        help="objective: tour length, or length / VRF to prefer edges that see more "
-        "(default: length)",
+        help="objective: tour length, or length / VRF to prefer edges that see more; a metre "
+        "that sees nothing then costs 100x the dearest seeing metre (default: length)",
     )
     plan.add_argument(
         "--grid-alignment",
@@ -237,11 +242,20 @@ def _run_plan(args: argparse.Namespace) -> int:
     result.save(args.out, overwrite=args.overwrite)
     s = result.summary()
     print(
-        f"{s['status']} tour of {s['length_m']:.1f} m over {s['n_selected_edges']} edges "
-        f"(gap {s['gap']}, bound {s['bound']}), {s['n_covered']}/{s['n_segments']} façade "
+        f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m over "
+        f"{s['n_selected_edges']} edges ({_proof(s)}), {s['n_covered']}/{s['n_segments']} façade "
         f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
     )
     return EXIT_OK
+
+
+def _proof(summary: dict) -> str:
+    """What the solver proved: the objective in its own units, the bound and the gap."""
+    gap = "unknown" if summary["gap"] is None else f"{summary['gap']:.2%}"
+    bound = "none" if summary["bound"] is None else f"{summary['bound']:.2f}"
+    if summary["config"]["weighting"] == "length":
+        return f"bound {bound} m, gap {gap}"
+    return f"objective length/VRF {summary['objective']:.2f}, bound {bound}, gap {gap}"
 
 
 def _run_verify(args: argparse.Namespace) -> int:

@@ -33,6 +33,8 @@ __all__ = ["Plan", "plan"]
 log = logging.getLogger(__name__)
 
 STEPS = ("scene", "facades", "navgraph", "visibility", "solve", "route")
+#: Why a segment is left out that some edge observes, but none the tour can reach.
+UNREACHABLE = "seen only from unconnected space"
 
 
 @dataclass(eq=False)
@@ -111,7 +113,21 @@ class Plan:
         return plot_plan(self, ax)
 
     def explore(self) -> Any:
-        """Interactive web map (folium): façades coloured by coverage, and the tour."""
+        """Interactive web map (folium): façades coloured by coverage, and the tour.
+
+        Raises
+        ------
+        ModuleNotFoundError
+            Without folium and mapclassify, which ``pip install "osm_kls[notebook]"`` brings.
+        """
+        import importlib.util
+
+        missing = [m for m in ("folium", "mapclassify") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ModuleNotFoundError(
+                f'Plan.explore() needs {" and ".join(missing)}: pip install "osm_kls[notebook]"',
+                name=missing[0],
+            )
         layers = self.to_geodataframes()
         facades = layers["facades"].to_crs(4326)
         web_map = facades.explore(
@@ -216,8 +232,10 @@ def plan(
                 root=start_node,
             )
             reason = visibility.reason.astype(object)
-            reason[unreachable] = "seen only from unconnected space"
+            reason[unreachable] = UNREACHABLE
             reason = reason.astype(str)
+            if len(unreachable):
+                _warn_unreachable(facades, unreachable, config)
             _check_strict(config, reason)
             if not problem.cover:
                 raise InfeasiblePlanError(
@@ -290,6 +308,21 @@ def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str)
             "move it into open space"
         )
     return node
+
+
+def _warn_unreachable(facades: Facades, segments: NDArray[np.int64], config: PlanConfig) -> None:
+    """Say which façade segments the plan leaves out because the graph fell apart."""
+    metres = float(facades.length[segments].sum())
+    log.warning(
+        "%d façade segments (%.1f m of façade) are seen only from parts of the navigation graph "
+        "cut off from the part the tour walks (enclosed yards, or passages that the %g m grid "
+        "with %g m clearance cannot pass); the plan leaves them out: lower --l-grid or --l-safe "
+        "to reach them, or pass --strict to fail instead",
+        len(segments),
+        metres,
+        config.l_grid,
+        config.l_safe,
+    )
 
 
 def _check_strict(config: PlanConfig, reason: NDArray[np.str_]) -> None:

@@ -127,3 +127,25 @@ def test_console_script_help_teaches_units_and_defaults():
         "--strict",
     ):
         assert expected in text
+
+
+def test_a_plan_stopped_at_its_mip_gap_says_within_gap_with_its_real_gap(capsys, tmp_path: Path):
+    import json
+
+    from .conftest import HEDGES
+
+    out = tmp_path / "plan"
+    area = ",".join(map(str, HEDGES))
+    argv = ["plan", "--area", area, "--osm", str(PBF), "--out", str(out), "--l-grid", "7.5"]
+    code = main([*argv, "--weighting", "vrf", "--mip-gap", "0.05", "--time-limit", "60"])
+    printed = capsys.readouterr().out
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    objective, bound, gap = summary["objective"], summary["bound"], summary["gap"]
+    # the root bound closes this scene within 5 % but not to 0.01: not "optimal"
+    assert summary["status"] == "within_gap"
+    assert objective - bound > 0.01
+    assert gap == pytest.approx((objective - bound) / objective, rel=1e-4)
+    assert 0 < gap <= 0.05
+    assert printed.startswith("within gap tour of ")
+    assert f"objective length/VRF {objective:.2f}, bound {bound:.2f}, gap {gap:.2%}" in printed

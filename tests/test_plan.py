@@ -49,8 +49,10 @@ def small_plans() -> dict[str, osm_kls.Plan]:
 
 def test_both_weightings_give_optimal_valid_tours(small_plans):
     for plan in small_plans.values():
-        assert plan.result.status == "optimal"
-        assert plan.result.gap == 0.0
+        result = plan.result
+        assert result.status == "optimal"
+        assert 0 <= result.objective - result.bound <= 0.01  # what "optimal" means
+        assert result.gap == pytest.approx((result.objective - result.bound) / result.objective)
         assert_valid_tour(plan)
 
 
@@ -178,3 +180,22 @@ def test_rich_display_shows_the_key_figures(small_plans, campus_scene):
     scene_html = campus_scene._repr_html_()
     assert "<th>target_buildings</th><td>11</td>" in scene_html
     assert "facade_length_m" in scene_html
+
+
+def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently(caplog):
+    from shapely.geometry import LineString, box
+
+    from .scenes import make_scene
+
+    # a fence closes a yard against the east wall: the 5 m of wall inside it are seen only from
+    # the yard, which no edge joins to the open space around the building
+    yard = LineString([(10, 9), (20, 9), (20, 16), (10, 16)])
+    scene = make_scene([box(0, 0, 10, 30)], fences=[yard], d_max=12.0)
+    config = osm_kls.PlanConfig(l_grid=3.0, d_max=12.0, time_limit=5)
+    plan = osm_kls.plan(scene, config=config, progress=False)
+    summary = plan.summary()
+    assert summary["unreachable"] == {"n_segments": 1, "facade_m": 5.0}
+    assert summary["unobservable_reasons"]["seen only from unconnected space"] == 1
+    assert "1 façade segments (5.0 m of façade) are seen only from parts" in caplog.text
+    with pytest.raises(osm_kls.UnobservableFacadesError, match="seen only from unconnected space"):
+        osm_kls.plan(scene, config=config.replace(strict=True), progress=False)

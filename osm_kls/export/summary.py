@@ -19,6 +19,17 @@ def _number(value: float | None, digits: int = 6) -> float | None:
     return round(float(value), digits)
 
 
+def _unreachable(plan: Plan) -> dict[str, float]:
+    """Segments left out because only graph parts the tour cannot reach observe them."""
+    from ..plan import UNREACHABLE
+
+    left_out = plan.segment_reason == UNREACHABLE
+    return {
+        "n_segments": int(np.count_nonzero(left_out)),
+        "facade_m": round(float(plan.facades.length[left_out].sum()), 3),
+    }
+
+
 def plan_summary(plan: Plan) -> dict[str, Any]:
     """Return the summary dictionary (keys of DESIGN.md, "Outputs")."""
     import mip
@@ -54,6 +65,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
                 strict=True,
             )
         },
+        "unreachable": _unreachable(plan),
         "start": {"node": plan.route.start, "lon": float(start[0]), "lat": float(start[1])},
         "graph": {
             "n_nodes": plan.graph.n_nodes,
