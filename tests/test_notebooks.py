@@ -1,22 +1,72 @@
-"""Every notebook runs top to bottom on the bundled data, offline."""
+"""Every notebook runs top to bottom on the bundled data, offline, after a plain install.
+
+The notebooks run on a kernel of their own virtualenv, ``.venv-plain``, which holds only what
+``pip install "osm_kls[notebook]"`` brings (no dev extra), as a user's Jupyter would.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import nbformat
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = ROOT / "notebooks"
+PLAIN = ROOT / ".venv-plain"
+KERNEL = "osm_kls-plain"
 
 
-def run_notebook(name: str) -> nbformat.NotebookNode:
+def plain_python() -> Path:
+    """The Python of ``.venv-plain``, (re)built when ``pyproject.toml`` changed."""
+    python = PLAIN / "bin" / "python"
+    stamp = PLAIN / ".installed"
+    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+    if not stamp.exists() or stamp.read_text() != digest:
+        shutil.rmtree(PLAIN, ignore_errors=True)
+        subprocess.run([sys.executable, "-m", "venv", str(PLAIN)], check=True)
+        install = [str(python), "-m", "pip", "install", "--quiet", "-e", f"{ROOT}[notebook]"]
+        done = subprocess.run(install, capture_output=True, text=True, check=False)
+        assert done.returncode == 0, f"pip install osm_kls[notebook] failed:\n{done.stderr}"
+        stamp.write_text(digest)
+    return python
+
+
+@pytest.fixture(scope="session")
+def plain_kernel(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A Jupyter kernel on ``.venv-plain``, found through ``JUPYTER_PATH``."""
+    python = plain_python()
+    has_dev = subprocess.run(
+        [str(python), "-c", "import importlib.util as u; print(u.find_spec('pytest') is not None)"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert has_dev.stdout.strip() == "False", "the plain environment must not hold the dev extra"
+    jupyter = tmp_path_factory.mktemp("jupyter")
+    spec = jupyter / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    argv = [str(python), "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    kernel = {"argv": argv, "display_name": "osm_kls (plain install)", "language": "python"}
+    (spec / "kernel.json").write_text(json.dumps(kernel))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("JUPYTER_PATH", str(jupyter))
+        yield KERNEL
+
+
+def run_notebook(name: str, kernel: str) -> nbformat.NotebookNode:
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
     client = NotebookClient(
         notebook,
         timeout=600,
-        kernel_name="python3",
+        kernel_name=kernel,
         resources={"metadata": {"path": str(NOTEBOOKS)}},
     )
     client.execute()
@@ -28,8 +78,8 @@ def outputs(notebook: nbformat.NotebookNode) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def explore() -> nbformat.NotebookNode:
-    return run_notebook("explore_district.ipynb")
+def explore(plain_kernel: str) -> nbformat.NotebookNode:
+    return run_notebook("explore_district.ipynb", plain_kernel)
 
 
 def test_explore_district_shows_the_table_and_figures(explore):
@@ -37,12 +87,13 @@ def test_explore_district_shows_the_table_and_figures(explore):
     html = " ".join(o.get("data", {}).get("text/html", "") for o in results)
     assert "path length [m]" in html and "mean VRF" in html  # the Table 1 comparison
     assert "osm_kls Scene" in html
+    assert "folium" in html or "leaflet" in html.lower()  # Plan.explore()'s web map
     assert sum("image/png" in o.get("data", {}) for o in results) >= 4
     assert not [o for o in results if o.get("output_type") == "error"]
 
 
-def test_custom_scene_plans_and_exports():
-    results = outputs(run_notebook("custom_scene.ipynb"))
+def test_custom_scene_plans_and_exports(plain_kernel):
+    results = outputs(run_notebook("custom_scene.ipynb", plain_kernel))
     text = " ".join(str(o.get("data", {}).get("text/plain", "")) for o in results)
     assert "plan.gpkg" in text and "route.gpx" in text
     assert any("image/png" in o.get("data", {}) for o in results)
