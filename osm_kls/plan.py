@@ -108,7 +108,7 @@ class Plan:
         """Draw the plan with matplotlib and return the axes."""
         from .export.figure import plot_plan
 
-        return plot_plan(self, ax)
+        return plot_plan(self.to_geodataframes(), ax)
 
     def explore(self) -> Any:
         """Interactive web map (folium): façades coloured by coverage, and the tour."""

@@ -21,9 +21,8 @@ from pyogrio.errors import DataLayerError, DataSourceError
 
 from ._errors import SourceError
 from .config import PlanConfig
-from .facades import Facades
+from .export.layers import facades_from_layers, scene_from_layers
 from .navgraph import NavGraph, passable_edges
-from .scene import Scene
 from .visibility import compute_visibility
 
 __all__ = ["Verification", "verify_route"]
@@ -80,8 +79,8 @@ def verify_route(
     layers = _read_layers(plan_gpkg)
     crs = pyproj.CRS(layers["facades"].crs)
     config = config or _saved_config(plan_gpkg)
-    scene = _scene(layers, crs)
-    facades = _facades(layers["facades"], crs)
+    scene = scene_from_layers(layers)
+    facades = facades_from_layers(layers)
     legs = _route_legs(route, layers["route"], crs)
     xy = legs.reshape(-1, 2)
     edges = np.arange(len(xy)).reshape(-1, 2)
@@ -124,36 +123,6 @@ def _saved_config(plan_gpkg: Path) -> PlanConfig:
     saved = json.loads(summary.read_text(encoding="utf-8")).get("config", {})
     keys = ("l_grid", "l_eval", "l_safe", "d_min", "d_max", "min_incidence")
     return PlanConfig(**{k: saved[k] for k in keys if k in saved})
-
-
-def _scene(layers: dict[str, gpd.GeoDataFrame], crs: pyproj.CRS) -> Scene:
-    boundary = layers["boundary"].geometry.iloc[0]
-    area = gpd.GeoSeries([boundary], crs=crs).to_crs(4326).iloc[0]
-    return Scene(
-        area=area,
-        crs=crs,
-        targets=layers["targets"],
-        buildings=layers["buildings"].assign(is_target=layers["buildings"].is_target.astype(bool)),
-        obstacles=layers["obstacles"],
-        openings=layers["openings"],
-        boundary=boundary,
-        source="plan",
-    )
-
-
-def _facades(layer: gpd.GeoDataFrame, crs: pyproj.CRS) -> Facades:
-    coords = shapely.get_coordinates(layer.geometry.to_numpy()).reshape(-1, 2, 2)
-    start, end = coords[:, 0], coords[:, 1]
-    d = end - start
-    normal = np.column_stack([d[:, 1], -d[:, 0]]) / np.hypot(*d.T)[:, None]
-    return Facades(
-        start=start,
-        end=end,
-        normal=normal,
-        building_id=layer.building_id.to_numpy(np.int64),
-        ring=layer.ring.to_numpy(np.int64),
-        crs=crs,
-    )
 
 
 def _route_legs(

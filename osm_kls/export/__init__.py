@@ -1,7 +1,9 @@
 """Write a plan to disk: GeoPackage for QGIS, KML and GPX for the field, VRF GeoTIFF, map.
 
-Everything is written into a temporary folder beside the target and moved into place only when
-complete, so a failure never leaves a half-written plan or damages an earlier one.
+The writers take the plan's layers (:meth:`osm_kls.Plan.to_geodataframes`), computed once, and
+never the plan itself; ``summary.json`` is :meth:`osm_kls.Plan.summary`. Everything is written
+into a temporary folder beside the target and moved into place only when complete, so a failure
+never leaves a half-written plan or damages an earlier one.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import geopandas as gpd
 
 from .._errors import OutputExistsError
 from .fieldfiles import write_gpx, write_kml
@@ -27,7 +31,14 @@ __all__ = ["OUTPUT_FILES", "save_plan"]
 
 log = logging.getLogger(__name__)
 
-OUTPUT_FILES = ("plan.gpkg", "route.kml", "route.gpx", "vrf.tif", "map.png", "summary.json")
+OUTPUT_FILES = (
+    "plan.gpkg",
+    "route.kml",
+    "route.gpx",
+    "vrf.tif",
+    "map.png",
+    "summary.json",
+)
 
 
 def save_plan(plan: Plan, out_dir: Path, *, overwrite: bool = False) -> Path:
@@ -48,7 +59,7 @@ def save_plan(plan: Plan, out_dir: Path, *, overwrite: bool = False) -> Path:
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     staging.chmod(0o755)
     try:
-        _write_all(plan, staging)
+        _write_all(plan.to_geodataframes(), staging)
         plan.timings["export"] = time.perf_counter() - began
         summary = plan.summary()
         (staging / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
@@ -66,9 +77,9 @@ def save_plan(plan: Plan, out_dir: Path, *, overwrite: bool = False) -> Path:
     return out_dir
 
 
-def _write_all(plan: Plan, folder: Path) -> None:
-    write_geopackage(plan.to_geodataframes(), folder / "plan.gpkg")
-    write_kml(plan, folder / "route.kml")
-    write_gpx(plan, folder / "route.gpx")
-    write_vrf_raster(plan, folder / "vrf.tif")
-    write_map(plan, folder / "map.png")
+def _write_all(layers: dict[str, gpd.GeoDataFrame], folder: Path) -> None:
+    write_geopackage(layers, folder / "plan.gpkg")
+    write_kml(layers, folder / "route.kml")
+    write_gpx(layers, folder / "route.gpx")
+    write_vrf_raster(layers, folder / "vrf.tif")
+    write_map(layers, folder / "map.png")

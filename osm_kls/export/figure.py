@@ -5,32 +5,44 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import geopandas as gpd
 import numpy as np
+import shapely
+
+from .fieldfiles import field_points
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
-
-    from ..plan import Plan
 
 __all__ = ["plot_plan", "write_map"]
 
 _COVERED, _UNOBSERVABLE, _ROUTE = "#1a9641", "#d7191c", "#2b83ba"
 
 
-def plot_plan(plan: Plan, ax: Axes | None = None, *, arrows: int = 40) -> Axes:
-    """Draw the plan on ``ax`` (a new figure when ``None``) and return the axes."""
+def plot_plan(
+    layers: dict[str, gpd.GeoDataFrame], ax: Axes | None = None, *, arrows: int = 40
+) -> Axes:
+    """Draw the plan on ``ax`` (a new figure when ``None``) and return the axes.
+
+    Parameters
+    ----------
+    layers
+        The plan's layers (:meth:`osm_kls.Plan.to_geodataframes`), in the local CRS.
+    ax
+        Matplotlib axes to draw on.
+    arrows
+        About how many direction arrows to draw along the tour.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
     if ax is None:
         _, ax = plt.subplots(figsize=(11, 8))
-    scene = plan.scene
-    obstacles = scene.obstacles
-    facades = plan.facades.to_geodataframe()
-    covered = plan.segment_status == "covered"
+    buildings, obstacles, facades = layers["buildings"], layers["obstacles"], layers["facades"]
+    covered = facades.status == "covered"
     for frame, style in (
-        (scene.buildings[~scene.buildings.is_target], {"color": "#bdbdbd", "linewidth": 0}),
-        (scene.targets, {"color": "#e0c89c", "edgecolor": "#8c6d31", "linewidth": 0.5}),
+        (buildings[~buildings.is_target], {"color": "#bdbdbd", "linewidth": 0}),
+        (layers["targets"], {"color": "#e0c89c", "edgecolor": "#8c6d31", "linewidth": 0.5}),
         (obstacles[obstacles.role == "blocker"], {"color": "#4d9221", "linewidth": 0}),
         (obstacles[obstacles.role == "no_go"], {"color": "#6baed6", "linewidth": 0}),
         (facades[covered], {"color": _COVERED, "linewidth": 2.5}),
@@ -38,7 +50,8 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, arrows: int = 40) -> Axes:
     ):
         if len(frame):
             frame.plot(ax=ax, **style)
-    xy = plan.route.xy
+    route = layers["route"].iloc[0]
+    xy = shapely.get_coordinates(route.geometry)
     ax.plot(xy[:, 0], xy[:, 1], color=_ROUTE, linewidth=1.8, zorder=5)
     step = max(1, len(xy) // arrows)
     mid = (xy[:-1] + xy[1:]) / 2
@@ -58,12 +71,12 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, arrows: int = 40) -> Axes:
         pivot="mid",
     )
     ax.plot(*xy[0], marker="*", color="black", markersize=16, zorder=7)
-    for node, _ in plan.tie_nodes:
-        ax.plot(*plan.graph.xy[node], marker="D", color="#ff7f00", markersize=9, zorder=7)
+    for tie in field_points(layers).geometry.iloc[1:]:
+        ax.plot(tie.x, tie.y, marker="D", color="#ff7f00", markersize=9, zorder=7)
     _scale_bar(ax)
     _north_arrow(ax)
     handles = [
-        Line2D([], [], color=_ROUTE, linewidth=2, label=f"tour ({plan.route.length:.0f} m)"),
+        Line2D([], [], color=_ROUTE, linewidth=2, label=f"tour ({route.length_m:.0f} m)"),
         Line2D([], [], color=_COVERED, linewidth=3, label="façade covered"),
         Line2D([], [], color=_UNOBSERVABLE, linewidth=3, label="façade unobservable"),
         Line2D([], [], color="black", marker="*", linestyle="", markersize=12, label="start"),
@@ -71,11 +84,10 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, arrows: int = 40) -> Axes:
         Line2D([], [], color="#4d9221", linewidth=4, label="blocker"),
     ]
     ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
-    result = plan.result
-    gap = "" if result.status == "optimal" else f", gap {result.gap:.1%}"
+    gap = "" if route.status == "optimal" else f", gap {route.gap:.1%}"
     ax.set_title(
-        f"osm_kls survey tour: {plan.route.length:.1f} m, {plan.config.weighting} weighting, "
-        f"{result.status}{gap}"
+        f"osm_kls survey tour: {route.length_m:.1f} m, {route.weighting} weighting, "
+        f"{route.status}{gap}"
     )
     ax.set_aspect("equal")
     ax.set_axis_off()
@@ -105,14 +117,14 @@ def _north_arrow(ax: Axes) -> None:
     )
 
 
-def write_map(plan: Plan, path: Path, **savefig: Any) -> None:
-    """Write the plan figure as a PNG."""
+def write_map(layers: dict[str, gpd.GeoDataFrame], path: Path, **savefig: Any) -> None:
+    """Write the plan figure (:func:`plot_plan`) as a PNG (``dpi``, default 150)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     figure, ax = plt.subplots(figsize=(11, 8))
-    plot_plan(plan, ax)
+    plot_plan(layers, ax)
     figure.savefig(path, dpi=savefig.get("dpi", 150), bbox_inches="tight")
     plt.close(figure)

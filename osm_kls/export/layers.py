@@ -1,4 +1,10 @@
-"""The GeoPackage layers of a plan (schema: DESIGN.md, "Outputs")."""
+"""The layers of a plan (schema: DESIGN.md, "Outputs"): what every writer and ``verify`` read.
+
+:func:`plan_layers` is the one place that turns a :class:`~osm_kls.Plan` into GeoDataFrames;
+the GeoPackage, KML, GPX, raster and map writers take its result, not the plan.
+:func:`scene_from_layers` and :func:`facades_from_layers` turn the saved layers back into the
+objects they came from.
+"""
 
 from __future__ import annotations
 
@@ -6,28 +12,32 @@ from typing import TYPE_CHECKING
 
 import geopandas as gpd
 import numpy as np
+import pyproj
 import shapely
 
 from ..area import area_km2
+from ..facades import Facades
+from ..scene import Scene
 
 if TYPE_CHECKING:
     from ..plan import Plan
 
-__all__ = ["LAYERS", "plan_layers"]
+__all__ = ["LAYERS", "facades_from_layers", "plan_layers", "scene_from_layers"]
 
-LAYERS = (
-    "route",
-    "route_legs",
-    "waypoints",
-    "facades",
-    "nav_edges",
-    "buildings",
-    "obstacles",
-    "boundary",
-    "tie_points",
-    "targets",
-    "openings",
-)
+#: Layer name -> geometry type (the one declared when a layer has no feature).
+LAYERS: dict[str, str] = {
+    "route": "LineString",
+    "route_legs": "LineString",
+    "waypoints": "Point",
+    "facades": "LineString",
+    "nav_edges": "LineString",
+    "buildings": "MultiPolygon",
+    "obstacles": "Polygon",
+    "boundary": "Polygon",
+    "tie_points": "Point",
+    "targets": "Polygon",
+    "openings": "Point",
+}
 
 
 def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
@@ -135,3 +145,43 @@ def _block_of_building(plan: Plan) -> np.ndarray:
     )
     block[b_idx] = targets.building_id.to_numpy()[t_idx]
     return block
+
+
+def scene_from_layers(layers: dict[str, gpd.GeoDataFrame]) -> Scene:
+    """The scene of a saved plan, from its layers (the survey area becomes the boundary).
+
+    Reads ``boundary``, ``targets``, ``buildings``, ``obstacles`` and ``openings``.
+    """
+    crs = pyproj.CRS(layers["boundary"].crs)
+    boundary = layers["boundary"].geometry.iloc[0]
+    return Scene(
+        area=gpd.GeoSeries([boundary], crs=crs).to_crs(4326).iloc[0],
+        crs=crs,
+        targets=layers["targets"],
+        buildings=layers["buildings"],
+        obstacles=layers["obstacles"],
+        openings=layers["openings"],
+        boundary=boundary,
+        source="plan",
+    )
+
+
+def facades_from_layers(layers: dict[str, gpd.GeoDataFrame]) -> Facades:
+    """The façade segments of a saved plan, from its ``facades`` layer.
+
+    Free space lies on the right of each segment, so the outward normal is ``(dy, -dx)``
+    normalised (as :func:`~osm_kls.facades.segment_facades` made it).
+    """
+    layer = layers["facades"]
+    coords = shapely.get_coordinates(layer.geometry.to_numpy()).reshape(-1, 2, 2)
+    start, end = coords[:, 0], coords[:, 1]
+    d = end - start
+    normal = np.column_stack([d[:, 1], -d[:, 0]]) / np.hypot(*d.T)[:, None]
+    return Facades(
+        start=start,
+        end=end,
+        normal=normal,
+        building_id=layer.building_id.to_numpy(np.int64),
+        ring=layer.ring.to_numpy(np.int64),
+        crs=pyproj.CRS(layer.crs),
+    )

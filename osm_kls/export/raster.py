@@ -3,33 +3,43 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+import geopandas as gpd
 import numpy as np
 import rasterio
 from rasterio.features import rasterize
 from rasterio.transform import from_origin
-
-if TYPE_CHECKING:
-    from ..plan import Plan
 
 __all__ = ["NODATA", "write_vrf_raster"]
 
 NODATA = -9999.0
 
 
-def write_vrf_raster(plan: Plan, path: Path, cell: float = 1.0) -> None:
+def write_vrf_raster(layers: dict[str, gpd.GeoDataFrame], path: Path, *, cell: float = 1.0) -> None:
     """Write a float32 raster in the local CRS: per cell, the highest VRF of the edges through it.
 
+    Parameters
+    ----------
+    layers
+        The plan's layers: ``nav_edges`` (with ``vrf``) is drawn over the extent of
+        ``boundary``.
+    path
+        The GeoTIFF to write.
+    cell
+        Cell size (m).
+
+    Notes
+    -----
     Cells no edge passes through hold :data:`NODATA`.
     """
-    west, south, east, north = plan.scene.boundary.bounds
+    west, south, east, north = layers["boundary"].total_bounds
     width = int(np.ceil((east - west) / cell))
     height = int(np.ceil((north - south) / cell))
     transform = from_origin(west, north, cell, cell)
-    vrf = plan.edge_vrf
+    edges = layers["nav_edges"]
+    vrf = edges.vrf.to_numpy(np.float64)
     order = np.argsort(vrf, kind="stable")  # later shapes overwrite earlier: the maximum wins
-    lines = plan.graph.lines()
+    lines = edges.geometry.to_numpy()
     image = rasterize(
         ((lines[i], float(vrf[i])) for i in order),
         out_shape=(height, width),
@@ -44,7 +54,7 @@ def write_vrf_raster(plan: Plan, path: Path, cell: float = 1.0) -> None:
         "height": height,
         "count": 1,
         "dtype": "float32",
-        "crs": plan.scene.crs.to_wkt(),
+        "crs": edges.crs.to_wkt(),
         "transform": transform,
         "nodata": NODATA,
         "compress": "deflate",
