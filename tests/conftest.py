@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from shapely.geometry import box
 
@@ -26,6 +27,36 @@ CAMPUS_PLACE = "Kaisaniemi botanic garden test campus"
 @pytest.fixture(scope="session")
 def campus_scene() -> osm_kls.Scene:
     return osm_kls.load_scene(CAMPUS, source=PBF)
+
+
+# one small building of the campus: a plan in about a second
+SMALL_BUILDING = (24.944882, 60.175795, 24.944982, 60.175855)
+
+
+@pytest.fixture(scope="session")
+def saved_untied(tmp_path_factory: pytest.TempPathFactory) -> tuple[osm_kls.Plan, Path]:
+    """A plan of :data:`SMALL_BUILDING` without tie points (empty ``tie_points``), saved."""
+    plan = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
+    return plan, plan.save(tmp_path_factory.mktemp("out") / "plan")
+
+
+@pytest.fixture(scope="session")
+def saved(
+    saved_untied: tuple[osm_kls.Plan, Path], tmp_path_factory: pytest.TempPathFactory
+) -> tuple[osm_kls.Plan, Path]:
+    """The same scene with a tie point (passed twice) next to the start, saved."""
+    first = saved_untied[0]
+    graph = first.graph
+    spare = np.setdiff1d(np.arange(graph.n_nodes), first.route.nodes)
+    tie = graph.lonlat[
+        spare[np.argmin(np.hypot(*(graph.xy[spare] - graph.xy[first.route.start]).T))]
+    ]
+    plan = osm_kls.plan(
+        first.scene,
+        config=osm_kls.PlanConfig(tie_points=((*tie, 2),), time_limit=60),
+        progress=False,
+    )
+    return plan, plan.save(tmp_path_factory.mktemp("out") / "plan")
 
 
 @pytest.fixture(scope="session")

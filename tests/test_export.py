@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
+import sqlite3
 import xml.etree.ElementTree as ET
+from contextlib import closing
 from pathlib import Path
 
 import geopandas as gpd
@@ -19,28 +22,7 @@ from osm_kls import export
 from osm_kls.cli import main
 from osm_kls.export.layers import LAYERS
 
-from .conftest import PBF
-from .test_plan import SMALL_BUILDING
-
 HERE = Path(__file__).resolve().parent
-
-
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory) -> tuple[osm_kls.Plan, Path]:
-    first = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
-    graph = first.graph
-    spare = np.setdiff1d(np.arange(graph.n_nodes), first.route.nodes)
-    tie = graph.lonlat[
-        spare[np.argmin(np.hypot(*(graph.xy[spare] - graph.xy[first.route.start]).T))]
-    ]
-    plan = osm_kls.plan(
-        first.scene,
-        config=osm_kls.PlanConfig(tie_points=((*tie, 2),), time_limit=60),
-        progress=False,
-    )
-    out = tmp_path_factory.mktemp("out") / "plan"
-    plan.save(out)
-    return plan, out
 
 
 def test_geopackage_has_every_layer_in_the_local_crs(saved):
@@ -60,6 +42,14 @@ def test_geopackage_has_every_layer_in_the_local_crs(saved):
     for name in LAYERS:
         info = pyogrio.read_info(out / "plan.gpkg", layer=name)
         assert info["crs"] == "EPSG:32635", name
+
+
+def test_empty_layers_keep_their_geometry_type(saved_untied):
+    _, out = saved_untied
+    layers = dict(pyogrio.list_layers(out / "plan.gpkg"))
+    for name in ("tie_points", "openings"):
+        assert pyogrio.read_info(out / "plan.gpkg", layer=name)["features"] == 0
+        assert layers[name] == LAYERS[name] == "Point"
 
 
 def test_layer_fields_and_counts_match_the_summary(saved):
@@ -89,22 +79,36 @@ def test_layer_fields_and_counts_match_the_summary(saved):
     assert read["tie_points"].passes.iloc[0] >= 2
 
 
-def test_every_layer_has_a_parseable_qgis_style(saved):
-    import sqlite3
-    from contextlib import closing
+def test_geopackage_is_version_1_3_with_millisecond_timestamps(saved_untied):
+    _, out = saved_untied  # GDAL < 3.7 warns on every open of a 1.4 file, or of other times
+    with closing(sqlite3.connect(out / "plan.gpkg")) as db:
+        assert db.execute("PRAGMA application_id").fetchone() == (0x47504B47,)  # "GPKG"
+        assert db.execute("PRAGMA user_version").fetchone() == (10300,)
+        stamps = db.execute(
+            "SELECT last_change FROM gpkg_contents UNION SELECT update_time FROM layer_styles"
+        ).fetchall()
+    for (stamp,) in stamps:
+        assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", stamp), stamp
 
+
+def test_every_layer_has_a_parseable_qgis_style(saved):
     _, out = saved
     with closing(sqlite3.connect(out / "plan.gpkg")) as db:
         rows = db.execute(
-            "SELECT f_table_name, styleQML, useAsDefault FROM layer_styles"
+            "SELECT f_table_name, f_geometry_column, styleQML, useAsDefault FROM layer_styles"
         ).fetchall()
         contents = db.execute(
             "SELECT data_type FROM gpkg_contents WHERE table_name='layer_styles'"
         ).fetchone()
+        geometry_columns = db.execute(
+            "SELECT table_name, column_name FROM gpkg_geometry_columns"
+        ).fetchall()
     assert contents == ("attributes",)
     assert {r[0] for r in rows} == set(LAYERS)
+    # QGIS finds a layer's styles by table and geometry column
+    assert {(r[0], r[1]) for r in rows} == set(geometry_columns)
     renderers = {}
-    for name, qml, default in rows:
+    for name, _, qml, default in rows:
         root = ET.fromstring(qml.split(">", 1)[1])  # after the DOCTYPE
         assert root.tag == "qgis"
         renderers[name] = root.find("renderer-v2")
@@ -157,6 +161,11 @@ def test_vrf_raster_is_a_local_float32_heat_map(saved):
         band = src.read(1, masked=True)
     assert band.max() == pytest.approx(plan.edge_vrf.max(), rel=1e-5)
     assert 0 < band.count() < band.size
+    style = ET.fromstring((out / "vrf.qml").read_text().split(">", 1)[1])
+    renderer = style.find("pipe/rasterrenderer")
+    assert renderer.get("type") == "singlebandpseudocolor"
+    assert float(renderer.get("classificationMax")) == pytest.approx(band.max(), rel=1e-5)
+    assert len(renderer.findall(".//colorrampshader/item")) >= 2
 
 
 def test_map_png_is_written(saved):
@@ -167,9 +176,10 @@ def test_map_png_is_written(saved):
     assert len(data) > 20_000
 
 
-def test_verify_accepts_the_plan_and_rejects_a_route_missing_one_leg(saved, capsys, tmp_path: Path):
-    plan = osm_kls.plan(saved[0].scene, progress=False)  # no tie loop: legs see distinct walls
-    out = plan.save(tmp_path / "plan")
+def test_verify_accepts_the_plan_and_rejects_a_route_missing_one_leg(
+    saved_untied, capsys, tmp_path: Path
+):
+    plan, out = saved_untied  # no tie loop: legs see distinct walls
     assert main(["verify", str(out / "plan.gpkg")]) == 0
     assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.gpx")]) == 0
     capsys.readouterr()

@@ -11,11 +11,10 @@ import pytest
 import osm_kls
 from osm_kls.cli import main
 
-from .conftest import CAMPUS, PBF
+from .conftest import CAMPUS, PBF, SMALL_BUILDING
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
-SMALL_BUILDING = (24.944882, 60.175795, 24.944982, 60.175855)
 
 
 def assert_valid_tour(plan: osm_kls.Plan) -> None:

@@ -36,6 +36,7 @@ OUTPUT_FILES = (
     "route.kml",
     "route.gpx",
     "vrf.tif",
+    "vrf.qml",
     "map.png",
     "summary.json",
 )

@@ -1,4 +1,8 @@
-"""``plan.gpkg``: every layer, plus QGIS's ``layer_styles`` table so layers open styled."""
+"""``plan.gpkg``: every layer, plus QGIS's ``layer_styles`` table so layers open styled.
+
+The file is a GeoPackage 1.3 (:data:`GPKG_VERSION`): GDAL before 3.7 reads 1.4 with a warning
+on every open ("may only be partially supported"), and 1.4 adds nothing these layers use.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +13,12 @@ from pathlib import Path
 
 import geopandas as gpd
 
+from .layers import LAYERS
 from .styles import layer_style
 
-__all__ = ["write_geopackage"]
+__all__ = ["GPKG_VERSION", "write_geopackage"]
+
+GPKG_VERSION = "1.3"
 
 _STYLE_TABLE = """
 CREATE TABLE IF NOT EXISTS layer_styles (
@@ -24,21 +31,41 @@ CREATE TABLE IF NOT EXISTS layer_styles (
 
 
 def write_geopackage(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
-    """Write the layers (each with its CRS) and a default QGIS style for each."""
-    for name, frame in layers.items():
-        frame.to_file(path, layer=name, driver="GPKG", engine="pyogrio")
-    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    """Write the layers (each with its CRS) and a default QGIS style for each.
+
+    Parameters
+    ----------
+    layers
+        GeoDataFrames keyed by layer name (:meth:`osm_kls.Plan.to_geodataframes`); a layer
+        without features gets its geometry type from :data:`~osm_kls.export.layers.LAYERS`.
+    path
+        The GeoPackage to create.
+    """
+    for i, (name, frame) in enumerate(layers.items()):
+        frame.to_file(
+            path,
+            layer=name,
+            driver="GPKG",
+            engine="pyogrio",
+            geometry_type=None if len(frame) else LAYERS[name],
+            **({"dataset_options": {"VERSION": GPKG_VERSION}} if i == 0 else {}),
+        )
+    # GeoPackage DATETIME: ISO 8601 UTC with milliseconds (GDAL warns about other forms)
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
     with closing(sqlite3.connect(path)) as db, db:
+        geometry_column = dict(
+            db.execute("SELECT table_name, column_name FROM gpkg_geometry_columns").fetchall()
+        )
         db.execute(_STYLE_TABLE)
         db.execute(
             "INSERT OR REPLACE INTO gpkg_contents (table_name, data_type, identifier, last_change)"
             " VALUES ('layer_styles', 'attributes', 'layer_styles', ?)",
             (now,),
         )
-        for name, frame in layers.items():
+        for name in layers:
             db.execute(
                 "INSERT INTO layer_styles (f_table_catalog, f_table_schema, f_table_name,"
                 " f_geometry_column, styleName, styleQML, styleSLD, useAsDefault, description,"
                 " owner, ui, update_time) VALUES ('', '', ?, ?, ?, ?, '', 1, ?, '', '', ?)",
-                (name, frame.geometry.name, name, layer_style(name), f"osm_kls {name}", now),
+                (name, geometry_column[name], name, layer_style(name), f"osm_kls {name}", now),
             )

@@ -1,4 +1,7 @@
-"""``vrf.tif``: the VRF heat map of the candidate edges (the paper's Figure 4) as a GeoTIFF."""
+"""``vrf.tif``: the VRF heat map of the candidate edges (the paper's Figure 4) as a GeoTIFF.
+
+Beside it, ``vrf.qml``: the colour ramp QGIS applies when it opens the raster.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +12,8 @@ import numpy as np
 import rasterio
 from rasterio.features import rasterize
 from rasterio.transform import from_origin
+
+from .styles import raster_style
 
 __all__ = ["NODATA", "write_vrf_raster"]
 
@@ -24,7 +29,7 @@ def write_vrf_raster(layers: dict[str, gpd.GeoDataFrame], path: Path, *, cell: f
         The plan's layers: ``nav_edges`` (with ``vrf``) is drawn over the extent of
         ``boundary``.
     path
-        The GeoTIFF to write.
+        The GeoTIFF to write; its QGIS style goes to the same name with suffix ``.qml``.
     cell
         Cell size (m).
 
@@ -62,3 +67,6 @@ def write_vrf_raster(layers: dict[str, gpd.GeoDataFrame], path: Path, *, cell: f
     with rasterio.open(path, "w", **profile) as dst:
         dst.write(image, 1)
         dst.set_band_description(1, "VRF (façade segments observed per metre)")
+    path.with_suffix(".qml").write_text(
+        raster_style(float(vrf.max()) if len(vrf) else 0.0), encoding="utf-8"
+    )

@@ -1,11 +1,15 @@
-"""QGIS styles (QML) of the plan layers, built from one small table."""
+"""QGIS styles (QML) of the plan layers, built from one small table, and of ``vrf.tif``.
+
+Category values are written as QGIS reads the field: a GeoPackage BOOLEAN (``is_target``)
+becomes ``true``/``false``, not ``1``/``0``.
+"""
 
 from __future__ import annotations
 
 import itertools
 from xml.sax.saxutils import quoteattr
 
-__all__ = ["layer_style"]
+__all__ = ["layer_style", "raster_style"]
 
 # layer: (symbol type, colour "r,g,b,a", width or size, categorised field and its colours)
 _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = {
@@ -23,17 +27,12 @@ _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = 
         1.0,
         ("status", {"covered": "0,140,0,255", "unobservable": "220,0,0,255"}),
     ),
-    "nav_edges": (
-        "line",
-        "160,160,160,255",
-        0.2,
-        ("selected", {"1": "228,26,28,255", "0": "190,190,190,255"}),
-    ),
+    "nav_edges": ("line", "160,160,160,255", 0.2, None),  # graduated by VRF instead
     "buildings": (
         "fill",
         "210,180,140,255",
         0.3,
-        ("is_target", {"1": "210,180,140,255", "0": "160,160,160,255"}),
+        ("is_target", {"true": "210,180,140,255", "false": "160,160,160,255"}),
     ),
     "obstacles": (
         "fill",
@@ -87,16 +86,20 @@ def _route_symbol() -> str:
     )
 
 
+# light to dark, for VRF on the nav edges and in vrf.tif
+_VRF_COLOURS = (
+    "220,220,220,255",
+    "199,233,180,255",
+    "127,205,187,255",
+    "44,127,184,255",
+    "37,52,148,255",
+)
+
+
 def _graduated_vrf() -> str:
     """Nav edges graduated by VRF, light to dark."""
     bounds = (0.0, 0.25, 0.5, 1.0, 2.0, 1e9)
-    colours = (
-        "220,220,220,255",
-        "199,233,180,255",
-        "127,205,187,255",
-        "44,127,184,255",
-        "37,52,148,255",
-    )
+    colours = _VRF_COLOURS
     ranges = "".join(
         f'<range render="true" symbol="{i}" lower="{lo}" upper="{hi}" label="{lo:g} - {hi:g}"/>'
         for i, (lo, hi) in enumerate(itertools.pairwise(bounds))
@@ -139,4 +142,28 @@ def layer_style(layer: str) -> str:
     return (
         "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>"
         f'<qgis version="3.34" styleCategories="Symbology">{renderer}</qgis>'
+    )
+
+
+def raster_style(maximum: float) -> str:
+    """The QML of ``vrf.tif``: band 1 as a pseudocolour ramp from 0 to ``maximum`` VRF.
+
+    QGIS applies it when it opens the raster, as ``vrf.qml`` beside it.
+    """
+    top = maximum if maximum > 0 else 1.0
+    items = "".join(
+        f'<item value="{top * k / (len(_VRF_COLOURS) - 1):.6g}" alpha="255" '
+        f'color="#{int(r):02x}{int(g):02x}{int(b):02x}" '
+        f'label="{top * k / (len(_VRF_COLOURS) - 1):.3g}"/>'
+        for k, (r, g, b, _) in enumerate(c.split(",") for c in _VRF_COLOURS)
+    )
+    return (
+        "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>"
+        '<qgis version="3.34" styleCategories="Symbology"><pipe>'
+        '<rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
+        f'classificationMin="0" classificationMax="{top:.6g}" nodataColor="">'
+        "<rastershader>"
+        '<colorrampshader colorRampType="INTERPOLATED" classificationMode="1" clip="0" '
+        f'minimumValue="0" maximumValue="{top:.6g}">{items}</colorrampshader>'
+        "</rastershader></rasterrenderer></pipe></qgis>"
     )
