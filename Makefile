@@ -11,7 +11,7 @@ OUT    ?= out/plan
 TIME_LIMIT ?= 120
 ARGS   ?=
 
-.PHONY: plan info test lint bench notebook clean
+.PHONY: plan info test lint bench notebook clean qgis
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,21 @@ plan: $(STAMP)
 info: $(STAMP)
 	$(BIN)/osm-kls info --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") $(ARGS)
 
-## test: lint and type-check, then the whole offline test suite
-test: $(STAMP)
+## qgis: install PyQGIS for the system Python (apt, root only) so tests/test_qgis.py runs
+qgis:
+	@if /usr/bin/python3 -c 'import qgis.core' 2>/dev/null; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing python3-qgis (apt-get) for tests/test_qgis.py"; \
+		export DEBIAN_FRONTEND=noninteractive; \
+		apt-get install -y -q --no-install-recommends python3-qgis gdal-bin \
+		|| { apt-get update -q && apt-get install -y -q --no-install-recommends python3-qgis gdal-bin; } \
+		|| echo "WARNING: python3-qgis could not be installed: tests/test_qgis.py will be skipped"; \
+	else \
+		echo "PyQGIS missing and not root: tests/test_qgis.py will be skipped"; \
+	fi
+
+## test: lint and type-check, then the whole offline test suite (with QGIS when installable)
+test: $(STAMP) qgis
 	$(BIN)/ruff check osm_kls tests benchmarks
 	$(BIN)/mypy
 	$(BIN)/python -m pytest $(ARGS)
