@@ -13,6 +13,7 @@ from shapely.geometry.base import BaseGeometry
 
 import osm_kls
 from osm_kls.navgraph import NavGraph
+from osm_kls.optimize import SurveyProblem
 
 CRS = pyproj.CRS.from_epsg(32635)
 ORIGIN = np.array([386000.0, 6672700.0])
@@ -69,3 +70,45 @@ def graph_through(scene: osm_kls.Scene, points: Sequence[tuple[float, float]]) -
 
 SQUARE = box(0, 0, 10, 10)
 L_SHAPE = Polygon([(0, 0), (20, 0), (20, 10), (10, 10), (10, 20), (0, 20)])
+
+
+def grid_problem(size: int, *, spacing: int = 2, seed: int = 0) -> SurveyProblem:
+    """A survey problem on a ``size`` x ``size`` grid of 1 m edges, without any geometry.
+
+    Each covering row is seen from one edge of a sparse lattice (every ``spacing``-th row and
+    column) and from one to two random edges next to it, so the greedy cover picks scattered
+    edges whose ends are mostly odd.
+    """
+    rng = np.random.default_rng(seed)
+    node = np.arange(size * size).reshape(size, size)
+    edges = np.concatenate(
+        [
+            np.column_stack([node[:, :-1].ravel(), node[:, 1:].ravel()]),  # along rows
+            np.column_stack([node[:-1, :].ravel(), node[1:, :].ravel()]),  # along columns
+        ]
+    )
+    tail = np.concatenate([edges[:, 0], edges[:, 1]])
+    head = np.concatenate([edges[:, 1], edges[:, 0]])
+    n_edges = len(edges)
+    along_row = {(int(u), int(v)): e for e, (u, v) in enumerate(edges)}
+    cover = []
+    for i in range(0, size, spacing):
+        for j in range(0, size - 1, spacing):
+            seen = {along_row[(int(node[i, j]), int(node[i, j + 1]))]}
+            seen |= {int(e) for e in rng.integers(0, n_edges, 2) if rng.random() < 0.5}
+            rows = np.array(sorted(seen), dtype=np.int64)
+            cover.append(np.concatenate([rows, rows + n_edges]))
+    return SurveyProblem(
+        n_nodes=size * size,
+        nodes=np.arange(size * size),
+        tail=tail,
+        head=head,
+        arc_ids=np.arange(2 * n_edges),
+        weight=np.ones(2 * n_edges),
+        length=np.ones(2 * n_edges),
+        cover=tuple(cover),
+        cover_segments=np.arange(len(cover)),
+        required=np.arange(len(cover)),
+        tie_nodes=(),
+        root=None,
+    )

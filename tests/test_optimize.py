@@ -18,7 +18,7 @@ from osm_kls.optimize.problem import SurveyProblem, pieces
 from osm_kls.visibility import compute_visibility
 
 from .brute_force import brute_force_optimum
-from .scenes import ORIGIN, make_scene
+from .scenes import ORIGIN, grid_problem, make_scene
 
 PARAMS = {"l_eval": 1.0, "d_min": 2.0, "d_max": 12.0, "min_incidence": 30.0}
 
@@ -122,6 +122,24 @@ def test_greedy_warm_start_alone_is_a_valid_tour(tiny):
     out = np.bincount(problem.tail[arcs], minlength=graph.n_nodes)
     into = np.bincount(problem.head[arcs], minlength=graph.n_nodes)
     assert np.array_equal(out, into)
+
+
+def assert_closed_covering_tour(problem: SurveyProblem, arcs) -> None:
+    """One connected piece, each arc once, in-degree = out-degree, every row covered."""
+    assert arcs is not None
+    assert len(pieces(problem, arcs)) == 1
+    assert len(np.unique(arcs)) == len(arcs)
+    assert all(np.isin(rows, arcs).any() for rows in problem.cover)
+    out = np.bincount(problem.tail[arcs], minlength=problem.n_nodes)
+    into = np.bincount(problem.head[arcs], minlength=problem.n_nodes)
+    assert np.array_equal(out, into)
+
+
+@pytest.mark.parametrize("spacing", [2, 3])
+def test_greedy_tour_pairs_many_odd_nodes_into_a_closed_covering_tour(spacing):
+    # scattered covering edges leave hundreds of odd nodes for the T-join to pair
+    problem = grid_problem(40, spacing=spacing, seed=spacing)
+    assert_closed_covering_tour(problem, greedy_tour(problem))
 
 
 def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog):

@@ -5,19 +5,21 @@ Used as the MIP start and as the fallback plan when the solver finds nothing bet
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import logging
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from .improve import improved_tour
-from .problem import SurveyProblem, pieces
+from .problem import SurveyProblem, arc_graph, oriented, pieces
 
 log = logging.getLogger(__name__)
 
-_COST_SCALE = 1000
 #: LP values from which :func:`rounded_tour` takes an arc as chosen.
 _ROUNDED = 0.99
 
@@ -34,23 +36,20 @@ def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
 def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[np.int64] | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
-    1. Join the arcs (and the root and tie points) by shortest paths.
-    2. Orient along an Euler circuit of the eulerised joint, then balance in- and out-degree
-       with a min-cost flow over unused arcs.
+    1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
+    2. Pair the odd nodes of the joint by shortest paths (:func:`_evened`), then orient each
+       edge walked twice there and back and the others along Euler circuits (:func:`oriented`).
     3. Tie points that must be passed m_t > 1 times get extra closed loops.
     4. Shortcut and reorder by :func:`.improve.improved_tour`.
     """
-    graph = _undirected(problem)
     anchors = {int(problem.tail[a]) for a in chosen} | {n for n, _ in problem.tie_nodes}
     if problem.root is not None:
         anchors.add(problem.root)
-    skeleton = _joined(
-        graph, [(int(problem.tail[a]), int(problem.head[a])) for a in chosen], anchors
-    )
-    arcs = _balanced_arcs(problem, skeleton)
+    edges = np.unique(problem.edge_of_arc[chosen])
+    arcs = _balanced_arcs(problem, _joined(problem, arc_graph(problem), edges, anchors))
     if arcs is None:
         return None
-    tour = _with_tie_loops(problem, arcs)
+    tour = _with_tie_loops(problem, {int(a) for a in arcs})
     return None if tour is None else improved_tour(problem, tour)
 
 
@@ -119,23 +118,31 @@ def cheapest(problem: SurveyProblem, *tours: NDArray[np.int64] | None) -> NDArra
 
 
 def _greedy_cover(problem: SurveyProblem) -> list[int]:
-    """Arcs chosen greedily until every covering row holds one."""
-    rows_of_arc: dict[int, list[int]] = {}
-    for row, arcs in enumerate(problem.cover):
-        for a in arcs:
-            rows_of_arc.setdefault(int(a), []).append(row)
-    uncovered = set(range(len(problem.cover)))
+    """Arcs chosen greedily until every covering row holds one.
+
+    Lazy greedy: an arc's uncovered rows per unit weight only fall as rows get covered, so a
+    heap of stale scores suffices. The top arc is scored again and taken when it stays on top
+    (ties go to the lowest arc position), else it goes back with its new score.
+    """
+    rows_of = problem.rows_of_arc
+    uncovered = np.ones(len(problem.cover), dtype=bool)
+    left = len(problem.cover)
+    weight = problem.weight.tolist()
+    heap = [(-len(rows) / weight[a], a) for a, rows in enumerate(rows_of) if len(rows)]
+    heapq.heapify(heap)
     chosen: list[int] = []
-    while uncovered:
-        best = max(
-            rows_of_arc,
-            key=lambda a: (len(uncovered.intersection(rows_of_arc[a])) / problem.weight[a], -a),
-        )
-        gained = uncovered.intersection(rows_of_arc[best])
-        if not gained:
-            break
-        uncovered -= gained
-        chosen.append(best)
+    while left and heap:
+        _, a = heapq.heappop(heap)
+        gain = int(np.count_nonzero(uncovered[rows_of[a]]))
+        if not gain:
+            continue
+        score = (-gain / weight[a], a)
+        if heap and score > heap[0]:
+            heapq.heappush(heap, score)
+            continue
+        uncovered[rows_of[a]] = False
+        left -= gain
+        chosen.append(a)
     return chosen
 
 
@@ -147,73 +154,156 @@ def _undirected(problem: SurveyProblem) -> nx.Graph:
     return graph
 
 
-def _joined(graph: nx.Graph, edges: list[tuple[int, int]], anchors: set[int]) -> nx.Graph:
-    """The chosen edges plus shortest paths that join them and the anchors into one piece."""
-    skeleton = nx.Graph()
-    skeleton.add_nodes_from(anchors)
-    skeleton.add_edges_from(edges)
-    components = sorted(nx.connected_components(skeleton), key=min)
-    tree = set(components[0])
-    rest = [set(c) for c in components[1:]]
-    while rest:
-        distance, paths = nx.multi_source_dijkstra(graph, tree, weight="weight")
-        nearest = min(
-            range(len(rest)),
-            key=lambda i: min((distance.get(n, np.inf), n) for n in rest[i]),
-        )
-        target = min(rest[nearest], key=lambda n: (distance.get(n, np.inf), n))
-        path = paths[target]
-        nx.add_path(skeleton, path)
-        tree |= set(path) | rest.pop(nearest)
-    return skeleton
+def _nearest(
+    graph: csr_matrix, sources: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.int32]]:
+    """Distance to the nearest source, predecessor towards it, and that source, for every node.
+
+    One multi-source Dijkstra; unreachable nodes get distance ``inf`` and source -9999.
+    """
+    return dijkstra(graph, indices=sources, min_only=True, return_predecessors=True)
 
 
-def _balanced_arcs(problem: SurveyProblem, skeleton: nx.Graph) -> set[int] | None:
-    arc_of = problem.arc_of
-    weighted = nx.Graph()
-    for u, v in skeleton.edges:
-        weighted.add_edge(u, v, weight=float(problem.weight[arc_of[(u, v)]]))
-    if weighted.number_of_edges() == 0:
-        return set()
-    circuit = (
-        nx.eulerian_circuit(nx.eulerize(weighted))
-        if not nx.is_eulerian(weighted)
-        else nx.eulerian_circuit(weighted)
+def _path_edges(problem: SurveyProblem, predecessor: NDArray[np.int32], node: int) -> list[int]:
+    """Edges of the shortest path from ``node`` back to its nearest source."""
+    edges = []
+    while predecessor[node] >= 0:
+        edges.append(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
+        node = int(predecessor[node])
+    return edges
+
+
+def _crossings(
+    problem: SurveyProblem, distance: NDArray[np.float64], region: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Edges between two regions and the length of the path through each, cheapest first.
+
+    A region is the set of nodes nearest to one source (its label in ``region``, -1 where
+    unreachable); the path runs from one region's source over the edge to the other's.
+    """
+    first = problem.edge_arcs[:, 0]
+    u, v = problem.tail[first], problem.head[first]
+    crossing = np.flatnonzero((region[u] != region[v]) & (region[u] >= 0) & (region[v] >= 0))
+    cost = distance[u[crossing]] + problem.weight[first[crossing]] + distance[v[crossing]]
+    order = np.lexsort((crossing, cost))
+    return crossing[order], cost[order]
+
+
+def _joined(
+    problem: SurveyProblem, graph: csr_matrix, edges: NDArray[np.int64], anchors: set[int]
+) -> NDArray[np.int64]:
+    """The edges plus shortest paths that join them and the anchors into one piece.
+
+    Mehlhorn's Steiner tree heuristic (at most twice the optimal joint): one multi-source
+    Dijkstra from every node of the pieces splits the graph into regions by nearest piece;
+    a minimum spanning tree of the pieces, over the cheapest path across each pair of
+    adjacent regions, chooses which of those paths join them.
+    """
+    first = problem.edge_arcs[edges, 0]
+    terminals = np.union1d(
+        np.concatenate([problem.tail[first], problem.head[first]]),
+        np.array(sorted(anchors), dtype=np.int64),
+    ).astype(np.int64)
+    if len(terminals) == 0:
+        return edges
+    adjacency = csr_matrix(
+        (np.ones(len(first)), (problem.tail[first], problem.head[first])),
+        shape=(problem.n_nodes, problem.n_nodes),
     )
-    arcs = {arc_of[(u, v)] for u, v in circuit}
-    imbalance = np.zeros(problem.n_nodes, dtype=np.int64)
-    for a in arcs:
-        imbalance[problem.tail[a]] += 1
-        imbalance[problem.head[a]] -= 1
-    if not imbalance.any():
-        return arcs
-    flow_graph = nx.DiGraph()
-    for node in np.flatnonzero(imbalance):
-        flow_graph.add_node(int(node), demand=int(imbalance[node]))
-    for a, (u, v) in enumerate(zip(problem.tail, problem.head, strict=True)):
-        if a not in arcs:
-            flow_graph.add_edge(
-                int(u), int(v), capacity=1, weight=int(problem.weight[a] * _COST_SCALE)
-            )
-    try:
-        flow = nx.min_cost_flow(flow_graph)
-    except nx.NetworkXUnfeasible:
-        log.warning("greedy tour: could not balance the joined edges")
+    _, label = connected_components(adjacency, directed=False)
+    piece = np.unique(label[terminals], return_inverse=True)[1]
+    n_pieces = int(piece.max()) + 1
+    if n_pieces == 1:
+        return edges
+    distance, predecessor, source = _nearest(graph, terminals)
+    piece_of = np.full(problem.n_nodes, -1, dtype=np.int64)
+    piece_of[terminals] = piece
+    region = np.where(source >= 0, piece_of[np.maximum(source, 0)], -1)
+    crossing, cost = _crossings(problem, distance, region)
+    u = region[problem.tail[problem.edge_arcs[crossing, 0]]]
+    v = region[problem.head[problem.edge_arcs[crossing, 0]]]
+    low, high = np.minimum(u, v), np.maximum(u, v)
+    # the cheapest crossing of every pair of regions (crossings come cheapest first)
+    _, cheapest_of_pair = np.unique(low * n_pieces + high, return_index=True)
+    pair_graph = csr_matrix(
+        (cost[cheapest_of_pair], (low[cheapest_of_pair], high[cheapest_of_pair])),
+        shape=(n_pieces, n_pieces),
+    )
+    tree = minimum_spanning_tree(pair_graph).tocoo()
+    by_pair = dict(
+        zip(
+            zip(low[cheapest_of_pair].tolist(), high[cheapest_of_pair].tolist(), strict=True),
+            crossing[cheapest_of_pair].tolist(),
+            strict=True,
+        )
+    )
+    added = []
+    for i, j in zip(tree.row.tolist(), tree.col.tolist(), strict=True):
+        e = by_pair[(min(i, j), max(i, j))]
+        a = problem.edge_arcs[e, 0]
+        added += [e, *_path_edges(problem, predecessor, int(problem.tail[a]))]
+        added += _path_edges(problem, predecessor, int(problem.head[a]))
+    return np.union1d(edges, np.array(added, dtype=np.int64))
+
+
+def _evened(
+    problem: SurveyProblem, graph: csr_matrix, times: NDArray[np.int64]
+) -> NDArray[np.int64] | None:
+    """``times`` (walks per edge) plus paths that pair its odd nodes up (a T-join).
+
+    Greedy pairing by rounds: one multi-source Dijkstra from the unpaired odd nodes, then the
+    cheapest paths across adjacent regions pair their sources, cheapest first, each source
+    once; the rest go to the next round. Walks above two drop by two (the parity stays).
+    ``None`` when odd nodes are left that no path pairs.
+    """
+    times = times.copy()
+    ends = problem.edge_arcs[:, 0]
+    degree = np.bincount(
+        np.concatenate([problem.tail[ends], problem.head[ends]]),
+        weights=np.tile(times, 2),
+        minlength=problem.n_nodes,
+    ).astype(np.int64)
+    odd = np.flatnonzero(degree % 2)
+    while len(odd):
+        distance, predecessor, source = _nearest(graph, odd)
+        crossing, _ = _crossings(problem, distance, source.astype(np.int64))
+        paired = np.zeros(problem.n_nodes, dtype=bool)
+        for e in crossing.tolist():
+            u, v = int(problem.tail[ends[e]]), int(problem.head[ends[e]])
+            s, t = int(source[u]), int(source[v])
+            if paired[s] or paired[t]:
+                continue
+            paired[[s, t]] = True
+            path = [e, *_path_edges(problem, predecessor, u), *_path_edges(problem, predecessor, v)]
+            np.add.at(times, path, 1)
+        if not paired.any():
+            return None  # the odd nodes left lie in different pieces of the graph
+        odd = odd[~paired[odd]]
+    return np.where(times > 2, 2 - times % 2, times)
+
+
+def _balanced_arcs(problem: SurveyProblem, edges: NDArray[np.int64]) -> NDArray[np.int64] | None:
+    """Arcs of a closed walk through the edges, evened by a T-join (:func:`_evened`)."""
+    times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
+    times[edges] = 1
+    evened = _evened(problem, arc_graph(problem), times)
+    if evened is None:
+        log.warning("greedy tour: could not pair the odd nodes of the joined edges")
         return None
-    return arcs | {arc_of[(u, v)] for u, out in flow.items() for v, f in out.items() if f > 0}
+    return oriented(problem, evened)
 
 
 def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> NDArray[np.int64] | None:
     """Add closed two-arc loops at tie points until each is left m_t times."""
     for node, m_t in problem.tie_nodes:
-        leaving = [a for a in range(problem.n_arcs) if problem.tail[a] == node]
+        leaving = np.flatnonzero(problem.tail == node).tolist()
         missing = m_t - sum(a in arcs for a in leaving)
         for a in leaving:
             if missing <= 0:
                 break
-            back = np.flatnonzero((problem.tail == problem.head[a]) & (problem.head == node))
-            if a not in arcs and len(back) and int(back[0]) not in arcs:
-                arcs |= {a, int(back[0])}
+            back = problem.arc_of[(int(problem.head[a]), node)]
+            if a not in arcs and back not in arcs:
+                arcs |= {a, back}
                 missing -= 1
         if missing > 0:
             return None

@@ -9,19 +9,26 @@ shorten it further.
 
 from __future__ import annotations
 
+import logging
+
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .problem import SurveyProblem, oriented
+from .problem import SurveyProblem, arc_graph, oriented
 
 __all__ = ["improved_tour"]
+
+log = logging.getLogger(__name__)
 
 #: Relative improvement below which 2-opt and the rounds stop.
 _EPSILON = 1e-9
 _MAX_ROUNDS = 20
+#: Most entries (pass ends x graph nodes, about 12 bytes each) of the shortest-path table a
+#: round computes; larger tours are left as they are (the table grows with the square of the
+#: area: the bundled district at 10 m needs 2.6e7 and took 16 s over three rounds).
+_MAX_TABLE = 40_000_000
 
 
 def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -29,7 +36,8 @@ def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np
 
     Improves until a round gains nothing (the joining paths of one round may see what a pass
     was kept for, so the next round drops that pass). Tours with tie points are returned
-    unchanged (their repeated passes are not modelled here).
+    unchanged (their repeated passes are not modelled here), and so are tours whose table of
+    shortest paths between pass ends would exceed :data:`_MAX_TABLE` entries.
     """
     if problem.tie_nodes or len(arcs) == 0:
         return arcs
@@ -48,8 +56,11 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
         passes = np.append(passes, -1)  # -1: stand on the root (a pass of length zero)
     tail = np.where(passes >= 0, problem.tail[passes], problem.root or 0)
     head = np.where(passes >= 0, problem.head[passes], problem.root or 0)
-    graph = _graph(problem)
+    graph = arc_graph(problem)
     ends = np.unique(np.concatenate([tail, head]))
+    if len(ends) * problem.n_nodes > _MAX_TABLE:
+        log.info("tour not improved: %d pass ends x %d nodes", len(ends), problem.n_nodes)
+        return arcs
     distance, predecessor = dijkstra(graph, indices=ends, return_predecessors=True)
     row = np.full(problem.n_nodes, -1)
     row[ends] = np.arange(len(ends))
@@ -93,12 +104,6 @@ def _seeing_passes(problem: SurveyProblem, circuit: list[int]) -> NDArray[np.int
             del kept[e]
     chosen = set(kept.values())
     return np.array([a for a in first.values() if a in chosen], dtype=np.int64)
-
-
-def _graph(problem: SurveyProblem) -> csr_matrix:
-    return csr_matrix(
-        (problem.weight, (problem.tail, problem.head)), shape=(problem.n_nodes, problem.n_nodes)
-    )
 
 
 class _Order:

@@ -18,7 +18,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .._errors import InfeasiblePlanError
 
-__all__ = ["SurveyProblem", "build_problem", "oriented", "pieces"]
+__all__ = ["SurveyProblem", "arc_graph", "build_problem", "oriented", "pieces"]
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +121,13 @@ def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int
             e = single.edges[u, v, key]["edge"]
             chosen.append(arcs[e, :1] if int(problem.tail[arcs[e, 0]]) == u else arcs[e, 1:])
     return np.sort(np.concatenate(chosen)).astype(np.int64)
+
+
+def arc_graph(problem: SurveyProblem) -> sp.csr_matrix:
+    """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their weights (for csgraph)."""
+    return sp.csr_matrix(
+        (problem.weight, (problem.tail, problem.head)), shape=(problem.n_nodes, problem.n_nodes)
+    )
 
 
 def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
