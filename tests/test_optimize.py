@@ -159,9 +159,39 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
     assert "simulated CBC failure" in caplog.text
 
+    # both fail: the greedy tour is the plan
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
-    with pytest.raises(osm_kls.SolverError, match="simulated CBC failure"):
-        solve(problem, formulation="cuts", time_limit=30)
+    result, heuristic = solve(problem, formulation="cuts", time_limit=30)
+    assert result.status == "feasible"
+    assert result.formulation == "greedy"
+    assert np.array_equal(result.arcs, heuristic)
+    assert result.objective == pytest.approx(problem.weight[heuristic].sum())
+    assert result.bound == -np.inf
+    assert "the plan is the best tour found so far" in caplog.text
+
+    # a tie point left more often than it has edges: no covering tour, not even the greedy one
+    hopeless = tiny_problem(graph, vis, "length", tie_nodes=((0, 3),))
+    with pytest.raises(osm_kls.SolverError, match="no covering tour was found"):
+        solve(hopeless, formulation="cuts", time_limit=30)
+
+
+def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
+    hedges_problem, monkeypatch, caplog
+):
+    from osm_kls.optimize import _isolated
+
+    problem = hedges_problem
+    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
+    result, heuristic = solve(problem, formulation="cuts", time_limit=5)
+    assert result.status == "feasible"
+    assert "the cuts formulation failed (the solver process died (signal SIGKILL))" in caplog.text
+    # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour and
+    # was the start of flow, which found nothing better (and died too, or found no tour)
+    assert result.formulation == "cuts"
+    assert result.objective < problem.weight[heuristic].sum() - 1.0
+    assert result.objective == pytest.approx(problem.weight[result.arcs].sum())
+    assert -np.inf < result.bound <= result.objective + 1e-6
+    assert_closed_covering_tour(problem, result.arcs)
 
 
 def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
@@ -202,11 +232,53 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
     problem = tiny_problem(graph, vis, "length")
     monkeypatch.setitem(optimize.FORMULATIONS, "cuts", failure)
     monkeypatch.setattr(_isolated, "grace", lambda time_limit: 1.0)
-    result, _ = solve(problem, formulation="cuts", time_limit=3)
-    assert result.formulation == "flow"
-    assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
-    expected = "signal SIGABRT" if failure is _abort else "did not stop within"
-    assert expected in caplog.text
+    result, heuristic = solve(problem, formulation="cuts", time_limit=3)
+    if failure is _abort:  # flow gets the time left
+        assert "signal SIGABRT" in caplog.text
+        assert result.formulation == "flow"
+        assert result.objective == pytest.approx(brute_force_optimum(problem), rel=1e-6)
+    else:  # the hang used the time limit: the greedy tour is the plan
+        assert "did not stop within" in caplog.text
+        assert "flow: no time left" in caplog.text
+        assert (result.status, result.formulation) == ("feasible", "greedy")
+        assert np.array_equal(result.arcs, heuristic)
+
+
+def test_solvers_that_die_before_any_incumbent_leave_the_greedy_tour(tiny, monkeypatch, caplog):
+    from osm_kls import optimize
+
+    graph, vis = tiny
+    problem = tiny_problem(graph, vis, "vrf")
+    monkeypatch.setitem(optimize.FORMULATIONS, "cuts", _abort)
+    monkeypatch.setitem(optimize.FORMULATIONS, "flow", _abort)
+    result, heuristic = solve(problem, formulation="cuts", time_limit=10)
+    assert caplog.text.count("failed (the solver process died (signal SIGABRT))") == 2
+    assert (result.status, result.formulation) == ("feasible", "greedy")
+    assert np.array_equal(result.arcs, heuristic)
+    assert_closed_covering_tour(problem, result.arcs)
+
+
+def test_ctrl_c_ends_the_search_and_keeps_the_best_tour(hedges_problem, caplog):
+    import multiprocessing
+    import signal
+
+    problem = hedges_problem
+
+    def interrupt(message: str) -> None:
+        # the child has just sent the rounded tour; Ctrl-C signals the terminal's whole
+        # process group: the solver process and this one
+        if message.startswith("tour rounded from the root LP"):
+            for child in multiprocessing.active_children():
+                os.kill(child.pid, signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    began = time.perf_counter()
+    result, heuristic = solve(problem, formulation="cuts", time_limit=120, progress=interrupt)
+    assert time.perf_counter() - began < 60
+    assert (result.status, result.formulation) == ("feasible", "cuts")  # flow was not tried
+    assert "interrupted (Ctrl-C)" in caplog.text
+    assert result.objective < problem.weight[heuristic].sum() - 1.0
+    assert_closed_covering_tour(problem, result.arcs)
 
 
 def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):

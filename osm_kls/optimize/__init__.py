@@ -1,14 +1,16 @@
 """The MILP step (paper section 3.5): choose the arcs of the cheapest covering closed tour.
 
 Formulations: ``"cuts"`` (cutset row generation, the default) and ``"flow"`` (the paper's
-single-commodity flow). Both start from the greedy tour of :mod:`.heuristic`, and the plan falls
-back to that tour when the solver finds nothing better within the time limit.
+single-commodity flow). Both start from the greedy tour of :mod:`.heuristic`. No tour found is
+lost: the solver process reports every better tour as it finds it, and when the process dies,
+hangs, or Ctrl-C stops it, the plan is the best tour so far (or the greedy one).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -17,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError, SolverError
-from ._isolated import SolverProcessError, run_isolated
+from ._isolated import Incumbent, SolverInterruptedError, SolverProcessError, run_isolated
 from .cuts import solve_cuts
 from .flow import solve_flow
 from .heuristic import greedy_tour
@@ -43,12 +45,16 @@ def solve(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[MilpResult, NDArray[np.int64] | None]:
-    """Solve a survey problem.
+    """Solve a survey problem within ``time_limit`` seconds, the greedy warm start included.
 
     Returns
     -------
     result
-        The solver's outcome, with the greedy tour as the plan when the solver found nothing.
+        The solver's outcome. When every formulation failed (or Ctrl-C stopped the search), a
+        ``feasible`` result with the best tour any of them reported, else the greedy tour;
+        its bound is the best one reported (``-inf`` if none) and its model size 0. When the
+        solver found no tour in time, the best tour so far with the solver's bound (its
+        ``formulation`` names who found that tour: a formulation or ``"greedy"``).
     heuristic
         Arcs of the greedy warm-start tour (``None`` when it found none).
 
@@ -58,47 +64,89 @@ def solve(
         When no tour satisfies coverage, tie points and the start together.
     SolverError
         When the solver fails in every formulation (the requested one is tried first, then the
-        others with the time left, each failure logged). Every solve runs in a child process
-        (:mod:`._isolated`), so a solver crash or hang ends there, not in the caller.
+        others with the time left and the best tour so far as their start, each failure
+        logged) and no covering tour is known, not even the greedy one. Every solve runs in a
+        child process (:mod:`._isolated`), so a solver crash or hang ends there, not in the
+        caller.
     """
+    began = time.perf_counter()
     start = greedy_tour(problem)
-    heuristic_value = float(problem.weight[start].sum()) if start is not None else None
-    if progress and heuristic_value is not None:
-        progress(f"greedy tour: objective {heuristic_value:.2f}")
-    options: dict[str, Any] = {
-        "time_limit": time_limit,
-        "mip_gap": mip_gap,
-        "threads": threads,
-        "seed": seed,
-    }
+    best = None
+    if start is not None:
+        best = Incumbent(start, float(problem.weight[start].sum()), -math.inf)
+        if progress:
+            progress(
+                f"greedy tour: objective {best.objective:.2f} ({time.perf_counter() - began:.1f} s)"
+            )
+    found_by, bound = "greedy", -math.inf
+    options: dict[str, Any] = {"mip_gap": mip_gap, "threads": threads, "seed": seed}
     order = [formulation] + [f for f in FORMULATIONS if f != formulation]
     failures = []
-    began = time.perf_counter()
+    result = None
     for name in order:
-        options["time_limit"] = max(time_limit - (time.perf_counter() - began), 1.0)
+        left = time_limit - (time.perf_counter() - began)
+        if left <= 0 and best is not None:
+            failures.append(f"{name}: no time left")
+            break
         try:
             result = run_isolated(
                 FORMULATIONS[name],
                 problem=problem,
-                start=start,
+                start=None if best is None else best.arcs,
                 progress=progress,
                 solver=solver,
+                time_limit=max(left, 1.0),
                 **options,
             )
             break
         except SolverProcessError as exc:
-            log.warning("the %s formulation failed (%s); trying the next", name, exc)
+            if exc.best is not None:
+                bound = max(bound, exc.best.bound)
+                if best is None or exc.best.objective < best.objective:
+                    best, found_by = exc.best, name
             failures.append(f"{name}: {exc}")
-    else:
-        raise SolverError(f"the MILP solver {solver} failed: {'; '.join(failures)}")
+            if isinstance(exc, SolverInterruptedError):
+                break
+            then = "trying the next" if name != order[-1] else "no formulation left"
+            log.warning("the %s formulation failed (%s); %s", name, exc, then)
+    if result is None:
+        if best is None:
+            raise SolverError(
+                f"the MILP solver {solver} failed and no covering tour was found: "
+                + "; ".join(failures)
+            )
+        log.warning(
+            "%s; the plan is the best tour found so far (%s, objective %.2f, bound %.2f)",
+            "; ".join(failures),
+            found_by,
+            best.objective,
+            bound,
+        )
+        return MilpResult(
+            status="feasible",
+            arcs=best.arcs,
+            objective=best.objective,
+            bound=bound,
+            seconds=time.perf_counter() - began,
+            formulation=found_by,
+            n_vars=0,
+            n_constraints=0,
+            iterations=0,
+        ), start
     if result.status == "infeasible":
         raise InfeasiblePlanError(
             "no closed tour satisfies the coverage, start and tie point constraints; "
             "check that every tie point lies in open space reachable from the façades"
         )
-    if not result.has_tour and start is not None:
-        log.warning("the solver found no tour in time; returning the greedy tour")
+    if not result.has_tour and best is not None:
+        log.warning("the solver found no tour in time; returning the best tour found so far")
         result = dataclasses.replace(
-            result, status="feasible", arcs=start, objective=float(heuristic_value or 0.0)
+            result,
+            status="feasible",
+            arcs=best.arcs,
+            objective=best.objective,
+            formulation=found_by,
         )
+    if bound > result.bound:
+        result = dataclasses.replace(result, bound=bound)
     return result, start

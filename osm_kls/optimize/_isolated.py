@@ -1,10 +1,15 @@
 """Run a solve in a child process, so that a solver crash or hang cannot end the caller's.
 
 CBC has been seen to abort (SIGABRT), exit with code 12 and ignore its time limit
-(SOLVER_NOTES.md). The child sends its progress reports and its result back through a pipe;
-the parent relays the reports, and stops the child if it outlives its time limit by more than
+(SOLVER_NOTES.md). The child sends its progress reports, every better tour it finds (an
+:class:`Incumbent`) and its result back through a pipe; the parent relays the reports, keeps
+the last incumbent, and stops the child if it outlives its time limit by more than
 :func:`grace` seconds. Any way the child ends without a result becomes a
-:class:`SolverProcessError`.
+:class:`SolverProcessError` that carries the best incumbent, so no tour found is lost.
+
+Ctrl-C reaches the child too (the terminal signals the whole process group): the child ignores
+it, and the parent, on its KeyboardInterrupt, stops the child and raises
+:class:`SolverInterruptedError` with the best incumbent.
 """
 
 from __future__ import annotations
@@ -12,26 +17,70 @@ from __future__ import annotations
 import gc
 import logging
 import multiprocessing
+import os
+import pickle
 import signal
 import time
 import traceback
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .result import MilpResult
 
-__all__ = ["SolverProcessError", "grace", "run_isolated"]
+__all__ = [
+    "Incumbent",
+    "IncumbentCallback",
+    "SolverInterruptedError",
+    "SolverProcessError",
+    "grace",
+    "run_isolated",
+]
 
 log = logging.getLogger(__name__)
 
 #: Seconds between two checks of the child while it is silent.
 _POLL = 0.2
 
+#: Test hook: when true, the solver child kills itself (SIGKILL) right after it has sent its
+#: first incumbent. Set it before the solve; the forked child inherits the value.
+kill_after_first_incumbent = False
+
+#: What a formulation calls with every better tour it finds: its arcs, its objective and the
+#: best lower bound known at that moment.
+IncumbentCallback = Callable[[NDArray[np.int64], float, float], None]
+
+
+@dataclass(frozen=True)
+class Incumbent:
+    """A tour the solver found: arcs, objective and the best bound known when it was found."""
+
+    arcs: NDArray[np.int64]
+    objective: float
+    bound: float
+
 
 class SolverProcessError(RuntimeError):
-    """The solver process ended without a result (crash, error or overrun)."""
+    """The solver process ended without a result (crash, error or overrun).
+
+    Attributes
+    ----------
+    best
+        The last (best) tour the process reported before it ended, or ``None``.
+    """
+
+    def __init__(self, message: str, best: Incumbent | None = None) -> None:
+        super().__init__(message)
+        self.best = best
+
+
+class SolverInterruptedError(SolverProcessError):
+    """Ctrl-C (KeyboardInterrupt) stopped the solve."""
 
 
 def grace(time_limit: float) -> float:
@@ -49,12 +98,19 @@ def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: 
     # the forked child never collects the caller's garbage: destroying there a HiGHS model the
     # caller had solved aborted the child (std::system_error from HiGHS, seen in the test suite)
     gc.freeze()
+    # Ctrl-C in the terminal signals this process too: the parent stops it and keeps its tours
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def report(message: str) -> None:
         connection.send(("progress", message))
 
+    def found(arcs: NDArray[np.int64], objective: float, bound: float) -> None:
+        connection.send(("incumbent", Incumbent(np.asarray(arcs, np.int64), objective, bound)))
+        if kill_after_first_incumbent:
+            os.kill(os.getpid(), signal.SIGKILL)
+
     try:
-        result = function(progress=report, **kwargs)
+        result = function(progress=report, incumbent=found, **kwargs)
     except BaseException as exc:  # every failure goes back to the parent as text
         connection.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
     else:
@@ -70,12 +126,17 @@ def run_isolated(
     progress: Callable[[str], None] | None = None,
     **kwargs: Any,
 ) -> MilpResult:
-    """Call ``function(time_limit=..., progress=..., **kwargs)`` in a child process.
+    """Call ``function(time_limit=..., progress=..., incumbent=..., **kwargs)`` in a child process.
+
+    ``incumbent`` (an :data:`IncumbentCallback`) sends each better tour to this process.
 
     Raises
     ------
+    SolverInterruptedError
+        On Ctrl-C (KeyboardInterrupt) while waiting: the child is stopped.
     SolverProcessError
-        When the child raises, dies, or runs past ``time_limit + grace(time_limit)``.
+        When the child raises, dies, or runs past ``time_limit + grace(time_limit)``. Both carry
+        the last incumbent the child sent (:attr:`SolverProcessError.best`).
     """
     context = _context()
     receiver, sender = context.Pipe(duplex=False)
@@ -92,35 +153,67 @@ def run_isolated(
         child.start()
     sender.close()
     deadline = time.monotonic() + time_limit + grace(time_limit)
+    best: Incumbent | None = None
+    reading = False
     try:
         while True:
             if receiver.poll(_POLL):
+                reading = True
                 try:
                     kind, payload = receiver.recv()
                 except EOFError:
                     break
+                reading = False
                 if kind == "progress":
                     if progress is not None:
                         progress(payload)
+                elif kind == "incumbent":
+                    best = _better(best, payload)
                 elif kind == "result":
                     return payload
                 else:
                     log.debug("solver process failed: %s", payload)
-                    raise SolverProcessError(payload.splitlines()[0])
+                    raise SolverProcessError(payload.splitlines()[0], best)
             elif not child.is_alive() and not receiver.poll():
                 break
             if time.monotonic() > deadline:
                 raise SolverProcessError(
                     f"the solver did not stop within {time_limit:g} s + "
-                    f"{grace(time_limit):g} s grace and was stopped"
+                    f"{grace(time_limit):g} s grace and was stopped",
+                    best,
                 )
         child.join(timeout=5)
-        raise SolverProcessError(f"the solver process died ({_describe_exit(child.exitcode)})")
+        raise SolverProcessError(
+            f"the solver process died ({_describe_exit(child.exitcode)})", best
+        )
+    except KeyboardInterrupt:
+        child.kill()
+        child.join(timeout=5)
+        if not reading:  # a message cut short would leave the pipe unreadable
+            best = _last_incumbent(receiver, best)
+        raise SolverInterruptedError("interrupted (Ctrl-C)", best) from None
     finally:
         if child.is_alive():
             child.kill()
         child.join(timeout=5)
         receiver.close()
+
+
+def _last_incumbent(receiver: Connection, best: Incumbent | None) -> Incumbent | None:
+    """The last incumbent among the messages still in the pipe (else ``best``)."""
+    try:
+        while receiver.poll():
+            kind, payload = receiver.recv()
+            if kind == "incumbent":
+                best = _better(best, payload)
+    except (EOFError, OSError, pickle.UnpicklingError):
+        pass  # the child was killed while it wrote: what came before is complete
+    return best
+
+
+def _better(best: Incumbent | None, new: Incumbent) -> Incumbent:
+    """The cheaper tour; the newer one (with the newer bound) on a tie."""
+    return new if best is None or new.objective <= best.objective else best
 
 
 def _describe_exit(code: int | None) -> str:

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
+from ._isolated import IncumbentCallback
 from ._mincut import FlowNetwork
 from ._model import ABSOLUTE_GAP, STATUS_NAMES, Row, new_model
 from ._scip import ScipOutcome, solve_scip
@@ -564,11 +565,13 @@ def solve_cuts(
     start: NDArray[np.int64] | None = None,
     progress: Progress | None = None,
     solver: str = "cbc",
+    incumbent: IncumbentCallback | None = None,
 ) -> MilpResult:
     """Solve the covering tour on the edge model with cutset separation.
 
     Returns the best connected tour found: the MILP's when it is connected, else the best
-    repaired or warm-start tour, with the best proven bound.
+    repaired or warm-start tour, with the best proven bound. ``incumbent`` is called with every
+    tour better than those before (not with ``start``).
     """
     began = time.perf_counter()
     say = progress or (lambda message: None)
@@ -584,6 +587,8 @@ def solve_cuts(
         if tour is None or problem.weight[tour].sum() >= best_value - 1e-9:
             return False
         best, best_value = tour, float(problem.weight[tour].sum())
+        if incumbent is not None:
+            incumbent(tour, best_value, bound)
         return True
 
     def slack(value: float) -> float:

@@ -9,6 +9,7 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
+from ._isolated import IncumbentCallback
 from ._model import STATUS_NAMES, arc_model, set_start
 from ._scip import solve_scip
 from ._solverlog import solver_log
@@ -26,11 +27,13 @@ def solve_flow(
     start: NDArray[np.int64] | None = None,
     progress: Callable[[str], None] | None = None,
     solver: str = "cbc",
+    incumbent: IncumbentCallback | None = None,
 ) -> MilpResult:
     """Solve the covering tour with the flow connectivity model.
 
     Every selected node injects one unit of flow that reaches the single sink over selected
-    arcs. With a root (the start point) the sink is fixed there.
+    arcs. With a root (the start point) the sink is fixed there. ``incumbent`` is called with
+    the solver's tour when it has one, before the result is built.
     """
     began = time.perf_counter()
     base = arc_model(problem, seed=seed, threads=threads, name="osm_kls_flow", solver=solver)
@@ -79,6 +82,8 @@ def solve_flow(
         objective = float(model.objective_value) if found else float("nan")
         bound = float(model.objective_bound)
         arcs = base.selected() if found else None
+    if arcs is not None and incumbent is not None:
+        incumbent(arcs, float(problem.weight[arcs].sum()), bound)
     return MilpResult(
         status=name,
         arcs=arcs if arcs is not None else np.zeros(0, np.int64),
