@@ -1,7 +1,7 @@
-"""``make bench``: the geometry core and the solvers, measured in one run.
+"""``make bench``: the geometry core, the greedy warm start and the solvers, measured in one run.
 
-Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run [--part geometry|solver|all]
-[--time-limit S] [--solvers cbc,highs,scip]``.
+Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run
+[--part geometry|warmstart|solver|all] [--time-limit S] [--solvers cbc,highs,scip]``.
 """
 
 from __future__ import annotations
@@ -14,11 +14,16 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, solve
+from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, greedy_tour, solve
+from osm_kls.optimize.heuristic import _greedy_cover, _joined
+from osm_kls.optimize.problem import arc_graph
 from osm_kls.visibility import compute_visibility, observability_reference
+from tests.scenes import grid_problem
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
 CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
@@ -207,10 +212,52 @@ def bench_solver(time_limit: float, solvers: tuple[str, ...]) -> str:
     )
 
 
+def odd_nodes(problem: SurveyProblem) -> int:
+    """Odd nodes the warm start's T-join pairs: those of the greedy cover joined into one piece."""
+    chosen = np.array(_greedy_cover(problem), dtype=np.int64)
+    anchors = {int(problem.tail[a]) for a in chosen}
+    edges = _joined(problem, arc_graph(problem), np.unique(problem.edge_of_arc[chosen]), anchors)
+    first = problem.edge_arcs[edges, 0]
+    degree = np.bincount(
+        np.concatenate([problem.tail[first], problem.head[first]]), minlength=problem.n_nodes
+    )
+    return int(np.count_nonzero(degree % 2))
+
+
+def bench_warm_start() -> str:
+    """Seconds of the greedy warm start on synthetic grids with thousands of odd nodes."""
+    rows = []
+    for size in (100, 200):
+        problem = grid_problem(size)
+        began = time.perf_counter()
+        tour = greedy_tour(problem)
+        seconds = time.perf_counter() - began
+        assert tour is not None
+        rows.append(
+            [
+                f"grid {size} x {size}",
+                problem.n_nodes,
+                problem.n_arcs,
+                len(problem.cover),
+                odd_nodes(problem),
+                f"{problem.weight[tour].sum():.0f}",
+                f"{seconds:.2f}",
+            ]
+        )
+    header = ["instance", "nodes", "arcs", "covering rows", "odd nodes", "tour", "seconds"]
+    return (
+        "## Greedy warm start\n\n"
+        + _table(header, rows)
+        + "\n\nSynthetic grids of 1 m edges (`tests.scenes.grid_problem`): lazy-greedy cover, "
+        "joint, T-join pairing the odd nodes, improvement (skipped where its shortest-path "
+        "table would be too large).\n"
+    )
+
+
 def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--part", choices=("geometry", "solver", "all"), default="all")
+    parser.add_argument("--part", choices=("geometry", "warmstart", "solver", "all"), default="all")
     parser.add_argument(
         "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
     )
@@ -228,6 +275,8 @@ def main() -> None:
     ]
     if args.part in ("geometry", "all"):
         parts.append(bench_geometry())
+    if args.part in ("warmstart", "all"):
+        parts.append(bench_warm_start())
     if args.part in ("solver", "all"):
         parts.append(bench_solver(args.time_limit, tuple(args.solvers.split(","))))
     text = "\n".join(parts)

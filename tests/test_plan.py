@@ -178,3 +178,19 @@ def test_rich_display_shows_the_key_figures(small_plans, campus_scene):
     scene_html = campus_scene._repr_html_()
     assert "<th>target_buildings</th><td>11</td>" in scene_html
     assert "facade_length_m" in scene_html
+
+
+def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(
+    tmp_path: Path, monkeypatch
+):
+    from osm_kls.optimize import _isolated
+
+    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
+    out = tmp_path / "plan"
+    code = plan_cli(SMALL_BUILDING, out, "--time-limit", "5", "--no-progress")
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "feasible"
+    assert summary["model"]["formulation"] == "cuts"  # its first incumbent, not the greedy tour
+    assert summary["length_m"] < summary["heuristic_length_m"]
+    assert summary["n_covered"] == summary["n_observable"]
