@@ -11,7 +11,7 @@ import pytest
 import osm_kls
 from osm_kls.cli import main
 
-from .conftest import CAMPUS, PBF, SMALL_BUILDING
+from .conftest import CAMPUS, PBF, SMALL_BUILDING, TREES
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
@@ -198,3 +198,21 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
     assert "1 façade segments (5.0 m of façade) are seen only from parts" in caplog.text
     with pytest.raises(osm_kls.UnobservableFacadesError, match="seen only from unconnected space"):
         osm_kls.plan(scene, config=config.replace(strict=True), progress=False)
+
+
+def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(
+    tmp_path: Path, monkeypatch
+):
+    from osm_kls.optimize import _isolated
+
+    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
+    out = tmp_path / "plan"
+    # the trees scene: its first incumbent (the tour rounded from the root LP) is not proven
+    code = plan_cli(TREES, out, "--time-limit", "10", "--no-progress")
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "feasible"
+    assert summary["gap"] > 0
+    assert summary["model"]["formulation"] == "cuts"  # its first incumbent, not the greedy tour
+    assert summary["length_m"] < summary["heuristic_length_m"]
+    assert summary["n_covered"] == summary["n_observable"]
