@@ -67,6 +67,25 @@ class PlanConfig:
         Largest survey area accepted (km²).
     strict
         Raise instead of leaving unobservable façade segments out of the plan.
+    max_session_length
+        Longest session (m): the survey becomes a campaign of closed sessions, each at most
+        this long (:mod:`osm_kls.campaign`). ``None``: one tour.
+    max_session_minutes
+        Longest session (minutes at :attr:`walking_speed`), instead of ``max_session_length``.
+    walking_speed
+        Speed of the platform (m/s), for session minutes and GPX timestamps.
+    platforms
+        Teams or robots working at once; sessions are shared among them (makespan).
+    depot
+        ``(lon, lat)`` where every session starts and ends (the van); ``None``: each session
+        starts at its own node, where the one before it ended.
+    session_overlap
+        Adjacent sessions pass a shared tie node (loop closure for registration).
+    scheduler
+        Address of a Dask scheduler for the session solves; ``None``: a local cluster of
+        :attr:`workers` processes; ``"in-process"``: no Dask.
+    workers
+        Worker processes of the local cluster (0: one per core).
     """
 
     l_seg: float = 5.0
@@ -88,13 +107,23 @@ class PlanConfig:
     seed: int = 0
     max_area_km2: float = 25.0
     strict: bool = False
+    max_session_length: float | None = None
+    max_session_minutes: float | None = None
+    walking_speed: float = 1.0
+    platforms: int = 1
+    depot: tuple[float, float] | None = None
+    session_overlap: bool = True
+    scheduler: str | None = None
+    workers: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(
             self, "tie_points", tuple((float(x), float(y), int(m)) for x, y, m in self.tie_points)
         )
-        if self.start is not None:
-            object.__setattr__(self, "start", (float(self.start[0]), float(self.start[1])))
+        for name in ("start", "depot"):
+            point = getattr(self, name)
+            if point is not None:
+                object.__setattr__(self, name, (float(point[0]), float(point[1])))
         for name in ("l_seg", "l_grid", "l_eval", "d_max", "time_limit", "max_area_km2"):
             _require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("l_safe", "d_min", "mip_gap"):
@@ -125,6 +154,19 @@ class PlanConfig:
             _require(m_t >= 1, f"tie point ({lon}, {lat}) must be passed m_t >= 1 times")
         if self.start is not None:
             _require(_is_lonlat(*self.start), f"start {self.start} is not a lon/lat pair")
+        if self.depot is not None:
+            _require(_is_lonlat(*self.depot), f"depot {self.depot} is not a lon/lat pair")
+            _require(self.start is None, "give a start (one tour) or a depot (sessions), not both")
+        for name in ("max_session_length", "max_session_minutes"):
+            value = getattr(self, name)
+            _require(value is None or value > 0, f"{name} must be > 0, got {value}")
+        _require(
+            self.max_session_length is None or self.max_session_minutes is None,
+            "give max_session_length or max_session_minutes, not both",
+        )
+        _require(self.walking_speed > 0, f"walking_speed must be > 0, got {self.walking_speed}")
+        _require(self.platforms >= 1, f"platforms must be >= 1, got {self.platforms}")
+        _require(self.workers >= 0, f"workers must be >= 0, got {self.workers}")
 
     @property
     def scanner(self) -> dict[str, float]:
@@ -136,6 +178,13 @@ class PlanConfig:
             "min_incidence": self.min_incidence,
         }
 
+    @property
+    def session_limit_m(self) -> float | None:
+        """The longest session in metres, or ``None`` for a single tour."""
+        if self.max_session_minutes is not None:
+            return self.max_session_minutes * 60.0 * self.walking_speed
+        return self.max_session_length
+
     def replace(self, **changes: Any) -> PlanConfig:
         """Return a copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)
@@ -145,6 +194,7 @@ class PlanConfig:
         data = dataclasses.asdict(self)
         data["tie_points"] = [list(t) for t in self.tie_points]
         data["start"] = list(self.start) if self.start else None
+        data["depot"] = list(self.depot) if self.depot else None
         return data
 
     @classmethod
@@ -168,8 +218,9 @@ class PlanConfig:
         _require(not unknown, f"unknown keys in {path}: {', '.join(unknown)}")
         if "tie_points" in data:
             data["tie_points"] = tuple(tuple(t) for t in data["tie_points"])
-        if "start" in data:
-            data["start"] = tuple(data["start"])
+        for name in ("start", "depot"):
+            if name in data:
+                data[name] = tuple(data[name])
         data.update(overrides)
         try:
             return cls(**data)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,9 @@ from numpy.typing import NDArray
 
 from ._errors import InfeasiblePlanError, UnobservableFacadesError
 from .area import AreaLike, parse_area
+from .campaign import Session, plan_sessions
 from .config import PlanConfig
+from .engine import Engine, connect
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, build_navgraph
 from .optimize import MilpResult, build_problem, solve
@@ -46,9 +48,10 @@ class Plan:
     scene, facades, graph, visibility
         The inputs of the optimisation.
     result
-        The solver's outcome.
-    route
-        The tour, from the start node back to it.
+        The solver's outcome for the single tour of the whole area (through the depot in a
+        campaign, whose total it bounds).
+    sessions
+        The closed tours to walk: one, or a campaign's sessions (:mod:`.campaign`).
     segment_status
         Per façade segment: ``covered``, or ``unobservable`` (see :attr:`segment_reason`).
     segment_reason
@@ -65,7 +68,7 @@ class Plan:
     graph: NavGraph
     visibility: Visibility
     result: MilpResult
-    route: Route
+    sessions: tuple[Session, ...]
     segment_status: NDArray[np.str_]
     segment_reason: NDArray[np.str_]
     times_seen: NDArray[np.int64]
@@ -74,9 +77,28 @@ class Plan:
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
+    def route(self) -> Route:
+        """The tour of a single-tour plan (a campaign has :attr:`sessions`)."""
+        if len(self.sessions) != 1:
+            raise AttributeError(
+                f"this plan is a campaign of {len(self.sessions)} sessions: use plan.sessions"
+            )
+        return self.sessions[0].route
+
+    @property
+    def legs(self) -> NDArray[np.int64]:
+        """Arcs (into ``NavGraph.arcs``) walked by every session, session after session."""
+        return np.concatenate([s.route.arcs for s in self.sessions])
+
+    @property
+    def length_m(self) -> float:
+        """Length of all sessions together (m)."""
+        return float(sum(s.length_m for s in self.sessions))
+
+    @property
     def selected_edges(self) -> NDArray[np.int64]:
-        """Undirected edges the tour traverses (each once, even if walked both ways)."""
-        return np.unique(self.graph.arc_edge[self.route.arcs])
+        """Undirected edges the tours traverse (each once, even if walked both ways)."""
+        return np.unique(self.graph.arc_edge[self.legs])
 
     @property
     def edge_vrf(self) -> NDArray[np.float64]:
@@ -200,67 +222,93 @@ def plan(
     config = config or PlanConfig()
     if not isinstance(area, Scene):
         area = parse_area(area, max_km2=config.max_area_km2)
+    limit = config.session_limit_m
     timings: dict[str, float] = {}
     began = time.perf_counter()
-    bar = tqdm(total=len(STEPS), disable=not progress, leave=False)
+    steps = STEPS + (("sessions",) if limit is not None else ())
+    bar = tqdm(total=len(steps), disable=not progress, leave=False)
+    # the engine first: an unreachable scheduler is reported before any work
+    engine = connect(config.scheduler, workers=config.workers) if limit else nullcontext(Engine())
     try:
-        with _timed(timings, "scene", bar):
-            scene = (
-                area if isinstance(area, Scene) else load_scene(area, source=source, config=config)
-            )
-        with _timed(timings, "facades", bar):
-            facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
-        with _timed(timings, "navgraph", bar):
-            graph = build_navgraph(scene, config.l_grid, config.l_safe, config.grid_alignment)
-        with _timed(timings, "visibility", bar):
-            visibility = compute_visibility(scene, facades, graph, **config.scanner)
-        with _timed(timings, "solve", bar):
-            start_node = _snap(scene, graph, config.start, "start") if config.start else None
-            tie_nodes = tuple(
-                (_snap(scene, graph, (lon, lat), "tie point"), m_t)
-                for lon, lat, m_t in config.tie_points
-            )
-            weight = visibility.weights(graph.length, config.weighting)
-            problem, unreachable = build_problem(
-                graph.arcs,
-                graph.arc_edge,
-                graph.n_nodes,
-                visibility.observes,
-                weight,
-                graph.length,
-                tie_nodes=tie_nodes,
-                root=start_node,
-            )
-            reason = visibility.reason.astype(object)
-            reason[unreachable] = UNREACHABLE
-            reason = reason.astype(str)
-            if len(unreachable):
-                _warn_unreachable(facades, unreachable, config)
-            _check_strict(config, reason)
-            if not problem.cover:
-                raise InfeasiblePlanError(
-                    "no façade segment can be seen from the navigation graph; lower l_grid or "
-                    "l_safe, or widen the scanner range",
-                    segment_ids=np.flatnonzero(reason != ""),
+        with engine as workers:
+            with _timed(timings, "scene", bar):
+                scene = (
+                    area
+                    if isinstance(area, Scene)
+                    else load_scene(area, source=source, config=config)
                 )
-            say = _solver_progress(bar) if progress else None
-            result, heuristic = solve(
-                problem,
-                formulation=config.formulation,
-                solver=config.solver,
-                time_limit=config.time_limit,
-                mip_gap=config.mip_gap,
-                threads=config.threads,
-                seed=config.seed,
-                progress=say,
-            )
-        with _timed(timings, "route", bar):
-            arcs = problem.arc_ids[result.arcs]
-            route = euler_route(graph, arcs, start_node)
+            with _timed(timings, "facades", bar):
+                facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
+            with _timed(timings, "navgraph", bar):
+                graph = build_navgraph(scene, config.l_grid, config.l_safe, config.grid_alignment)
+            with _timed(timings, "visibility", bar):
+                visibility = compute_visibility(scene, facades, graph, **config.scanner)
+            with _timed(timings, "solve", bar):
+                start = config.depot if config.depot is not None else config.start
+                what = "depot" if config.depot is not None else "start"
+                start_node = _snap(scene, graph, start, what) if start else None
+                tie_nodes = tuple(
+                    (_snap(scene, graph, (lon, lat), "tie point"), m_t)
+                    for lon, lat, m_t in config.tie_points
+                )
+                weight = visibility.weights(graph.length, config.weighting)
+                problem, unreachable = build_problem(
+                    graph.arcs,
+                    graph.arc_edge,
+                    graph.n_nodes,
+                    visibility.observes,
+                    weight,
+                    graph.length,
+                    tie_nodes=tie_nodes,
+                    root=start_node,
+                )
+                reason = visibility.reason.astype(object)
+                reason[unreachable] = UNREACHABLE
+                reason = reason.astype(str)
+                if len(unreachable):
+                    _warn_unreachable(facades, unreachable, config)
+                _check_strict(config, reason)
+                if not problem.cover:
+                    raise InfeasiblePlanError(
+                        "no façade segment can be seen from the navigation graph; lower l_grid or "
+                        "l_safe, or widen the scanner range",
+                        segment_ids=np.flatnonzero(reason != ""),
+                    )
+                say = _solver_progress(bar) if progress else None
+                options: dict[str, Any] = {
+                    "formulation": config.formulation,
+                    "solver": config.solver,
+                    "time_limit": config.time_limit,
+                    "mip_gap": config.mip_gap,
+                    "seed": config.seed,
+                }
+                result, heuristic = solve(problem, threads=config.threads, progress=say, **options)
+            with _timed(timings, "route", bar):
+                route = euler_route(graph, problem.arc_ids[result.arcs], start_node)
+            if limit is None:
+                minutes = route.length / config.walking_speed / 60.0
+                sessions: tuple[Session, ...] = (Session(1, 1, route, result, minutes),)
+            else:
+                with _timed(timings, "sessions", bar):
+                    sessions = plan_sessions(
+                        graph,
+                        visibility.observes,
+                        weight,
+                        route,
+                        problem.required,
+                        limit=limit,
+                        depot=None if config.depot is None else start_node,
+                        overlap=config.session_overlap,
+                        speed=config.walking_speed,
+                        platforms=config.platforms,
+                        options={**options, "threads": 1},
+                        engine=workers,
+                        progress=progress,
+                    )
     finally:
         bar.close()
     timings["total"] = time.perf_counter() - began
-    edges = graph.arc_edge[route.arcs]
+    edges = graph.arc_edge[np.concatenate([s.route.arcs for s in sessions])]
     times_seen = np.asarray(visibility.observes[edges].sum(axis=0)).ravel().astype(np.int64)
     status = np.where(times_seen > 0, "covered", "unobservable")
     missed = np.flatnonzero((times_seen == 0) & (reason == ""))
@@ -276,7 +324,7 @@ def plan(
         graph=graph,
         visibility=visibility,
         result=result,
-        route=route,
+        sessions=sessions,
         segment_status=status.astype(str),
         segment_reason=np.where(times_seen > 0, "", reason).astype(str),
         times_seen=times_seen,

@@ -138,6 +138,16 @@ def run_isolated(
         When the child raises, dies, or runs past ``time_limit + grace(time_limit)``. Both carry
         the last incumbent the child sent (:attr:`SolverProcessError.best`).
     """
+    if multiprocessing.current_process().daemon:
+        # a daemonic process (a worker of a Dask cluster started with daemonic workers) may
+        # not have children: solve here, without the protection of a process of its own
+        log.info("daemonic process: the solver runs in it, not in a child process")
+        return function(
+            time_limit=time_limit,
+            progress=progress,
+            incumbent=lambda arcs, objective, bound: None,
+            **kwargs,
+        )
     context = _context()
     receiver, sender = context.Pipe(duplex=False)
     child = context.Process(

@@ -1,0 +1,389 @@
+"""Survey campaigns: the survey split into closed sessions that battery and SLAM drift allow.
+
+Route first, cluster second, then exact per session:
+
+1. The single covering tour of the whole area is solved as usual, through the depot when one is
+   given (:func:`osm_kls.plan.plan` does this step); its proven bound bounds the campaign.
+2. :func:`split_tour` walks that tour and cuts it into consecutive shares, each closed by
+   shortest paths from and back to the depot (without a depot: back to the share's own first
+   node, which is where the share before it ended) and no longer than the session limit. A
+   share ends at the last leg that sees a segment no earlier share saw.
+3. Every share becomes a survey problem of its own (:func:`share_problem`): the segments first
+   seen in it, on the graph's corridor around its walk, from the depot (or its first node),
+   passing the node where the share before it ended (loop closure across sessions). These are
+   independent tasks (:mod:`.engine`), each solved exactly (:func:`solve_share`). The share's
+   walk, with every edge walked at most twice, is a tour of that problem, so the solved tour is
+   no longer than the share's walk; when the solver's tour is longer (a time-limited search, or
+   the VRF weighting) the walk is the session.
+4. Sessions go to platforms longest first, each to the least loaded one (LPT): the makespan is
+   at most 4/3 of the best assignment of these sessions.
+
+Bound: with a depot every session is a closed walk through it, so their union is one connected
+closed walk through the depot that observes every required segment; the total weight of the
+sessions is therefore at least the optimum of the single tour through the depot, and so at least
+the bound proven for it (step 1). Without a depot sessions need not meet and no bound is given.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra
+
+from ._errors import InfeasiblePlanError
+from .engine import Engine
+from .navgraph import NavGraph
+from .optimize import MilpResult, SurveyProblem, build_problem, solve
+from .optimize.problem import oriented
+from .route import Route, euler_route
+
+__all__ = [
+    "Session",
+    "Share",
+    "assign_platforms",
+    "plan_sessions",
+    "share_problem",
+    "solve_share",
+    "split_tour",
+]
+
+log = logging.getLogger(__name__)
+
+#: A share's problem holds the nodes within this many grid steps (graph distance) of its walk.
+CORRIDOR_STEPS = 3
+
+
+@dataclass(frozen=True)
+class Share:
+    """One session's part of the survey before it is solved.
+
+    Attributes
+    ----------
+    segments
+        Segment ids the session must observe (those no earlier share observes).
+    walk
+        Nodes of a closed walk that observes them (first node = last node = :attr:`start`).
+    start
+        The depot, or the share's first node.
+    ties
+        Nodes the session must pass: where the share before it ended (with overlap).
+    """
+
+    segments: NDArray[np.int64]
+    walk: NDArray[np.int64]
+    start: int
+    ties: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Session:
+    """A closed tour of the campaign.
+
+    Attributes
+    ----------
+    id, platform
+        Session number and the platform that walks it (both from 1).
+    route
+        The tour, from its start (the depot, or its own first node) back to it.
+    result
+        The solve of its share (``arcs`` index the share's problem).
+    minutes
+        Duration at the plan's walking speed.
+    ties
+        Nodes it shares with its neighbouring sessions.
+    """
+
+    id: int
+    platform: int
+    route: Route
+    result: MilpResult
+    minutes: float
+    ties: tuple[int, ...] = field(default_factory=tuple)
+
+    @property
+    def length_m(self) -> float:
+        """Length of the tour (m)."""
+        return self.route.length
+
+
+def _adjacency(graph: NavGraph) -> sp.csr_matrix:
+    u, v = graph.edges.T
+    n = graph.n_nodes
+    return sp.csr_matrix(
+        (np.concatenate([graph.length, graph.length]), (np.r_[u, v], np.r_[v, u])), shape=(n, n)
+    )
+
+
+def _path(predecessors: NDArray[np.int64], source: int, target: int) -> list[int]:
+    """Nodes of the shortest path source → target from a Dijkstra predecessor row."""
+    nodes = [target]
+    while nodes[-1] != source:
+        nodes.append(int(predecessors[nodes[-1]]))
+    return nodes[::-1]
+
+
+def first_sightings(
+    route: Route, graph: NavGraph, observes: sp.csr_matrix, required: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """For every required segment, the first leg of the route that observes it (-1: none)."""
+    legs = observes[graph.arc_edge[route.arcs]][:, required].tocoo()
+    first = np.full(len(required), len(route.arcs), dtype=np.int64)
+    np.minimum.at(first, legs.col, legs.row)
+    first[first == len(route.arcs)] = -1
+    return first
+
+
+def nearest_loops(
+    graph: NavGraph, observes: sp.csc_matrix, segments: NDArray[np.int64], depot: int | None
+) -> NDArray[np.float64]:
+    """Length of the shortest closed walk that observes each segment (from the depot if any)."""
+    seen_by = sp.csc_matrix(observes)[:, segments].tocoo()
+    u, v = graph.edges[seen_by.row].T
+    length = graph.length[seen_by.row]
+    if depot is None:
+        loop = 2 * length  # the edge there and back
+    else:  # to one end, along the edge, back from the other end
+        distance = dijkstra(_adjacency(graph), indices=depot)
+        loop = distance[u] + length + distance[v]
+    best = np.full(len(segments), np.inf)
+    np.minimum.at(best, seen_by.col, loop)
+    return best
+
+
+def split_tour(
+    route: Route,
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    required: NDArray[np.int64],
+    limit: float,
+    *,
+    depot: int | None,
+    overlap: bool = True,
+) -> list[Share]:
+    """Cut a covering tour into shares whose closed walks are at most ``limit`` metres.
+
+    Raises
+    ------
+    InfeasiblePlanError
+        When some segment needs a longer loop than ``limit`` (it names the segment and the
+        length it needs).
+    """
+    need = nearest_loops(graph, observes, required, depot)
+    too_long = np.flatnonzero(need > limit * (1 + 1e-9))
+    if len(too_long):
+        worst = too_long[np.argsort(-need[too_long])][:10]
+        listing = "; ".join(f"segment {required[i]} needs {need[i]:.1f} m" for i in worst)
+        more = f" and {len(too_long) - len(worst)} more" if len(too_long) > len(worst) else ""
+        raise InfeasiblePlanError(
+            f"{len(too_long)} façade segments cannot be covered by a session of at most "
+            f"{limit:.1f} m{' from the depot' if depot is not None else ''}: {listing}{more}; "
+            "raise the session limit or move the depot",
+            segment_ids=required[too_long],
+        )
+    first = first_sightings(route, graph, observes, required)
+    tails, heads = route.nodes[:-1], route.nodes[1:]
+    walked = np.concatenate([[0.0], np.cumsum(route.leg_length)])
+    seeing = np.unique(first[first >= 0])
+    adjacency = _adjacency(graph)
+    if depot is not None:
+        home, home_pred = dijkstra(adjacency, indices=depot, return_predecessors=True)
+    shares: list[Share] = []
+    begin = int(seeing[0]) if len(seeing) else 0
+    tie: tuple[int, ...] = ()
+    position = 0
+    while position < len(seeing):
+        if not overlap:
+            begin = int(seeing[position])
+        entry = int(tails[begin])
+        if depot is not None:
+            lead, back, back_pred = home[entry], home, home_pred
+        else:
+            lead = 0.0
+            back, back_pred = dijkstra(adjacency, indices=entry, return_predecessors=True)
+        ends = seeing[position:]
+        cost = lead + walked[ends + 1] - walked[begin] + back[heads[ends]]
+        fits = np.flatnonzero(cost <= limit)
+        if len(fits) == 0:
+            shares += _single_segment_shares(graph, observes, required[first == ends[0]], depot)
+            position += 1
+            begin = int(ends[0]) + 1
+            tie = ()
+            continue
+        end = int(ends[fits[-1]])
+        nodes = route.nodes[begin : end + 2].tolist()
+        start = entry if depot is None else depot
+        if depot is not None:
+            nodes = _path(home_pred, depot, entry)[:-1] + nodes
+        nodes = nodes + _path(back_pred, start, int(heads[end]))[::-1][1:]
+        segments = required[(first >= begin) & (first <= end)]
+        shares.append(Share(segments, np.array(nodes, dtype=np.int64), start, tie))
+        position += int(fits[-1]) + 1
+        begin = end + 1
+        tie = (int(heads[end]),) if overlap and depot is not None else ()
+    return shares
+
+
+def _single_segment_shares(
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    segments: NDArray[np.int64],
+    depot: int | None,
+) -> list[Share]:
+    """One share per segment, each walking its nearest observing edge (a leg too far alone)."""
+    csc = sp.csc_matrix(observes)
+    if depot is not None:
+        distance, pred = dijkstra(_adjacency(graph), indices=depot, return_predecessors=True)
+    shares = []
+    for segment in segments:
+        edges = csc.indices[csc.indptr[segment] : csc.indptr[segment + 1]]
+        if depot is None:
+            e = int(edges[np.argmin(graph.length[edges])])
+            u, v = map(int, graph.edges[e])
+            shares.append(Share(np.array([segment]), np.array([u, v, u]), u))
+            continue
+        u, v = graph.edges[edges].T
+        e = int(np.argmin(distance[u] + graph.length[edges] + distance[v]))
+        walk = _path(pred, depot, int(u[e])) + _path(pred, depot, int(v[e]))[::-1]
+        shares.append(Share(np.array([segment]), np.array(walk, dtype=np.int64), depot))
+    return shares
+
+
+@dataclass(frozen=True)
+class ShareTask:
+    """A share's survey problem, ready to solve on any worker."""
+
+    problem: SurveyProblem
+    start: NDArray[np.int64]
+    graph_arc: NDArray[np.int64]
+    options: dict[str, Any]
+
+
+def share_problem(
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    weight: NDArray[np.float64],
+    share: Share,
+    options: dict[str, Any],
+) -> ShareTask:
+    """The survey problem of one share, on the corridor of the graph around its walk.
+
+    The corridor holds the nodes within :data:`CORRIDOR_STEPS` grid steps of the walk (graph
+    distance) and the edges between them; the walk lies inside it, so its reduction to edges
+    walked at most twice is a feasible start (:attr:`ShareTask.start`).
+    """
+    near = dijkstra(
+        _adjacency(graph),
+        indices=np.unique(share.walk),
+        min_only=True,
+        limit=CORRIDOR_STEPS * graph.spacing,
+    )
+    inside = np.isfinite(near)
+    edges = np.flatnonzero(inside[graph.edges].all(axis=1))
+    n_edges = len(graph.edges)
+    pairs = graph.edges[edges]
+    problem, _ = build_problem(
+        np.concatenate([pairs, pairs[:, ::-1]]),
+        np.tile(np.arange(len(edges)), 2),
+        graph.n_nodes,
+        observes[edges][:, share.segments],
+        weight[edges],
+        graph.length[edges],
+        tie_nodes=tuple((t, 1) for t in share.ties),
+        root=share.start,
+    )
+    local = np.concatenate([edges, edges + n_edges])  # arc of the corridor -> arc of the graph
+    graph_arc = local[problem.arc_ids]
+    return ShareTask(problem, _walk_arcs(problem, graph, graph_arc, share.walk), graph_arc, options)
+
+
+def _walk_arcs(
+    problem: SurveyProblem, graph: NavGraph, graph_arc: NDArray[np.int64], walk: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """A closed walk as arcs of ``problem``, every edge walked at most twice, parity kept."""
+    n = graph.n_nodes
+    low, high = np.sort(graph.edges, axis=1).T
+    edge_at = sp.csr_matrix((np.arange(1, len(low) + 1), (low, high)), shape=(n, n))
+    steps = np.sort(np.column_stack([walk[:-1], walk[1:]]), axis=1)
+    walked = np.asarray(edge_at[steps[:, 0], steps[:, 1]]).ravel() - 1
+    row = np.full(len(graph.edges), -1)
+    row[graph.arc_edge[graph_arc[problem.edge_arcs[:, 0]]]] = np.arange(len(problem.edge_arcs))
+    times = np.bincount(row[walked], minlength=len(problem.edge_arcs))
+    times = np.where(times <= 2, times, np.where(times % 2 == 0, 2, 1))
+    return oriented(problem, times)
+
+
+def solve_share(task: ShareTask) -> tuple[MilpResult, NDArray[np.int64]]:
+    """Solve one share exactly (runs on a worker); returns the result and its graph arcs."""
+    result, _ = solve(task.problem, start=task.start, **task.options)
+    return result, task.graph_arc[result.arcs]
+
+
+def session_route(
+    graph: NavGraph, share: Share, task: ShareTask, solved: NDArray[np.int64], limit: float
+) -> Route:
+    """The session's tour: the solved one when it fits the limit, else the share's own walk."""
+    route = euler_route(graph, solved, share.start)
+    if route.length <= limit * (1 + 1e-9):
+        return route
+    log.info("session tour of %.1f m is over the limit: the share's walk instead", route.length)
+    return euler_route(graph, task.graph_arc[task.start], share.start)
+
+
+def assign_platforms(lengths: NDArray[np.float64], platforms: int) -> NDArray[np.int64]:
+    """Platform (from 1) of each session: longest first, each to the least loaded platform."""
+    load = np.zeros(platforms)
+    platform = np.zeros(len(lengths), dtype=np.int64)
+    for i in np.argsort(-np.asarray(lengths), kind="stable"):
+        k = int(np.argmin(load))
+        platform[i] = k + 1
+        load[k] += lengths[i]
+    return platform
+
+
+def plan_sessions(
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    weight: NDArray[np.float64],
+    tour: Route,
+    required: NDArray[np.int64],
+    *,
+    limit: float,
+    depot: int | None,
+    overlap: bool,
+    speed: float,
+    platforms: int,
+    options: dict[str, Any],
+    engine: Engine,
+    progress: bool = False,
+) -> tuple[Session, ...]:
+    """Split a covering tour into sessions of at most ``limit`` metres and solve each share.
+
+    ``options`` are the keyword arguments of :func:`osm_kls.optimize.solve` for every share
+    (one thread each: the shares run side by side on the engine's workers).
+    """
+    shares = split_tour(tour, graph, observes, required, limit, depot=depot, overlap=overlap)
+    log.info("%d sessions of at most %.0f m", len(shares), limit)
+    tasks = [share_problem(graph, observes, weight, share, options) for share in shares]
+    solved = engine.map(solve_share, tasks, progress=progress, what="sessions")
+    routes = [
+        session_route(graph, share, task, arcs, limit)
+        for share, task, (_, arcs) in zip(shares, tasks, solved, strict=True)
+    ]
+    lengths = np.array([route.length for route in routes])
+    platform = assign_platforms(lengths, platforms)
+    return tuple(
+        Session(
+            id=k + 1,
+            platform=int(platform[k]),
+            route=route,
+            result=result,
+            minutes=route.length / speed / 60.0,
+            ties=share.ties,
+        )
+        for k, (share, route, (result, _)) in enumerate(zip(shares, routes, solved, strict=True))
+    )
