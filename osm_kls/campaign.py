@@ -27,7 +27,7 @@ the bound proven for it (step 1). Without a depot sessions need not meet and no 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -71,7 +71,8 @@ class Share:
     start
         The depot, or the share's first node.
     ties
-        Nodes the session must pass: where the share before it ended (with overlap).
+        Nodes the session must pass, shared with its neighbours (with overlap): where the
+        share before it ended and where it ends itself.
     """
 
     segments: NDArray[np.int64]
@@ -194,7 +195,7 @@ def split_tour(
         home, home_pred = dijkstra(adjacency, indices=depot, return_predecessors=True)
     shares: list[Share] = []
     begin = int(seeing[0]) if len(seeing) else 0
-    tie: tuple[int, ...] = ()
+    link: int | None = None  # where the share before ended, if the next one continues there
     position = 0
     while position < len(seeing):
         if not overlap:
@@ -212,7 +213,7 @@ def split_tour(
             shares += _single_segment_shares(graph, observes, required[first == ends[0]], depot)
             position += 1
             begin = int(ends[0]) + 1
-            tie = ()
+            link = None
             continue
         end = int(ends[fits[-1]])
         nodes = route.nodes[begin : end + 2].tolist()
@@ -221,10 +222,14 @@ def split_tour(
             nodes = _path(home_pred, depot, entry)[:-1] + nodes
         nodes = nodes + _path(back_pred, start, int(heads[end]))[::-1][1:]
         segments = required[(first >= begin) & (first <= end)]
-        shares.append(Share(segments, np.array(nodes, dtype=np.int64), start, tie))
+        ties: tuple[int, ...] = ()
+        if link is not None:  # both pass the node where the share before ended
+            shares[-1] = replace(shares[-1], ties=(*shares[-1].ties, link))
+            ties = (link,) if depot is not None else ()  # else it is this share's start
+        shares.append(Share(segments, np.array(nodes, dtype=np.int64), start, ties))
         position += int(fits[-1]) + 1
         begin = end + 1
-        tie = (int(heads[end]),) if overlap and depot is not None else ()
+        link = int(heads[end]) if overlap else None
     return shares
 
 

@@ -125,7 +125,7 @@ def _build_parser() -> argparse.ArgumentParser:
         ("--d-min", "d_min", "minimal scanner range, m"),
         ("--d-max", "d_max", "maximal scanner range, m"),
         ("--min-incidence", "min_incidence", "minimal angle between beam and façade, degrees"),
-        ("--time-limit", "time_limit", "solver time limit, s"),
+        ("--time-limit", "time_limit", "solver time limit, s (per session in a campaign)"),
         (
             "--mip-gap",
             "mip_gap",
@@ -179,6 +179,53 @@ def _build_parser() -> argparse.ArgumentParser:
         help="fail (exit 3) when a façade segment cannot be observed, listing them",
     )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
+    campaign = plan.add_argument_group(
+        "campaign",
+        "split the survey into closed sessions (battery, SLAM drift), shared among platforms; "
+        "each session is solved exactly as its own task on Dask",
+    )
+    campaign.add_argument(
+        "--max-session-length", type=float, metavar="M", help="longest session, m"
+    )
+    campaign.add_argument(
+        "--max-session-minutes",
+        type=float,
+        metavar="MIN",
+        help="longest session in minutes at --walking-speed (instead of --max-session-length)",
+    )
+    campaign.add_argument(
+        "--walking-speed",
+        type=float,
+        metavar="M/S",
+        help="platform speed, for session minutes and GPX times "
+        f"(default: {defaults.walking_speed})",
+    )
+    campaign.add_argument(
+        "--platforms", type=int, metavar="K", help="teams or robots working at once (default: 1)"
+    )
+    campaign.add_argument(
+        "--depot",
+        type=_lonlat,
+        metavar="LON,LAT",
+        help="every session starts and ends here (e.g. the van); default: each session starts "
+        "where the one before it ended",
+    )
+    campaign.add_argument(
+        "--no-session-overlap",
+        dest="session_overlap",
+        action="store_false",
+        default=None,
+        help="adjacent sessions need not pass a shared node (loop closure for registration)",
+    )
+    campaign.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler (tcp://host:8786) for the session solves; 'in-process' for none "
+        "(default: a local cluster of --workers processes)",
+    )
+    campaign.add_argument(
+        "--workers", type=int, metavar="N", help="local cluster processes, 0 = one per core"
+    )
 
     verify = commands.add_parser(
         "verify",
@@ -200,7 +247,8 @@ def _build_parser() -> argparse.ArgumentParser:
 def _config(args: argparse.Namespace) -> PlanConfig:
     names = (
         "l_grid l_seg l_eval l_safe d_min d_max min_incidence time_limit mip_gap weighting "
-        "grid_alignment start formulation solver threads seed strict"
+        "grid_alignment start formulation solver threads seed strict max_session_length "
+        "max_session_minutes walking_speed platforms depot session_overlap scheduler workers"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:
@@ -285,7 +333,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if args.verbose < 2:
-        logging.getLogger("pyogrio").setLevel(logging.WARNING)
+        for noisy in ("pyogrio", "distributed"):
+            logging.getLogger(noisy).setLevel(logging.WARNING)
     handlers = {"info": _run_info, "plan": _run_plan, "verify": _run_verify}
     try:
         return handlers[args.command](args)

@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 #: The ``scheduler`` value that runs every task in this process, one after the other.
 IN_PROCESS = "in-process"
 #: Seconds to wait for an existing scheduler to answer.
-_CONNECT_TIMEOUT = 10
+_CONNECT_TIMEOUT = 5
 
 
 @dataclass

@@ -1,0 +1,137 @@
+"""Campaigns: closed sessions within a limit that cover the survey together, on any engine."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import osm_kls
+from osm_kls.cli import main
+
+from .conftest import PBF
+
+#: The main building of the botanic garden: its single tour is 552.1 m, proven optimal.
+MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
+#: The start node of that tour, in open space south-west of the building.
+DEPOT = (24.94516953, 60.17524166)
+LIMIT = 414.0
+
+
+def campaign_config(**changes) -> osm_kls.PlanConfig:
+    base = osm_kls.PlanConfig(
+        time_limit=30, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
+    )
+    return base.replace(**changes)
+
+
+@pytest.fixture(scope="module")
+def campaign() -> osm_kls.Plan:
+    return osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(), progress=False)
+
+
+def observed(plan: osm_kls.Plan, arcs: np.ndarray) -> np.ndarray:
+    edges = plan.graph.arc_edge[arcs]
+    return np.asarray(plan.visibility.observes[edges].sum(axis=0)).ravel() > 0
+
+
+def test_sessions_from_a_depot_are_closed_within_the_limit_and_cover_it_all(campaign):
+    sessions = campaign.sessions
+    assert len(sessions) == 2
+    depot = campaign.graph.nearest_node(*campaign.scene.frame.to_local(*DEPOT))
+    for session in sessions:
+        route = session.route
+        assert route.nodes[0] == route.nodes[-1] == depot
+        walked = campaign.graph.arcs[route.arcs]
+        assert np.array_equal(walked[:, 0], route.nodes[:-1])
+        assert np.array_equal(walked[:, 1], route.nodes[1:])
+        assert session.length_m <= LIMIT
+        assert session.result.status == "optimal"
+        assert session.minutes == pytest.approx(session.length_m / 60.0)
+    together = observed(campaign, campaign.legs)
+    observable = campaign.segment_reason == ""
+    assert together[observable].all()
+    assert not any(observed(campaign, s.route.arcs)[observable].all() for s in sessions)
+    # with a depot the sessions form one connected covering walk: the single tour bounds them
+    assert campaign.length_m >= campaign.result.bound - 0.01
+
+
+def test_adjacent_sessions_pass_a_shared_tie_node(campaign):
+    first, second = campaign.sessions
+    shared = set(first.ties) & set(second.ties)
+    assert shared
+    for node in shared:
+        assert node in first.route.nodes and node in second.route.nodes
+
+
+def test_two_platforms_finish_no_later_than_one_walking_everything(campaign):
+    load = {1: 0.0, 2: 0.0}
+    for session in campaign.sessions:
+        load[session.platform] += session.length_m
+    assert all(load.values())  # both platforms work
+    assert max(load.values()) <= campaign.length_m
+
+
+def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(campaign):
+    config = campaign_config(scheduler=None, workers=2)
+    on_cluster = osm_kls.plan(MAIN_BUILDING, source=PBF, config=config, progress=False)
+    assert [s.route.nodes.tolist() for s in on_cluster.sessions] == [
+        s.route.nodes.tolist() for s in campaign.sessions
+    ]
+    assert [s.platform for s in on_cluster.sessions] == [s.platform for s in campaign.sessions]
+
+
+def plan_cli(capsys, out: Path, *options: str) -> tuple[int, str]:
+    area = ",".join(map(str, MAIN_BUILDING))
+    argv = ["plan", "--area", area, "--osm", str(PBF), "--out", str(out), "--time-limit", "30"]
+    code = main([*argv, "--scheduler", "in-process", *options])
+    return code, capsys.readouterr().err
+
+
+def test_a_session_limit_below_what_a_facade_needs_names_it(capsys, tmp_path: Path):
+    depot = ",".join(map(str, DEPOT))
+    out = tmp_path / "plan"
+    code, err = plan_cli(capsys, out, "--max-session-length", "300", "--depot", depot)
+    assert code == 3
+    assert "cannot be covered by a session of at most 300.0 m from the depot" in err
+    assert "segment 62 needs 384.9 m" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (("--max-session-length", "0"), "max_session_length must be > 0"),
+        (("--max-session-minutes", "-5"), "max_session_minutes must be > 0"),
+        (("--max-session-length", "400", "--platforms", "0"), "platforms must be >= 1"),
+        (("--max-session-length", "400", "--walking-speed", "0"), "walking_speed must be > 0"),
+    ],
+)
+def test_bad_session_parameters_exit_2(capsys, tmp_path: Path, options, message):
+    out = tmp_path / "plan"
+    code, err = plan_cli(capsys, out, *options)
+    assert code == 2
+    assert message in err
+    assert not out.exists()
+
+
+def test_a_depot_away_from_the_open_space_is_infeasible(capsys, tmp_path: Path):
+    away = "24.9400,60.1752"  # some 300 m west of the area's navigation graph
+    out = tmp_path / "plan"
+    code, err = plan_cli(capsys, out, "--max-session-length", "400", "--depot", away)
+    assert code == 3
+    assert "the depot" in err and "move it into open space" in err
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_exits_2_before_any_work(capsys, tmp_path: Path):
+    out = tmp_path / "plan"
+    missing = tmp_path / "no-such.osm.pbf"  # would fail later, when the scene is read
+    area = ",".join(map(str, MAIN_BUILDING))
+    argv = ["plan", "--area", area, "--osm", str(missing), "--out", str(out)]
+    code = main([*argv, "--max-session-length", "400", "--scheduler", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
+    assert not out.exists()
