@@ -1,7 +1,8 @@
 """``make bench``: the geometry core, the greedy warm start and the solvers, measured in one run.
 
 Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run
-[--part geometry|warmstart|solver|all] [--time-limit S] [--solvers cbc,highs,scip]``.
+[--part geometry|warmstart|solver|campaign|all] [--time-limit S] [--solvers cbc,highs,scip]``;
+a run replaces the sections it measures and keeps the others.
 """
 
 from __future__ import annotations
@@ -254,10 +255,132 @@ def bench_warm_start() -> str:
     )
 
 
+#: The bundled extract, whole.
+EXTRACT = (24.9352, 60.1642, 24.9534, 60.1791)
+#: Scale sweep: blocks of campus-sized tiles (columns x rows) centred in the extract, then all.
+SWEEP = {"1 tile (campus)": CAMPUS, "4 tiles": (2, 2), "16 tiles": (2, 8), "extract": EXTRACT}
+#: Session limit of the sweep (m), as in the district target of issue 17.
+SESSION_M = 1500.0
+
+
+def tile_block(columns: int, rows: int) -> tuple[float, float, float, float]:
+    """A bbox of ``columns x rows`` campus-sized tiles centred in the extract."""
+    width, height = CAMPUS[2] - CAMPUS[0], CAMPUS[3] - CAMPUS[1]
+    x, y = (EXTRACT[0] + EXTRACT[2]) / 2, (EXTRACT[1] + EXTRACT[3]) / 2
+    return (
+        x - columns * width / 2,
+        y - rows * height / 2,
+        x + columns * width / 2,
+        y + rows * height / 2,
+    )
+
+
+def _campaign_case(area: tuple[float, ...], workers: int, time_limit: float) -> dict:
+    """One campaign plan, in a fresh process: wall time, peak memory, sessions, totals."""
+    import resource
+
+    began = time.perf_counter()
+    config = osm_kls.PlanConfig(
+        time_limit=time_limit, max_session_length=SESSION_M, workers=workers
+    )
+    plan = osm_kls.plan(area, source=DATA, config=config, progress=False)
+    seconds = time.perf_counter() - began
+    lengths = [s.length_m for s in plan.sessions]
+    peak = max(
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+        resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss,
+    )
+    return {
+        "seconds": seconds,
+        "peak_mb": peak / 1024,
+        "sessions": len(lengths),
+        "longest": max(lengths),
+        "total": sum(lengths),
+        "single": plan.result.objective,
+        "bound": plan.result.bound,
+        "proven": sum(s.result.status == "optimal" for s in plan.sessions),
+        "covered": int(np.count_nonzero(plan.segment_status == "covered")),
+        "observable": int(np.count_nonzero(plan.segment_reason == "")),
+        "km2": osm_kls.area.area_km2(plan.scene.area),
+    }
+
+
+def _in_fresh_process(function, *args):
+    """``function(*args)`` in a spawned process (its own peak memory), returning its value."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(1) as pool:
+        return pool.apply(function, args)
+
+
+def bench_campaign(time_limit: float) -> str:
+    """Scale sweep of campaigns in sessions of 1.5 km, on 1 and 2 workers."""
+    rows = []
+    for name, extent in SWEEP.items():
+        area = tile_block(*extent) if len(extent) == 2 else extent
+        one = _in_fresh_process(_campaign_case, area, 1, time_limit)
+        two = _in_fresh_process(_campaign_case, area, 2, time_limit)
+        print(f"campaign {name}: {one['seconds']:.0f} s, {two['seconds']:.0f} s", file=sys.stderr)
+        rows.append(
+            [
+                name,
+                f"{two['km2']:.2f}",
+                two["sessions"],
+                f"{two['proven']}/{two['sessions']}",
+                f"{two['total']:.0f}",
+                f"{two['longest']:.0f}",
+                f"{two['single']:.0f}",
+                f"{two['bound']:.0f}",
+                f"{two['covered']}/{two['observable']}",
+                f"{one['seconds']:.0f}",
+                f"{two['seconds']:.0f}",
+                f"{one['seconds'] / two['seconds']:.2f}x",
+                f"{max(one['peak_mb'], two['peak_mb']):.0f}",
+            ]
+        )
+    header = [
+        "area",
+        "km²",
+        "sessions",
+        "proven",
+        "total m",
+        "longest m",
+        "single tour m",
+        "bound m",
+        "covered",
+        "1 worker s",
+        "2 workers s",
+        "speed-up",
+        "peak MB",
+    ]
+    return (
+        f"## Campaigns: scale sweep ({SESSION_M:.0f} m sessions, {time_limit:g} s per solve)\n\n"
+        + _table(header, rows)
+        + '\n\nNo depot: each session starts where the one before it ended. "single tour" is '
+        "the covering tour the sessions are cut from, with its bound (no bound holds for the "
+        "sessions without a depot). Peak memory: the largest process (main or a worker).\n"
+    )
+
+
+def _merged(path: Path, parts: list[str]) -> str:
+    """The results file with the sections of this run replacing those of earlier runs."""
+    old = path.read_text(encoding="utf-8") if path.exists() else ""
+    sections = {}
+    for block in old.split("\n## ")[1:]:
+        sections[block.split("\n", 1)[0]] = "## " + block
+    head = parts[0]
+    for part in parts[1:]:
+        sections[part.split("\n", 1)[0].removeprefix("## ")] = part
+    return "\n".join([head, *(text.rstrip("\n") + "\n" for text in sections.values())])
+
+
 def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--part", choices=("geometry", "warmstart", "solver", "all"), default="all")
+    parser.add_argument(
+        "--part", choices=("geometry", "warmstart", "solver", "campaign", "all"), default="all"
+    )
     parser.add_argument(
         "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
     )
@@ -279,9 +402,12 @@ def main() -> None:
         parts.append(bench_warm_start())
     if args.part in ("solver", "all"):
         parts.append(bench_solver(args.time_limit, tuple(args.solvers.split(","))))
-    text = "\n".join(parts)
+    if args.part in ("campaign", "all"):
+        parts.append(bench_campaign(args.time_limit))
+    results = Path(__file__).resolve().parent / "results.md"
+    text = _merged(results, parts)
     print(text)
-    (Path(__file__).resolve().parent / "results.md").write_text(text, encoding="utf-8")
+    results.write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":
