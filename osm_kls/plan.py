@@ -96,6 +96,20 @@ class Plan:
         return float(sum(s.length_m for s in self.sessions))
 
     @property
+    def campaign_bound(self) -> float | None:
+        """A proven lower bound on the sessions' total objective, or ``None`` when there is none.
+
+        In metres (a bound on :attr:`length_m`) with ``weighting="length"``, else in the
+        weighted objective's units. A single tour is bounded by its own solve; a campaign only
+        when it has a depot (every session then passes it, so together they form one covering
+        tour through it, which the tour of :attr:`result` bounds). ``None`` also when the
+        solver proved no bound.
+        """
+        bounded = len(self.sessions) == 1 or self.config.depot is not None
+        bound = float(self.result.bound)
+        return bound if bounded and np.isfinite(bound) else None
+
+    @property
     def selected_edges(self) -> NDArray[np.int64]:
         """Undirected edges the tours traverse (each once, even if walked both ways)."""
         return np.unique(self.graph.arc_edge[self.legs])

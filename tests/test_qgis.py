@@ -13,6 +13,7 @@ import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import geopandas as gpd
 import pytest
 
 import osm_kls
@@ -62,15 +63,16 @@ def report(saved, saved_untied, tmp_path_factory) -> dict:
 
 
 @pytest.mark.parametrize("key", ["tied", "untied"])
-def test_every_layer_loads_its_style_and_draws_every_feature(report, key):
+def test_every_layer_loads_its_style_and_draws_every_feature(report, saved, saved_untied, key):
     layers = report[key]["layers"]
     assert set(layers) == set(LAYERS)
+    gpkg = {"tied": saved, "untied": saved_untied}[key][1] / "plan.gpkg"
     for name, layer in layers.items():
         assert layer["valid"], name
         assert layer["crs"] == "EPSG:32635", name
         assert layer["style_loaded"], (name, layer["style_message"])
         assert layer["styles_in_database"] == 1, name
-        qml = ET.fromstring(layer_style(name).split(">", 1)[1])
+        qml = ET.fromstring(layer_style(name, gpd.read_file(gpkg, layer=name)).split(">", 1)[1])
         assert layer["renderer"] == qml.find("renderer-v2").get("type"), name
         assert layer["without_symbol"] == 0, name
 

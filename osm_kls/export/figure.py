@@ -1,4 +1,8 @@
-"""``map.png`` and ``Plan.plot``: buildings, obstacles, façade coverage and the tour."""
+"""``map.png`` and ``Plan.plot``: buildings, obstacles, façade coverage and the tours.
+
+A campaign's sessions are drawn each in its colour (:func:`~.styles.session_colour`, as in
+QGIS), labelled ``Session k`` in the legend; a single tour keeps one colour.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ import numpy as np
 import shapely
 
 from .fieldfiles import field_points
+from .styles import session_colour
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -31,7 +36,7 @@ def plot_plan(
     ax
         Matplotlib axes to draw on.
     arrows
-        About how many direction arrows to draw along the tour.
+        About how many direction arrows to draw along the tours (shared among the sessions).
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
@@ -50,9 +55,51 @@ def plot_plan(
     ):
         if len(frame):
             frame.plot(ax=ax, **style)
-    route = layers["route"].iloc[0]
-    xy = shapely.get_coordinates(route.geometry)
-    ax.plot(xy[:, 0], xy[:, 1], color=_ROUTE, linewidth=1.8, zorder=5)
+    route = layers["route"].sort_values("session", kind="stable")
+    several = len(route) > 1
+    handles = []
+    for row in route.itertuples():
+        colour = "#{:02x}{:02x}{:02x}".format(*session_colour(row.session)) if several else _ROUTE
+        _draw_tour(ax, shapely.get_coordinates(row.geometry), colour, max(1, arrows // len(route)))
+        label = f"Session {row.session}" if several else "tour"
+        handles.append(
+            Line2D([], [], color=colour, linewidth=2, label=f"{label} ({row.length_m:.0f} m)")
+        )
+    points = field_points(layers)
+    for start in points.geometry[points.kind == "start"]:
+        ax.plot(start.x, start.y, marker="*", color="black", markersize=16, zorder=7)
+    for tie in points.geometry[points.kind == "tie"]:
+        ax.plot(tie.x, tie.y, marker="D", color="#ff7f00", markersize=9, zorder=7)
+    _scale_bar(ax)
+    _north_arrow(ax)
+    handles += [
+        Line2D([], [], color=_COVERED, linewidth=3, label="façade covered"),
+        Line2D([], [], color=_UNOBSERVABLE, linewidth=3, label="façade unobservable"),
+        Line2D([], [], color="black", marker="*", linestyle="", markersize=12, label="start"),
+        Line2D([], [], color="#ff7f00", marker="D", linestyle="", label="tie point"),
+        Line2D([], [], color="#4d9221", linewidth=4, label="blocker"),
+    ]
+    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    first = route.iloc[0]
+    if several:
+        ax.set_title(
+            f"osm_kls survey campaign: {len(route)} sessions on {route.platform.nunique()} "
+            f"platforms, {route.length_m.sum():.1f} m, {first.weighting} weighting"
+        )
+    else:
+        gap = "" if first.status == "optimal" else f", gap {first.gap:.1%}"
+        ax.set_title(
+            f"osm_kls survey tour: {first.length_m:.1f} m, {first.weighting} weighting, "
+            f"{first.status}{gap}"
+        )
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return ax
+
+
+def _draw_tour(ax: Axes, xy: np.ndarray, colour: str, arrows: int) -> None:
+    """One closed tour as a line with about ``arrows`` direction arrows."""
+    ax.plot(xy[:, 0], xy[:, 1], color=colour, linewidth=1.8, zorder=5)
     step = max(1, len(xy) // arrows)
     mid = (xy[:-1] + xy[1:]) / 2
     d = np.diff(xy, axis=0)
@@ -61,7 +108,7 @@ def plot_plan(
         mid[::step, 1],
         d[::step, 0],
         d[::step, 1],
-        color=_ROUTE,
+        color=colour,
         angles="xy",
         scale_units="xy",
         scale=None,
@@ -70,28 +117,6 @@ def plot_plan(
         headwidth=4,
         pivot="mid",
     )
-    ax.plot(*xy[0], marker="*", color="black", markersize=16, zorder=7)
-    for tie in field_points(layers).geometry.iloc[1:]:
-        ax.plot(tie.x, tie.y, marker="D", color="#ff7f00", markersize=9, zorder=7)
-    _scale_bar(ax)
-    _north_arrow(ax)
-    handles = [
-        Line2D([], [], color=_ROUTE, linewidth=2, label=f"tour ({route.length_m:.0f} m)"),
-        Line2D([], [], color=_COVERED, linewidth=3, label="façade covered"),
-        Line2D([], [], color=_UNOBSERVABLE, linewidth=3, label="façade unobservable"),
-        Line2D([], [], color="black", marker="*", linestyle="", markersize=12, label="start"),
-        Line2D([], [], color="#ff7f00", marker="D", linestyle="", label="tie point"),
-        Line2D([], [], color="#4d9221", linewidth=4, label="blocker"),
-    ]
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
-    gap = "" if route.status == "optimal" else f", gap {route.gap:.1%}"
-    ax.set_title(
-        f"osm_kls survey tour: {route.length_m:.1f} m, {route.weighting} weighting, "
-        f"{route.status}{gap}"
-    )
-    ax.set_aspect("equal")
-    ax.set_axis_off()
-    return ax
 
 
 def _scale_bar(ax: Axes) -> None:

@@ -62,10 +62,17 @@ def write_geopackage(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
             " VALUES ('layer_styles', 'attributes', 'layer_styles', ?)",
             (now,),
         )
-        for name in layers:
+        for name, frame in layers.items():
             db.execute(
                 "INSERT INTO layer_styles (f_table_catalog, f_table_schema, f_table_name,"
                 " f_geometry_column, styleName, styleQML, styleSLD, useAsDefault, description,"
                 " owner, ui, update_time) VALUES ('', '', ?, ?, ?, ?, '', 1, ?, '', '', ?)",
-                (name, geometry_column[name], name, layer_style(name), f"osm_kls {name}", now),
+                (
+                    name,
+                    geometry_column[name],
+                    name,
+                    layer_style(name, frame),
+                    f"osm_kls {name}",
+                    now,
+                ),
             )

@@ -12,11 +12,13 @@ from typing import TYPE_CHECKING
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 import pyproj
 import shapely
 
 from ..area import area_km2
 from ..facades import Facades
+from ..optimize import MilpResult
 from ..scene import Scene
 
 if TYPE_CHECKING:
@@ -26,6 +28,7 @@ __all__ = ["LAYERS", "facades_from_layers", "plan_layers", "scene_from_layers"]
 
 #: Layer name -> geometry type (the one declared when a layer has no feature).
 LAYERS: dict[str, str] = {
+    "sessions": "LineString",
     "route": "LineString",
     "route_legs": "LineString",
     "waypoints": "Point",
@@ -41,38 +44,20 @@ LAYERS: dict[str, str] = {
 
 
 def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
-    """Every layer of ``plan.gpkg`` in the local CRS, keyed by layer name."""
+    """Every layer of ``plan.gpkg`` in the local CRS, keyed by layer name.
+
+    A single tour is session 1 on platform 1. ``sessions`` and ``route`` hold one row per
+    session (in session order); ``route_legs`` and ``waypoints`` number their rows (``seq``)
+    from 1 within each session.
+    """
     crs = plan.scene.crs
-    route, result = plan.route, plan.result
-    edge_of_leg = plan.graph.arc_edge[route.arcs]
     vrf = plan.edge_vrf
     selected = np.zeros(len(plan.graph.edges), dtype=bool)
-    selected[edge_of_leg] = True
+    selected[plan.selected_edges] = True
     layers = {
-        "route": gpd.GeoDataFrame(
-            {
-                "length_m": [route.length],
-                "weighting": [plan.config.weighting],
-                "objective": [result.objective],
-                "bound": [result.bound],
-                "gap": [result.gap],
-                "status": [result.status],
-                "solve_s": [result.seconds],
-            },
-            geometry=[route.line()],
-            crs=crs,
-        ),
-        "route_legs": gpd.GeoDataFrame(
-            {
-                "seq": np.arange(1, len(route.arcs) + 1),
-                "from_node": route.nodes[:-1],
-                "to_node": route.nodes[1:],
-                "length_m": route.leg_length,
-                "vrf": vrf[edge_of_leg],
-            },
-            geometry=shapely.linestrings(np.stack([route.xy[:-1], route.xy[1:]], axis=1)),
-            crs=crs,
-        ),
+        "sessions": _sessions(plan),
+        "route": _route(plan),
+        "route_legs": _route_legs(plan, vrf),
         "waypoints": _waypoints(plan),
         "facades": plan.facades.to_geodataframe().assign(
             status=plan.segment_status,
@@ -96,25 +81,109 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
     return layers
 
 
-def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
-    route = plan.route
-    tie = {node for node, _ in plan.tie_nodes}
-    turns = set(route.turns().tolist())
-    positions = [0] + [
-        i for i in range(1, len(route.nodes) - 1) if i in turns or int(route.nodes[i]) in tie
-    ]
-    roles = ["start"] + ["tie" if int(route.nodes[i]) in tie else "turn" for i in positions[1:]]
+def _session_results(plan: Plan) -> list[MilpResult]:
+    """The solve that describes each session: the plan's own for a single tour."""
+    if len(plan.sessions) == 1:
+        return [plan.result]
+    return [s.result for s in plan.sessions]
+
+
+def _sessions(plan: Plan) -> gpd.GeoDataFrame:
+    """One row per session: who walks it, how long, its solve and the limit it must meet."""
+    sessions, results = plan.sessions, _session_results(plan)
+    limit = plan.config.session_limit_m
     return gpd.GeoDataFrame(
         {
-            "seq": np.arange(1, len(positions) + 1),
-            "node": route.nodes[positions],
-            "role": roles,
-            "lon": route.lonlat[positions, 0],
-            "lat": route.lonlat[positions, 1],
+            "session": [s.id for s in sessions],
+            "platform": [s.platform for s in sessions],
+            "length_m": [s.length_m for s in sessions],
+            "minutes": [s.minutes for s in sessions],
+            "limit_m": [np.nan if limit is None else limit] * len(sessions),
+            "status": [r.status for r in results],
+            "gap": [r.gap for r in results],
+            "start_lon": [float(s.route.lonlat[0, 0]) for s in sessions],
+            "start_lat": [float(s.route.lonlat[0, 1]) for s in sessions],
         },
-        geometry=shapely.points(route.xy[positions]),
+        geometry=[s.route.line() for s in sessions],
         crs=plan.scene.crs,
     )
+
+
+def _route(plan: Plan) -> gpd.GeoDataFrame:
+    """The tours with their solves, one row per session (the single tour: one row)."""
+    sessions, results = plan.sessions, _session_results(plan)
+    return gpd.GeoDataFrame(
+        {
+            "session": [s.id for s in sessions],
+            "platform": [s.platform for s in sessions],
+            "length_m": [s.length_m for s in sessions],
+            "minutes": [s.minutes for s in sessions],
+            "weighting": [plan.config.weighting] * len(sessions),
+            "objective": [r.objective for r in results],
+            "bound": [r.bound for r in results],
+            "gap": [r.gap for r in results],
+            "status": [r.status for r in results],
+            "solve_s": [r.seconds for r in results],
+        },
+        geometry=[s.route.line() for s in sessions],
+        crs=plan.scene.crs,
+    )
+
+
+def _route_legs(plan: Plan, vrf: np.ndarray) -> gpd.GeoDataFrame:
+    """Every leg of every session; ``seq`` counts from 1 within its session."""
+    routes = [s.route for s in plan.sessions]
+    return gpd.GeoDataFrame(
+        {
+            "session": np.concatenate(
+                [np.full(len(r.arcs), s.id) for s, r in zip(plan.sessions, routes, strict=True)]
+            ),
+            "seq": np.concatenate([np.arange(1, len(r.arcs) + 1) for r in routes]),
+            "from_node": np.concatenate([r.nodes[:-1] for r in routes]),
+            "to_node": np.concatenate([r.nodes[1:] for r in routes]),
+            "length_m": np.concatenate([r.leg_length for r in routes]),
+            "vrf": vrf[plan.graph.arc_edge[plan.legs]],
+        },
+        geometry=np.concatenate(
+            [shapely.linestrings(np.stack([r.xy[:-1], r.xy[1:]], axis=1)) for r in routes]
+        ),
+        crs=plan.scene.crs,
+    )
+
+
+def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
+    """Per session: its start, the tie nodes it passes and its turns, in visit order.
+
+    A node is a ``tie`` when it is a user tie point, or a loop-closure tie of the session or
+    of the session after it (:attr:`osm_kls.campaign.Session.ties`).
+    """
+    user = {node for node, _ in plan.tie_nodes}
+    sessions = plan.sessions
+    frames = []
+    for k, session in enumerate(sessions):
+        route = session.route
+        following = sessions[k + 1].ties if k + 1 < len(sessions) else ()
+        tie = user | set(session.ties) | set(following)
+        turns = set(route.turns().tolist())
+        positions = [0] + [
+            i for i in range(1, len(route.nodes) - 1) if i in turns or int(route.nodes[i]) in tie
+        ]
+        roles = ["start"] + ["tie" if int(route.nodes[i]) in tie else "turn" for i in positions[1:]]
+        frames.append(
+            gpd.GeoDataFrame(
+                {
+                    "session": session.id,
+                    "seq": np.arange(1, len(positions) + 1),
+                    "node": route.nodes[positions],
+                    "role": roles,
+                    "lon": route.lonlat[positions, 0],
+                    "lat": route.lonlat[positions, 1],
+                },
+                geometry=shapely.points(route.xy[positions]),
+                crs=plan.scene.crs,
+            )
+        )
+    return gpd.GeoDataFrame(pd.concat(frames, ignore_index=True), crs=plan.scene.crs)
 
 
 def _tie_points(plan: Plan) -> gpd.GeoDataFrame:
@@ -122,7 +191,8 @@ def _tie_points(plan: Plan) -> gpd.GeoDataFrame:
     x, y = plan.scene.frame.to_local(
         [t[0] for t in config.tie_points], [t[1] for t in config.tie_points]
     )
-    passes = [int(np.count_nonzero(plan.route.nodes[:-1] == node)) for node, _ in plan.tie_nodes]
+    visited = np.concatenate([s.route.nodes[:-1] for s in plan.sessions])
+    passes = [int(np.count_nonzero(visited == node)) for node, _ in plan.tie_nodes]
     return gpd.GeoDataFrame(
         {
             "lon": [t[0] for t in config.tie_points],

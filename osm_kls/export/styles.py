@@ -1,18 +1,25 @@
 """QGIS styles (QML) of the plan layers, built from one small table, and of ``vrf.tif``.
 
 Category values are written as QGIS reads the field: a GeoPackage BOOLEAN (``is_target``)
-becomes ``true``/``false``, not ``1``/``0``.
+becomes ``true``/``false``, not ``1``/``0``. A style may depend on the layer's features: the
+``sessions`` layer gets one category (and colour) per session it holds.
 """
 
 from __future__ import annotations
 
+import colorsys
 import itertools
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
-__all__ = ["layer_style", "raster_style"]
+if TYPE_CHECKING:
+    import geopandas as gpd
+
+__all__ = ["layer_style", "raster_style", "session_colour"]
 
 # layer: (symbol type, colour "r,g,b,a", width or size, categorised field and its colours)
 _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = {
+    "sessions": ("line", "228,26,28,255", 1.5, None),  # categorised by session instead
     "route": ("line", "228,26,28,255", 1.2, None),
     "route_legs": ("line", "228,26,28,255", 0.8, None),
     "waypoints": (
@@ -112,10 +119,71 @@ def _graduated_vrf() -> str:
     )
 
 
-def layer_style(layer: str) -> str:
-    """The QML document that QGIS applies to ``layer`` when it opens the GeoPackage."""
+# qualitative colours (ColorBrewer Set1 and Dark2, without the light yellow)
+_SESSION_COLOURS = (
+    (228, 26, 28),
+    (55, 126, 184),
+    (77, 175, 74),
+    (152, 78, 163),
+    (255, 127, 0),
+    (166, 86, 40),
+    (247, 129, 191),
+    (27, 158, 119),
+    (117, 112, 179),
+    (102, 166, 30),
+    (230, 171, 2),
+    (102, 102, 102),
+)
+
+
+def session_colour(session: int) -> tuple[int, int, int]:
+    """The colour (RGB, 0-255) of a session (from 1): in the QGIS style and on the map.
+
+    The first twelve are a qualitative palette; later sessions step round the hue circle by
+    the golden angle, so neighbouring numbers stay apart.
+    """
+    if session <= len(_SESSION_COLOURS):
+        return _SESSION_COLOURS[session - 1]
+    hue = (session * 0.618033988749895) % 1.0
+    r, g, b = colorsys.hsv_to_rgb(hue, 0.85, 0.85)
+    return round(r * 255), round(g * 255), round(b * 255)
+
+
+def _categorised(
+    field: str, kind: str, size: float, colours: dict[str, str], prefix: str = ""
+) -> str:
+    """A categorised renderer of ``field``: value -> colour, labelled ``prefix + value``."""
+    cats = "".join(
+        f'<category render="true" symbol="{i}" value={quoteattr(v)} label={quoteattr(prefix + v)}/>'
+        for i, v in enumerate(colours)
+    )
+    symbols = "".join(_symbol(kind, c, size, str(i)) for i, c in enumerate(colours.values()))
+    return (
+        f'<renderer-v2 type="categorizedSymbol" attr={quoteattr(field)} symbollevels="0" '
+        f'enableorderby="0"><categories>{cats}</categories><symbols>{symbols}</symbols>'
+        "</renderer-v2>"
+    )
+
+
+def layer_style(layer: str, frame: gpd.GeoDataFrame) -> str:
+    """The QML document that QGIS applies to ``layer`` when it opens the GeoPackage.
+
+    Parameters
+    ----------
+    layer
+        Layer name (a key of :data:`~osm_kls.export.layers.LAYERS`).
+    frame
+        The layer's features: ``sessions`` gets a category per value of its ``session``
+        column, each in :func:`session_colour`.
+    """
     kind, color, size, categories = _STYLES[layer]
-    if layer == "route":
+    if layer == "sessions":
+        colours = {
+            str(v): "{},{},{},255".format(*session_colour(int(v)))
+            for v in sorted(set(frame["session"].tolist()))
+        }
+        renderer = _categorised("session", kind, size, colours, "Session ")
+    elif layer == "route":
         renderer = (
             '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'
             f"{_route_symbol()}</symbols></renderer-v2>"
@@ -129,16 +197,7 @@ def layer_style(layer: str) -> str:
         )
     else:
         field, colours = categories
-        cats = "".join(
-            f'<category render="true" symbol="{i}" value={quoteattr(v)} label={quoteattr(v)}/>'
-            for i, v in enumerate(colours)
-        )
-        symbols = "".join(_symbol(kind, c, size, str(i)) for i, c in enumerate(colours.values()))
-        renderer = (
-            f'<renderer-v2 type="categorizedSymbol" attr={quoteattr(field)} symbollevels="0" '
-            f'enableorderby="0"><categories>{cats}</categories><symbols>{symbols}</symbols>'
-            "</renderer-v2>"
-        )
+        renderer = _categorised(field, kind, size, colours)
     return (
         "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>"
         f'<qgis version="3.34" styleCategories="Symbology">{renderer}</qgis>'

@@ -30,8 +30,69 @@ def _unreachable(plan: Plan) -> dict[str, float]:
     }
 
 
+def _sessions(plan: Plan) -> list[dict[str, Any]]:
+    """Per session: its id, platform, length, duration, solve and start."""
+    single = len(plan.sessions) == 1
+    return [
+        {
+            "id": s.id,
+            "platform": s.platform,
+            "length_m": round(s.length_m, 3),
+            "minutes": round(s.minutes, 3),
+            "status": (plan.result if single else s.result).status,
+            "gap": _number((plan.result if single else s.result).gap),
+            "start": {
+                "node": s.route.start,
+                "lon": float(s.route.lonlat[0, 0]),
+                "lat": float(s.route.lonlat[0, 1]),
+            },
+        }
+        for s in plan.sessions
+    ]
+
+
+_BOUND_NOTE = {
+    "single": "lower bound on the tour's objective (metres with length weighting): the "
+    "solver's proven bound",
+    "depot": "lower bound on the total objective of all sessions (metres with length "
+    "weighting): every session passes the depot, so together they cover the area in one tour "
+    "through it, which the covering tour's bound bounds",
+    "none": "no bound: without a depot the sessions need not meet, so the covering tour's bound "
+    "does not bound their total; give a depot to get one",
+}
+
+
+def _campaign(plan: Plan) -> dict[str, Any]:
+    """Totals of the sessions: length, the largest platform load and the bound."""
+    load_m: dict[int, float] = {}
+    load_minutes: dict[int, float] = {}
+    for s in plan.sessions:
+        load_m[s.platform] = load_m.get(s.platform, 0.0) + s.length_m
+        load_minutes[s.platform] = load_minutes.get(s.platform, 0.0) + s.minutes
+    if len(plan.sessions) == 1:
+        note = "single"
+    else:
+        note = "depot" if plan.config.depot is not None else "none"
+    return {
+        "n_sessions": len(plan.sessions),
+        "platforms": plan.config.platforms,
+        "total_length_m": round(plan.length_m, 3),
+        "makespan_m": round(max(load_m.values()), 3),
+        "makespan_minutes": round(max(load_minutes.values()), 3),
+        "campaign_bound": _number(plan.campaign_bound),
+        "campaign_bound_note": _BOUND_NOTE[note],
+        "sessions": _sessions(plan),
+    }
+
+
 def plan_summary(plan: Plan) -> dict[str, Any]:
-    """Return the summary dictionary (keys of DESIGN.md, "Outputs")."""
+    """Return the summary dictionary (keys of DESIGN.md and README, "Outputs").
+
+    ``status``, ``objective``, ``bound`` and ``gap`` are those of the covering tour of the
+    whole area (:attr:`osm_kls.Plan.result`); ``length_m`` is the total of every session and
+    ``start`` the start of session 1. ``sessions`` lists each session; ``campaign_bound`` is a
+    proven lower bound on ``total_length_m`` (or null) and ``campaign_bound_note`` says why.
+    """
     import mip
     import pyogrio
     import pyscipopt
@@ -43,16 +104,17 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
     selected = plan.selected_edges
     vrf = plan.edge_vrf
     n_observable = int(np.count_nonzero(plan.visibility.observable))
-    start = plan.route.lonlat[0]
+    first = plan.sessions[0].route
+    start = first.lonlat[0]
     return {
         "status": result.status,
         "objective": _number(result.objective),
         "bound": _number(result.bound),
         "gap": _number(result.gap),
-        "length_m": round(plan.route.length, 3),
+        "length_m": round(plan.length_m, 3),
         "heuristic_length_m": _number(plan.heuristic_length_m, 3),
         "n_selected_edges": len(selected),
-        "n_legs": len(plan.route.arcs),
+        "n_legs": len(plan.legs),
         "mean_vrf": _number(float(vrf[selected].mean()) if len(selected) else float("nan")),
         "n_segments": len(plan.facades),
         "n_observable": n_observable,
@@ -66,7 +128,8 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
             )
         },
         "unreachable": _unreachable(plan),
-        "start": {"node": plan.route.start, "lon": float(start[0]), "lat": float(start[1])},
+        "start": {"node": first.start, "lon": float(start[0]), "lat": float(start[1])},
+        **_campaign(plan),
         "graph": {
             "n_nodes": plan.graph.n_nodes,
             "n_edges": len(plan.graph.edges),
