@@ -1,8 +1,10 @@
 """Re-check a route independently of the solver: which façades it really observes.
 
-The route is the ``route`` layer of a plan, or any route edited by hand and saved as GeoPackage,
-GPX or KML. Every leg (pair of consecutive vertices) is sampled and tested against the plan's
-façades, buildings and obstacles with the same visibility rules, and against the clearance.
+The route is the ``route`` layer of a plan (one row per session), or any route edited by hand
+and saved as GeoPackage, GPX or KML. Every leg (pair of consecutive vertices) is sampled and
+tested against the plan's façades, buildings and obstacles with the same visibility rules, and
+against the clearance; every session must be closed and within the plan's session limit, and
+all sessions together must observe every segment the plan covers.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
 import pyogrio
 import pyproj
 import shapely
@@ -25,7 +28,59 @@ from .export.layers import facades_from_layers, scene_from_layers
 from .navgraph import NavGraph, passable_edges
 from .visibility import compute_visibility
 
-__all__ = ["Verification", "verify_route"]
+__all__ = ["SessionCheck", "Verification", "verify_route"]
+
+
+@dataclass(frozen=True)
+class SessionCheck:
+    """Outcome of :func:`verify_route` for one session (closed tour) of the route.
+
+    Attributes
+    ----------
+    session
+        Session number (from the ``session`` column, else the position from 1).
+    length_m
+        Length of its legs (m).
+    limit_m
+        Longest session the plan allows (``limit_m`` of its ``sessions`` layer), or ``None``.
+    closed
+        Whether the session ends where it starts.
+    blocked_legs
+        Its legs (from 0) that cross a building or obstacle, leave the boundary or come closer
+        than ``l_safe`` to an obstacle.
+    """
+
+    session: int
+    length_m: float
+    limit_m: float | None
+    closed: bool
+    blocked_legs: NDArray[np.int64]
+
+    @property
+    def within_limit(self) -> bool:
+        """No limit, or the session is at most that long (to a millimetre)."""
+        return self.limit_m is None or self.length_m <= self.limit_m + 1e-3
+
+    @property
+    def ok(self) -> bool:
+        """Closed, within its limit and no leg blocked."""
+        return self.closed and self.within_limit and len(self.blocked_legs) == 0
+
+    def line(self) -> str:
+        """One line for people: length, limit, closure, blocked legs and the verdict."""
+        limit = "" if self.limit_m is None else f" (limit {self.limit_m:.1f} m)"
+        over = "" if self.within_limit else ", over the limit"
+        closed = "closed" if self.closed else "not closed"
+        blocked = (
+            "no leg blocked"
+            if len(self.blocked_legs) == 0
+            else f"legs {', '.join(map(str, self.blocked_legs + 1))} blocked"
+        )
+        verdict = "OK" if self.ok else "FAILED"
+        return (
+            f"session {self.session}: {self.length_m:.1f} m{limit}{over}, {closed}, {blocked}: "
+            f"{verdict}"
+        )
 
 
 @dataclass(frozen=True)
@@ -37,43 +92,68 @@ class Verification:
     required
         Segments the plan marks as observable (status ``covered``).
     covered
-        Segments the route observes.
+        Segments the sessions observe, all together.
     blocked_legs
-        Legs that cross a building or obstacle, leave the boundary or come closer than
-        ``l_safe`` to an obstacle.
+        Legs (from 0, numbered through all sessions in order) that cross a building or
+        obstacle, leave the boundary or come closer than ``l_safe`` to an obstacle.
     closed
-        Whether the route ends where it starts.
+        Whether every session ends where it starts.
+    sessions
+        The check of each session.
     """
 
     required: NDArray[np.int64]
     covered: NDArray[np.int64]
     blocked_legs: NDArray[np.int64]
     closed: bool
+    sessions: tuple[SessionCheck, ...]
 
     @property
     def missed(self) -> NDArray[np.int64]:
-        """Required segments the route does not observe."""
+        """Required segments no session observes."""
         return np.setdiff1d(self.required, self.covered)
 
     @property
     def ok(self) -> bool:
-        """Every required segment observed, no leg blocked, the tour closed."""
-        return len(self.missed) == 0 and len(self.blocked_legs) == 0 and self.closed
+        """Every required segment observed and every session fine (:attr:`SessionCheck.ok`)."""
+        return len(self.missed) == 0 and all(s.ok for s in self.sessions)
+
+    def lines(self) -> list[str]:
+        """The report for people: one line per session, the coverage, the verdict."""
+        covered = len(np.intersect1d(self.required, self.covered))
+        report = [s.line() for s in self.sessions]
+        report.append(
+            f"covered {covered}/{len(self.required)} observable façade segments"
+            + (" by all sessions together" if len(self.sessions) > 1 else "")
+        )
+        if len(self.missed):
+            report.append(f"not covered: segments {', '.join(map(str, self.missed))}")
+        report.append("OK" if self.ok else "FAILED")
+        return report
 
 
 def verify_route(
     plan_gpkg: str | Path, route: str | Path | None = None, *, config: PlanConfig | None = None
 ) -> Verification:
-    """Check which façade segments of a plan a route observes, and whether it is passable.
+    """Check each session of a route, and which façade segments they observe together.
 
     Parameters
     ----------
     plan_gpkg
         ``plan.gpkg`` written by :meth:`osm_kls.Plan.save`.
     route
-        A route file (GeoPackage, GPX track or KML line); default: the plan's ``route`` layer.
+        A route file; default: the plan's ``route`` layer (one row per session). A GeoPackage
+        (layer ``route`` or the first) is one session per value of its ``session`` column, or
+        one session of all its lines without that column; a GPX holds one session per track,
+        a KML one per LineString.
     config
         Scanner parameters; default: those in the ``summary.json`` beside the GeoPackage.
+
+    Notes
+    -----
+    Every session must be closed, no longer than the plan's session limit (``limit_m`` of
+    its ``sessions`` layer; none for plans without it) and clear of buildings and obstacles;
+    all sessions together must observe every segment the plan marks ``covered``.
     """
     plan_gpkg = Path(plan_gpkg)
     layers = _read_layers(plan_gpkg)
@@ -81,7 +161,8 @@ def verify_route(
     config = config or _saved_config(plan_gpkg)
     scene = scene_from_layers(layers)
     facades = facades_from_layers(layers)
-    legs = _route_legs(route, layers["route"], crs)
+    sessions = _route_sessions(route, layers["route"], crs)
+    legs = np.concatenate([legs for _, legs in sessions])
     xy = legs.reshape(-1, 2)
     edges = np.arange(len(xy)).reshape(-1, 2)
     lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
@@ -97,23 +178,50 @@ def verify_route(
     vis = compute_visibility(scene, facades, graph, **config.scanner)
     seen = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
     ok_legs = passable_edges(scene, xy, edges, config.l_safe)
+    limit = _session_limit(layers.get("sessions"))
+    checks = []
+    first = 0
+    for session, session_legs in sessions:
+        blocked = ~ok_legs[first : first + len(session_legs)]
+        first += len(session_legs)
+        checks.append(
+            SessionCheck(
+                session=session,
+                length_m=float(np.hypot(*(session_legs[:, 1] - session_legs[:, 0]).T).sum()),
+                limit_m=limit,
+                closed=bool(np.allclose(session_legs[0, 0], session_legs[-1, 1], atol=0.01)),
+                blocked_legs=np.flatnonzero(blocked),
+            )
+        )
     status = layers["facades"]["status"].to_numpy()
     return Verification(
         required=np.flatnonzero(status == "covered"),
         covered=np.flatnonzero(seen),
         blocked_legs=np.flatnonzero(~ok_legs),
-        closed=bool(np.allclose(legs[0, 0], legs[-1, 1], atol=0.01)),
+        closed=all(c.closed for c in checks),
+        sessions=tuple(checks),
     )
 
 
+def _session_limit(sessions: gpd.GeoDataFrame | None) -> float | None:
+    """The plan's session limit (m) from its ``sessions`` layer, if it has one."""
+    if sessions is None or "limit_m" not in sessions or sessions.limit_m.isna().all():
+        return None
+    return float(sessions.limit_m.dropna().iloc[0])
+
+
 def _read_layers(path: Path) -> dict[str, gpd.GeoDataFrame]:
+    """The layers verify needs, and ``sessions`` when the plan has it (plans since sessions)."""
     names = ("facades", "targets", "buildings", "obstacles", "openings", "boundary", "route")
     try:
-        return {name: gpd.read_file(path, layer=name) for name in names}
+        layers = {name: gpd.read_file(path, layer=name) for name in names}
+        if "sessions" in pyogrio.list_layers(path)[:, 0]:
+            layers["sessions"] = gpd.read_file(path, layer="sessions")
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise SourceError(
             f"{path} is not a plan GeoPackage written by osm-kls plan: {exc}"
         ) from None
+    return layers
 
 
 def _saved_config(plan_gpkg: Path) -> PlanConfig:
@@ -125,16 +233,32 @@ def _saved_config(plan_gpkg: Path) -> PlanConfig:
     return PlanConfig(**{k: saved[k] for k in keys if k in saved})
 
 
-def _route_legs(
+def _route_sessions(
     route: str | Path | None, plan_route: gpd.GeoDataFrame, crs: pyproj.CRS
-) -> NDArray[np.float64]:
-    """Legs ``(n, 2, 2)`` (from, to) of the route in the local CRS."""
+) -> list[tuple[int, NDArray[np.float64]]]:
+    """Per session: its number and its legs ``(n, 2, 2)`` (from, to) in the local CRS."""
     frame = plan_route if route is None else _read_route_file(Path(route))
-    lines = shapely.get_parts(frame.to_crs(crs).geometry.to_numpy())
-    lines = lines[shapely.get_type_id(lines) == 1]
-    if len(lines) == 0:
+    if "session" in frame:
+        groups = [(int(k), group) for k, group in frame.groupby("session", sort=True)]
+    elif route is not None and Path(route).suffix.lower() in (".gpx", ".kml"):
+        groups = [(k, frame.iloc[[k - 1]]) for k in range(1, len(frame) + 1)]
+    else:  # a GeoPackage drawn by hand: all its lines, one tour
+        groups = [(1, frame)]
+    sessions = []
+    for session, group in groups:
+        legs = _legs(group.to_crs(crs))
+        if len(legs):
+            sessions.append((session, legs))
+    if not sessions:
         raise SourceError(f"{route} holds no route line")
-    legs = []
+    return sessions
+
+
+def _legs(frame: gpd.GeoDataFrame) -> NDArray[np.float64]:
+    """Legs ``(n, 2, 2)`` of every line of a frame, in order."""
+    lines = shapely.get_parts(frame.geometry.to_numpy())
+    lines = lines[shapely.get_type_id(lines) == 1]
+    legs = [np.zeros((0, 2, 2))]
     for line in lines:
         xy = shapely.get_coordinates(line)
         legs.append(np.stack([xy[:-1], xy[1:]], axis=1))
@@ -142,12 +266,19 @@ def _route_legs(
 
 
 def _read_route_file(path: Path) -> gpd.GeoDataFrame:
+    """The lines of a route file: a GeoPackage layer, GPX tracks, or every KML line."""
     if not path.is_file():
         raise SourceError(f"route file not found: {path}")
     try:
         names = [str(row[0]) for row in pyogrio.list_layers(path)]
-        if path.suffix.lower() == ".gpx":
+        suffix = path.suffix.lower()
+        if suffix == ".gpx":
             return gpd.read_file(path, layer="tracks")
+        if suffix == ".kml":  # a Folder is a layer: one per session in our route.kml
+            frames = [gpd.read_file(path, layer=name) for name in names]
+            lines = pd.concat(frames, ignore_index=True)
+            kept = lines[lines.geometry.geom_type.isin(["LineString", "MultiLineString"])]
+            return gpd.GeoDataFrame(kept, geometry="geometry", crs=frames[0].crs)
         return gpd.read_file(path, layer="route" if "route" in names else names[0])
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise SourceError(f"cannot read route file {path}: {exc}") from None

@@ -86,3 +86,20 @@ def local_osm_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         finally:
             for name, value in saved.items():
                 setattr(osmnx.settings, name, value)
+
+
+@pytest.fixture(scope="session")
+def saved_campaign(
+    saved_untied: tuple[osm_kls.Plan, Path], tmp_path_factory: pytest.TempPathFactory
+) -> tuple[osm_kls.Plan, Path]:
+    """:data:`SMALL_BUILDING` as a campaign of sessions of at most half its tour on 2
+    platforms (4 sessions, no depot), solved in process, saved."""
+    first = saved_untied[0]
+    config = osm_kls.PlanConfig(
+        time_limit=20,
+        max_session_length=first.length_m / 2,
+        platforms=2,
+        scheduler="in-process",
+    )
+    plan = osm_kls.plan(first.scene, config=config, progress=False)
+    return plan, plan.save(tmp_path_factory.mktemp("out") / "campaign")

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import sqlite3
+import subprocess
 import xml.etree.ElementTree as ET
 from contextlib import closing
+from datetime import datetime
 from pathlib import Path
 
 import geopandas as gpd
@@ -21,6 +24,9 @@ import osm_kls
 from osm_kls import export
 from osm_kls.cli import main
 from osm_kls.export.layers import LAYERS
+from osm_kls.verify import verify_route
+
+from .conftest import PBF
 
 HERE = Path(__file__).resolve().parent
 
@@ -60,6 +66,7 @@ def test_layer_fields_and_counts_match_the_summary(saved):
         "route": {"length_m", "weighting", "objective", "bound", "gap", "status", "solve_s"},
         "route_legs": {"seq", "from_node", "to_node", "length_m", "vrf"},
         "waypoints": {"seq", "node", "role"},
+        "sessions": {"session", "platform", "length_m", "minutes", "status", "gap", "limit_m"},
         "facades": {"segment_id", "building_id", "length_m", "status", "reason", "times_seen"},
         "nav_edges": {"length_m", "vrf", "weight", "selected"},
         "obstacles": {"role"},
@@ -216,3 +223,302 @@ def test_a_failed_save_leaves_the_earlier_plan_intact(saved, monkeypatch, tmp_pa
     assert [p.name for p in tmp_path.iterdir()] == ["plan"]
     with pytest.raises(osm_kls.OutputExistsError):
         plan.save(out)
+
+
+# --- campaigns: every output knows the sessions ---------------------------------------------
+
+GPX = "{http://www.topografix.com/GPX/1/1}"
+KML = {"k": "http://www.opengis.net/kml/2.2"}
+
+
+@pytest.fixture(scope="module")
+def saved_depot_campaign(tmp_path_factory) -> tuple[osm_kls.Plan, Path]:
+    """The main building as a campaign from a depot (its tour's start): sessions tied."""
+    from .test_plan import MAIN_BUILDING
+
+    single = osm_kls.plan(
+        MAIN_BUILDING, source=PBF, config=osm_kls.PlanConfig(time_limit=20), progress=False
+    )
+    config = osm_kls.PlanConfig(
+        time_limit=20,
+        depot=tuple(single.route.lonlat[0]),
+        max_session_length=0.7 * single.length_m,
+        platforms=2,
+        scheduler="in-process",
+    )
+    plan = osm_kls.plan(single.scene, config=config, progress=False)
+    assert any(s.ties for s in plan.sessions)  # the scene is chosen for its tied sessions
+    return plan, plan.save(tmp_path_factory.mktemp("out") / "depot")
+
+
+def test_single_tour_is_session_1_in_every_layer(saved):
+    plan, out = saved
+    read = {n: gpd.read_file(out / "plan.gpkg", layer=n) for n in ("sessions", "route_legs")}
+    sessions = read["sessions"]
+    assert sessions[["session", "platform"]].values.tolist() == [[1, 1]]
+    assert sessions.length_m.iloc[0] == pytest.approx(plan.route.length)
+    assert sessions.limit_m.isna().all()
+    assert set(read["route_legs"].session) == {1}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_sessions"] == 1
+    assert summary["total_length_m"] == summary["makespan_m"] == summary["length_m"]
+    assert summary["campaign_bound"] == pytest.approx(plan.result.bound, abs=1e-5)
+
+
+def test_campaign_layers_hold_every_session(saved_campaign):
+    plan, out = saved_campaign
+    n = len(plan.sessions)
+    assert n >= 3
+    read = {name: gpd.read_file(out / "plan.gpkg", layer=name) for name in LAYERS}
+    sessions, route, legs = read["sessions"], read["route"], read["route_legs"]
+    assert sessions.session.tolist() == route.session.tolist() == list(range(1, n + 1))
+    assert sessions.platform.tolist() == [s.platform for s in plan.sessions]
+    assert set(sessions.platform) == {1, 2}
+    assert sessions.limit_m.tolist() == [pytest.approx(plan.config.session_limit_m)] * n
+    assert (sessions.length_m <= sessions.limit_m + 1e-6).all()
+    assert sessions.minutes.tolist() == pytest.approx([s.minutes for s in plan.sessions])
+    assert {"minutes", "platform", "bound", "objective"} <= set(route.columns)
+    assert np.allclose(sessions.geometry.length, sessions.length_m)
+    for session in plan.sessions:  # seq restarts in every session, in visit order
+        mine = legs[legs.session == session.id]
+        assert mine.seq.tolist() == list(range(1, len(session.route.arcs) + 1))
+        assert mine.from_node.tolist() == session.route.nodes[:-1].tolist()
+        assert mine.length_m.sum() == pytest.approx(session.length_m)
+        starts = read["waypoints"][
+            (read["waypoints"].session == session.id) & (read["waypoints"].role == "start")
+        ]
+        assert starts.node.tolist() == [session.route.start]
+    walked = np.unique(plan.graph.arc_edge[plan.legs])
+    assert np.flatnonzero(read["nav_edges"].selected).tolist() == walked.tolist()
+    assert read["facades"].times_seen.tolist() == plan.times_seen.tolist()
+    assert (read["facades"].times_seen[read["facades"].status == "covered"] > 0).all()
+
+
+def test_sessions_style_has_one_distinct_colour_per_session(saved_campaign):
+    plan, out = saved_campaign
+    with closing(sqlite3.connect(out / "plan.gpkg")) as db:
+        (qml,) = db.execute(
+            "SELECT styleQML FROM layer_styles WHERE f_table_name = 'sessions'"
+        ).fetchone()
+    renderer = ET.fromstring(qml.split(">", 1)[1]).find("renderer-v2")
+    assert renderer.get("type") == "categorizedSymbol"
+    assert renderer.get("attr") == "session"
+    categories = {c.get("value"): c for c in renderer.iter("category")}
+    assert set(categories) == {str(s.id) for s in plan.sessions}
+    assert [c.get("label") for c in categories.values()] == [
+        f"Session {s.id}" for s in plan.sessions
+    ]
+    colours = {
+        symbol.get("name"): symbol.find(".//prop[@k='line_color']").get("v")
+        for symbol in renderer.iter("symbol")
+    }
+    assert len(set(colours.values())) == len(plan.sessions)
+
+
+def test_session_colours_stay_distinct_beyond_the_palette():
+    colours = [export.styles.session_colour(k) for k in range(1, 41)]
+    assert len(set(colours)) == 40
+    assert all(0 <= c <= 255 for rgb in colours for c in rgb)
+
+
+def _tracks(path: Path) -> list[ET.Element]:
+    return ET.parse(path).getroot().findall(f"{GPX}trk")
+
+
+def _seconds(stamp: str) -> float:
+    moment = datetime.fromisoformat(stamp.replace("Z", "+00:00"))
+    return (moment - export.fieldfiles.EPOCH).total_seconds()
+
+
+def test_campaign_gpx_has_one_timed_track_per_session(saved_campaign):
+    plan, out = saved_campaign
+    schema = etree.XMLSchema(etree.parse(str(HERE / "gpx11.xsd")))
+    assert schema.validate(etree.parse(str(out / "route.gpx"))), schema.error_log
+    tracks = _tracks(out / "route.gpx")
+    assert [t.findtext(f"{GPX}name") for t in tracks] == [
+        f"Session {s.id} (platform {s.platform})" for s in plan.sessions
+    ]
+    speed = plan.config.walking_speed
+    clock = dict.fromkeys(range(1, plan.config.platforms + 1), 0.0)
+    for session, track in zip(plan.sessions, tracks, strict=True):
+        points = track.findall(f"{GPX}trkseg/{GPX}trkpt")
+        assert len(points) == len(session.route.nodes)
+        times = np.array([_seconds(p.findtext(f"{GPX}time")) for p in points])
+        # each platform walks its sessions back to back from the epoch, at the walking speed
+        assert times[0] == pytest.approx(clock[session.platform], abs=1e-3)
+        walked = np.concatenate([[0.0], np.cumsum(session.route.leg_length)])
+        assert times - times[0] == pytest.approx(walked / speed, abs=2e-3)
+        clock[session.platform] = times[-1]
+    tracks_read = gpd.read_file(out / "route.gpx", layer="tracks")
+    assert len(tracks_read) == len(plan.sessions)
+
+
+def test_gpx_times_do_not_depend_on_when_the_plan_is_saved(saved_campaign, tmp_path: Path):
+    plan, out = saved_campaign
+    layers = plan.to_geodataframes()
+    export.fieldfiles.write_gpx(layers, tmp_path / "again.gpx")
+    assert (tmp_path / "again.gpx").read_bytes() == (out / "route.gpx").read_bytes()
+
+
+def test_gpsbabel_reads_one_track_per_session(saved_campaign, tmp_path: Path):
+    gpsbabel = shutil.which("gpsbabel")
+    if gpsbabel is None:
+        pytest.skip("gpsbabel is not installed (apt-get install gpsbabel)")
+    plan, out = saved_campaign
+    copy = tmp_path / "gpsbabel.gpx"
+    done = subprocess.run(
+        [
+            gpsbabel,
+            "-t",
+            "-w",
+            "-i",
+            "gpx",
+            "-f",
+            str(out / "route.gpx"),
+            "-o",
+            "gpx",
+            "-F",
+            str(copy),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""
+    tracks = _tracks(copy)
+    assert [t.findtext(f"{GPX}name") for t in tracks] == [
+        f"Session {s.id} (platform {s.platform})" for s in plan.sessions
+    ]
+    for session, track in zip(plan.sessions, tracks, strict=True):
+        points = track.findall(f".//{GPX}trkpt")
+        assert len(points) == len(session.route.nodes)
+        assert all(p.findtext(f"{GPX}time") for p in points)
+
+
+def test_campaign_kml_has_a_folder_per_session(saved_campaign):
+    plan, out = saved_campaign
+    folders = ET.parse(out / "route.kml").getroot().findall("k:Document/k:Folder", KML)
+    assert [f.findtext("k:name", namespaces=KML) for f in folders] == [
+        f"Session {s.id} (platform {s.platform})" for s in plan.sessions
+    ]
+    for session, folder in zip(plan.sessions, folders, strict=True):
+        (text,) = [e.text for e in folder.findall(".//k:LineString/k:coordinates", KML)]
+        lonlat = np.array([[float(v) for v in c.split(",")[:2]] for c in text.split()])
+        x, y = plan.scene.frame.to_local(lonlat[:, 0], lonlat[:, 1])
+        assert np.hypot(x - session.route.xy[:, 0], y - session.route.xy[:, 1]).max() < 0.1
+        names = [p.findtext("k:name", namespaces=KML) for p in folder.findall("k:Placemark", KML)]
+        assert f"Start of session {session.id}" in names
+        style = folder.findtext("k:Placemark/k:styleUrl", namespaces=KML)
+        assert style == f"#session{session.id}"
+    # GDAL: one layer per Folder, its line and its start
+    layers = pyogrio.list_layers(out / "route.kml")[:, 0].tolist()
+    assert layers == [f"Session {s.id} (platform {s.platform})" for s in plan.sessions]
+    first = gpd.read_file(out / "route.kml", layer=layers[0])
+    assert sorted(first.geometry.geom_type) == ["LineString", "Point"]
+
+
+def test_campaign_summary_lists_the_sessions(saved_campaign):
+    plan, out = saved_campaign
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_sessions"] == len(summary["sessions"]) == len(plan.sessions)
+    assert summary["platforms"] == 2
+    for entry, session in zip(summary["sessions"], plan.sessions, strict=True):
+        assert entry["id"] == session.id and entry["platform"] == session.platform
+        assert entry["length_m"] == pytest.approx(session.length_m, abs=1e-3)
+        assert entry["minutes"] == pytest.approx(session.minutes, abs=1e-3)
+        assert entry["status"] == session.result.status
+        assert entry["start"]["lon"] == pytest.approx(session.route.lonlat[0, 0])
+    total = sum(s.length_m for s in plan.sessions)
+    assert summary["total_length_m"] == summary["length_m"] == pytest.approx(total, abs=1e-3)
+    loads = [sum(s.length_m for s in plan.sessions if s.platform == p) for p in (1, 2)]
+    assert summary["makespan_m"] == pytest.approx(max(loads), abs=1e-3)
+    speed = plan.config.walking_speed
+    assert summary["makespan_minutes"] == pytest.approx(max(loads) / speed / 60, abs=1e-3)
+    assert summary["n_legs"] == len(plan.legs)
+    assert summary["campaign_bound"] is None  # no depot: no bound
+    assert "depot" in summary["campaign_bound_note"]
+
+
+def test_depot_campaign_bounds_the_total_and_marks_its_ties(saved_depot_campaign):
+    plan, out = saved_depot_campaign
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["campaign_bound"] == pytest.approx(plan.result.bound, abs=1e-5)
+    assert summary["campaign_bound"] <= summary["total_length_m"] + 1e-6
+    waypoints = gpd.read_file(out / "plan.gpkg", layer="waypoints")
+    for session in plan.sessions:
+        tie_rows = waypoints[(waypoints.session == session.id) & (waypoints.role == "tie")]
+        assert set(session.ties) <= set(tie_rows.node)
+    # every session starts at the depot: one start waypoint in the GPX names them all
+    gpx = ET.parse(out / "route.gpx").getroot()
+    names = [w.findtext(f"{GPX}name") for w in gpx.findall(f"{GPX}wpt")]
+    ids = ", ".join(str(s.id) for s in plan.sessions)
+    assert names == [f"Start of sessions {ids}"]
+
+
+def test_campaign_map_colours_and_names_each_session(saved_campaign, saved):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_hex
+
+    plan, _ = saved_campaign
+    ax = plan.plot()
+    legend = {
+        t.get_text(): h
+        for t, h in zip(ax.get_legend().get_texts(), ax.get_legend().legend_handles, strict=True)
+    }
+    colours = set()
+    for session in plan.sessions:
+        (label,) = [k for k in legend if k.startswith(f"Session {session.id} (")]
+        colours.add(to_hex(legend[label].get_color()))
+    assert len(colours) == len(plan.sessions)
+    line_colours = {to_hex(line.get_color()) for line in ax.get_lines()}
+    assert colours <= line_colours
+    plt.close(ax.figure)
+    single = saved[0].plot()
+    labels = [t.get_text() for t in single.get_legend().get_texts()]
+    assert labels[0].startswith("tour (") and not any(t.startswith("Session") for t in labels)
+    plt.close(single.figure)
+
+
+def test_verify_checks_every_session(saved_campaign, tmp_path: Path):
+    plan, out = saved_campaign
+    gpkg = out / "plan.gpkg"
+    check = verify_route(gpkg)
+    assert check.ok
+    assert [c.session for c in check.sessions] == [s.id for s in plan.sessions]
+    lines = check.lines()
+    assert len(lines) == len(plan.sessions) + 2
+    assert all(line.endswith(": OK") for line in lines[: len(plan.sessions)])
+    assert main(["verify", str(gpkg)]) == 0
+    for field_file in ("route.gpx", "route.kml"):  # a track / a line per session
+        by_file = verify_route(gpkg, out / field_file)
+        assert by_file.ok, by_file.lines()
+        assert len(by_file.sessions) == len(plan.sessions)
+        assert main(["verify", str(gpkg), "--route", str(out / field_file)]) == 0
+    # without its last session the others miss segments only it observes
+    route = gpd.read_file(gpkg, layer="route")
+    fewer = tmp_path / "fewer.gpkg"
+    route[route.session != route.session.max()].to_file(fewer, layer="route")
+    short = verify_route(gpkg, fewer)
+    assert len(short.missed) > 0 and all(s.ok for s in short.sessions)
+    assert main(["verify", str(gpkg), "--route", str(fewer)]) == 3
+
+
+def test_verify_fails_a_session_over_the_saved_limit(saved_campaign, tmp_path: Path):
+    plan, out = saved_campaign
+    copy = tmp_path / "plan"
+    shutil.copytree(out, copy)
+    longest = max(plan.sessions, key=lambda s: s.length_m)
+    sessions = gpd.read_file(copy / "plan.gpkg", layer="sessions")
+    sessions.assign(limit_m=longest.length_m - 1.0).to_file(copy / "plan.gpkg", layer="sessions")
+    check = verify_route(copy / "plan.gpkg")
+    assert not check.ok and len(check.missed) == 0
+    failed = [c.session for c in check.sessions if not c.ok]
+    assert longest.id in failed
+    assert all(not c.within_limit for c in check.sessions if c.session in failed)
+    assert "over the limit" in check.sessions[longest.id - 1].line()
+    assert main(["verify", str(copy / "plan.gpkg")]) == 3
