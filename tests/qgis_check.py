@@ -4,9 +4,9 @@ Run by ``tests/test_qgis.py`` as ``/usr/bin/python3 tests/qgis_check.py PLAN_DIR
 ``QT_QPA_PLATFORM=offscreen``; PyQGIS is not importable from the project's virtualenv. Per plan
 folder the report holds: every GDAL warning raised while reading each file (GDAL of the system,
 the one QGIS uses); per ``plan.gpkg`` layer its validity, geometry type, CRS, feature count,
-whether its default style loaded from ``layer_styles``, the renderer and how many features get
-no visible symbol; the renderer of ``vrf.tif``; the sublayers of ``route.gpx`` and
-``route.kml``; and the pixels of each style colour in one rendered map of buildings, façades
+whether its default style loaded from ``layer_styles``, the renderer, how many features get
+no visible symbol and the categories of a categorised renderer; the renderer of ``vrf.tif``; the sublayers of ``route.gpx`` and
+``route.kml`` (with the names of their features); and the pixels of each style colour in one rendered map of buildings, façades
 and the tour.
 """
 
@@ -102,7 +102,27 @@ def vector_report(layer: QgsVectorLayer, message: str, loaded: bool) -> dict[str
         "styles_in_database": layer.listStylesInDatabase()[0],
         "renderer": None if layer.renderer() is None else layer.renderer().type(),
         "without_symbol": without_symbol(layer),
+        "categories": categories(layer),
     }
+
+
+def categories(layer: QgsVectorLayer) -> list[dict[str, Any]]:
+    """Per category of a categorised renderer: value, label, colour, visibility, features."""
+    renderer = layer.renderer()
+    if not isinstance(renderer, QgsCategorizedSymbolRenderer):
+        return []
+    index = layer.fields().indexOf(renderer.classAttribute())
+    values = [str(f.attributes()[index]).lower() for f in layer.getFeatures()]
+    return [
+        {
+            "value": str(category.value()),
+            "label": category.label(),
+            "colour": category.symbol().color().name(),
+            "visible": visible(category.symbol()),
+            "features": values.count(str(category.value()).lower()),
+        }
+        for category in renderer.categories()
+    ]
 
 
 def sublayers(path: Path) -> dict[str, dict[str, Any]]:
@@ -116,6 +136,9 @@ def sublayers(path: Path) -> dict[str, dict[str, Any]]:
             "valid": layer.isValid(),
             "crs": layer.crs().authid(),
             "features": layer.featureCount(),
+            "names": sorted(
+                str(f["name"]) for f in layer.getFeatures() if layer.fields().indexOf("name") >= 0
+            ),
         }
     return found
 

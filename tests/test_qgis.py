@@ -38,8 +38,8 @@ def _has_pyqgis() -> bool:
 
 
 @pytest.fixture(scope="module")
-def report(saved, saved_untied, tmp_path_factory) -> dict:
-    """The checker's report on both saved plans, keyed ``tied`` and ``untied``."""
+def report(saved, saved_untied, saved_campaign, tmp_path_factory) -> dict:
+    """The checker's report on the saved plans, keyed ``tied``, ``untied`` and ``campaign``."""
     if not _has_pyqgis():
         pytest.skip(
             f"PyQGIS is not importable by {SYSTEM_PYTHON} (apt-get install python3-qgis, or run "
@@ -48,7 +48,7 @@ def report(saved, saved_untied, tmp_path_factory) -> dict:
     runtime = tmp_path_factory.mktemp("xdg_runtime")
     runtime.chmod(0o700)
     env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "XDG_RUNTIME_DIR": str(runtime)}
-    folders = {"tied": saved[1], "untied": saved_untied[1]}
+    folders = {"tied": saved[1], "untied": saved_untied[1], "campaign": saved_campaign[1]}
     done = subprocess.run(
         [SYSTEM_PYTHON, str(CHECKER), *map(str, folders.values())],
         capture_output=True,
@@ -62,11 +62,14 @@ def report(saved, saved_untied, tmp_path_factory) -> dict:
     return {key: plans[str(folder)] for key, folder in folders.items()}
 
 
-@pytest.mark.parametrize("key", ["tied", "untied"])
-def test_every_layer_loads_its_style_and_draws_every_feature(report, saved, saved_untied, key):
+@pytest.mark.parametrize("key", ["tied", "untied", "campaign"])
+def test_every_layer_loads_its_style_and_draws_every_feature(
+    report, saved, saved_untied, saved_campaign, key
+):
     layers = report[key]["layers"]
     assert set(layers) == set(LAYERS)
-    gpkg = {"tied": saved, "untied": saved_untied}[key][1] / "plan.gpkg"
+    gpkg = {"tied": saved, "untied": saved_untied, "campaign": saved_campaign}[key][1]
+    gpkg = gpkg / "plan.gpkg"
     for name, layer in layers.items():
         assert layer["valid"], name
         assert layer["crs"] == "EPSG:32635", name
@@ -86,7 +89,7 @@ def test_point_layers_are_points_even_when_empty(report, key):
     assert layers["tie_points"]["features"] == (1 if key == "tied" else 0)
 
 
-@pytest.mark.parametrize("key", ["tied", "untied"])
+@pytest.mark.parametrize("key", ["tied", "untied", "campaign"])
 def test_gdal_of_qgis_reads_every_file_without_a_warning(report, key):
     assert report[key]["gdal_warnings"] == {
         "plan.gpkg": [],
@@ -127,3 +130,29 @@ def test_rendered_map_shows_each_style_colour_in_use(report):
     for label, colour in render.items():
         if colour["features"]:
             assert colour["pixels"] > 100, (label, colour)
+
+
+def test_every_session_has_its_own_visible_category(report, saved_campaign):
+    plan: osm_kls.Plan = saved_campaign[0]
+    layer = report["campaign"]["layers"]["sessions"]
+    assert layer["renderer"] == "categorizedSymbol"
+    assert layer["features"] == len(plan.sessions)
+    found = layer["categories"]
+    assert [c["value"] for c in found] == [str(s.id) for s in plan.sessions]
+    assert [c["label"] for c in found] == [f"Session {s.id}" for s in plan.sessions]
+    assert all(c["visible"] and c["features"] == 1 for c in found)
+    assert len({c["colour"] for c in found}) == len(plan.sessions)
+
+
+def test_campaign_gpx_and_kml_open_with_one_track_or_folder_per_session(report, saved_campaign):
+    plan: osm_kls.Plan = saved_campaign[0]
+    names = [f"Session {s.id} (platform {s.platform})" for s in plan.sessions]
+    gpx = {name.split(":")[0]: layer for name, layer in report["campaign"]["route.gpx"].items()}
+    assert gpx["tracks"]["valid"] and gpx["tracks"]["crs"] == "EPSG:4326"
+    assert gpx["tracks"]["features"] == len(plan.sessions)
+    assert gpx["tracks"]["names"] == sorted(names)
+    assert gpx["track_points"]["features"] == sum(len(s.route.nodes) for s in plan.sessions)
+    kml = report["campaign"]["route.kml"]
+    lines = {name.split(":")[0] for name, layer in kml.items() if "LineString" in name}
+    assert lines == set(names)
+    assert all(layer["valid"] and layer["crs"] == "EPSG:4326" for layer in kml.values())
