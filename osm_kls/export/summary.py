@@ -86,7 +86,7 @@ def _campaign(plan: Plan) -> dict[str, Any]:
 
 
 def plan_summary(plan: Plan) -> dict[str, Any]:
-    """Return the summary dictionary (keys of DESIGN.md and README, "Outputs").
+    """Return the summary dictionary (keys: README, "Outputs").
 
     ``status``, ``objective``, ``bound`` and ``gap`` are those of the covering tour of the
     whole area (:attr:`osm_kls.Plan.result`); ``length_m`` is the total of every session and
