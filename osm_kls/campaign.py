@@ -47,6 +47,7 @@ __all__ = [
     "Share",
     "assign_platforms",
     "plan_sessions",
+    "session_tour",
     "share_problem",
     "solve_share",
     "split_tour",
@@ -198,22 +199,26 @@ def split_tour(
     link: int | None = None  # where the share before ended, if the next one continues there
     position = 0
     while position < len(seeing):
-        if not overlap:
-            begin = int(seeing[position])
-        entry = int(tails[begin])
-        if depot is not None:
-            lead, back, back_pred = home[entry], home, home_pred
-        else:
-            lead = 0.0
-            back, back_pred = dijkstra(adjacency, indices=entry, return_predecessors=True)
         ends = seeing[position:]
-        cost = lead + walked[ends + 1] - walked[begin] + back[heads[ends]]
-        fits = np.flatnonzero(cost <= limit)
+        # with overlap the share walks on from where the one before ended; when the transit to
+        # its first new segment makes that too long, it starts at that segment instead
+        candidates = [begin if link is not None else int(ends[0]), int(ends[0])]
+        for begin in dict.fromkeys(candidates):  # the begin that fits is kept
+            entry = int(tails[begin])
+            if depot is not None:
+                lead, back, back_pred = home[entry], home, home_pred
+            else:
+                lead = 0.0
+                back, back_pred = dijkstra(adjacency, indices=entry, return_predecessors=True)
+            cost = lead + walked[ends + 1] - walked[begin] + back[heads[ends]]
+            fits = np.flatnonzero(cost <= limit)
+            if len(fits):
+                break
+            link = None
         if len(fits) == 0:
             shares += _single_segment_shares(graph, observes, required[first == ends[0]], depot)
             position += 1
             begin = int(ends[0]) + 1
-            link = None
             continue
         end = int(ends[fits[-1]])
         nodes = route.nodes[begin : end + 2].tolist()
@@ -239,22 +244,30 @@ def _single_segment_shares(
     segments: NDArray[np.int64],
     depot: int | None,
 ) -> list[Share]:
-    """One share per segment, each walking its nearest observing edge (a leg too far alone)."""
+    """Shares for the segments of a leg too far to walk within the limit.
+
+    Each segment goes to its nearest loop (:func:`nearest_loops`); one share per observing edge
+    that those loops walk.
+    """
     csc = sp.csc_matrix(observes)
     if depot is not None:
         distance, pred = dijkstra(_adjacency(graph), indices=depot, return_predecessors=True)
-    shares = []
+    by_edge: dict[int, list[int]] = {}
     for segment in segments:
         edges = csc.indices[csc.indptr[segment] : csc.indptr[segment + 1]]
-        if depot is None:
-            e = int(edges[np.argmin(graph.length[edges])])
-            u, v = map(int, graph.edges[e])
-            shares.append(Share(np.array([segment]), np.array([u, v, u]), u))
-            continue
         u, v = graph.edges[edges].T
-        e = int(np.argmin(distance[u] + graph.length[edges] + distance[v]))
-        walk = _path(pred, depot, int(u[e])) + _path(pred, depot, int(v[e]))[::-1]
-        shares.append(Share(np.array([segment]), np.array(walk, dtype=np.int64), depot))
+        loop = 2 * graph.length[edges]
+        if depot is not None:
+            loop = distance[u] + graph.length[edges] + distance[v]
+        by_edge.setdefault(int(edges[np.argmin(loop)]), []).append(int(segment))
+    shares = []
+    for e, group in by_edge.items():
+        u, v = map(int, graph.edges[e])
+        if depot is None:
+            shares.append(Share(np.array(group), np.array([u, v, u]), u))
+            continue
+        walk = _path(pred, depot, u) + _path(pred, depot, v)[::-1]
+        shares.append(Share(np.array(group), np.array(walk, dtype=np.int64), depot))
     return shares
 
 
@@ -328,15 +341,26 @@ def solve_share(task: ShareTask) -> tuple[MilpResult, NDArray[np.int64]]:
     return result, task.graph_arc[result.arcs]
 
 
-def session_route(
-    graph: NavGraph, share: Share, task: ShareTask, solved: NDArray[np.int64], limit: float
-) -> Route:
-    """The session's tour: the solved one when it fits the limit, else the share's own walk."""
-    route = euler_route(graph, solved, share.start)
+def session_tour(
+    graph: NavGraph,
+    share: Share,
+    task: ShareTask,
+    solved: tuple[MilpResult, NDArray[np.int64]],
+    limit: float,
+) -> tuple[Route, MilpResult]:
+    """The session's tour and result.
+
+    The solved tour when it fits the limit, else the share's own walk (status ``feasible``,
+    the walk's objective, the solve's bound).
+    """
+    result, arcs = solved
+    route = euler_route(graph, arcs, share.start)
     if route.length <= limit * (1 + 1e-9):
-        return route
+        return route, result
     log.info("session tour of %.1f m is over the limit: the share's walk instead", route.length)
-    return euler_route(graph, task.graph_arc[task.start], share.start)
+    objective = float(task.problem.weight[task.start].sum())
+    walk = replace(result, status="feasible", arcs=task.start, objective=objective)
+    return euler_route(graph, task.graph_arc[task.start], share.start), walk
 
 
 def assign_platforms(lengths: NDArray[np.float64], platforms: int) -> NDArray[np.int64]:
@@ -375,12 +399,11 @@ def plan_sessions(
     log.info("%d sessions of at most %.0f m", len(shares), limit)
     tasks = [share_problem(graph, observes, weight, share, options) for share in shares]
     solved = engine.map(solve_share, tasks, progress=progress, what="sessions")
-    routes = [
-        session_route(graph, share, task, arcs, limit)
-        for share, task, (_, arcs) in zip(shares, tasks, solved, strict=True)
+    tours = [
+        session_tour(graph, share, task, outcome, limit)
+        for share, task, outcome in zip(shares, tasks, solved, strict=True)
     ]
-    lengths = np.array([route.length for route in routes])
-    platform = assign_platforms(lengths, platforms)
+    platform = assign_platforms(np.array([route.length for route, _ in tours]), platforms)
     return tuple(
         Session(
             id=k + 1,
@@ -390,5 +413,5 @@ def plan_sessions(
             minutes=route.length / speed / 60.0,
             ties=share.ties,
         )
-        for k, (share, route, (result, _)) in enumerate(zip(shares, routes, solved, strict=True))
+        for k, (share, (route, result)) in enumerate(zip(shares, tours, strict=True))
     )

@@ -15,8 +15,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-import numpy as np
-
 from . import __version__
 from ._errors import (
     InfeasiblePlanError,
@@ -293,8 +291,25 @@ def _run_plan(args: argparse.Namespace) -> int:
         f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m over "
         f"{s['n_selected_edges']} edges ({_proof(s)}), {s['n_covered']}/{s['n_segments']} façade "
         f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
+        if s["n_sessions"] == 1
+        else _campaign_line(s) + f"; written to {args.out}"
     )
     return EXIT_OK
+
+
+def _campaign_line(summary: dict) -> str:
+    """The campaign in one line: sessions, total, makespan, bound, coverage."""
+    proven = sum(session["status"] == "optimal" for session in summary["sessions"])
+    bound = summary["campaign_bound"]
+    return (
+        f"{summary['n_sessions']} sessions ({proven} proven optimal), "
+        f"{summary['total_length_m']:.1f} m in all, longest platform "
+        f"{summary['makespan_m']:.1f} m ({summary['makespan_minutes']:.0f} min) on "
+        f"{summary['platforms']} platform(s), "
+        + ("no bound without a depot" if bound is None else f"bound {bound:.1f}")
+        + f", {summary['n_covered']}/{summary['n_segments']} façade segments covered, "
+        f"{summary['n_unobservable']} unobservable"
+    )
 
 
 def _proof(summary: dict) -> str:
@@ -310,20 +325,8 @@ def _run_verify(args: argparse.Namespace) -> int:
     from .verify import verify_route
 
     check = verify_route(args.plan_gpkg, args.route)
-    print(
-        f"covered {len(np.intersect1d(check.required, check.covered))}/{len(check.required)} "
-        "observable façade segments"
-    )
-    if len(check.missed):
-        print(f"not covered: segments {', '.join(map(str, check.missed))}")
-    if len(check.blocked_legs):
-        print(
-            f"legs crossing a building or obstacle or closer than l_safe: "
-            f"{', '.join(map(str, check.blocked_legs + 1))}"
-        )
-    if not check.closed:
-        print("the route does not end where it starts")
-    print("OK" if check.ok else "FAILED")
+    for line in check.lines():
+        print(line)
     return EXIT_OK if check.ok else EXIT_INFEASIBLE
 
 

@@ -135,3 +135,21 @@ def test_an_unreachable_scheduler_exits_2_before_any_work(capsys, tmp_path: Path
     assert code == 2
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
     assert not out.exists()
+
+
+def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_path: Path):
+    import json
+
+    out = tmp_path / "plan"
+    depot = ",".join(map(str, DEPOT))
+    options = ("--max-session-length", str(LIMIT), "--depot", depot, "--platforms", "2")
+    code, _ = plan_cli(capsys, out, *options)
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_sessions"] == 2
+    assert all(s["length_m"] <= LIMIT for s in summary["sessions"])
+    assert main(["verify", str(out / "plan.gpkg")]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("session 1: ") and printed[1].startswith("session 2: ")
+    assert printed[0].endswith(": OK") and printed[1].endswith(": OK")
+    assert printed[-2].endswith("by all sessions together") and printed[-1] == "OK"
