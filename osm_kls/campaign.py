@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from ._errors import InfeasiblePlanError
 from .engine import Engine
@@ -57,6 +57,7 @@ log = logging.getLogger(__name__)
 
 #: A share's problem holds the nodes within this many grid steps (graph distance) of its walk.
 CORRIDOR_STEPS = 3
+_NONE = np.zeros(0, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,7 @@ class ShareTask:
     """A share's survey problem, ready to solve on any worker."""
 
     problem: SurveyProblem
-    start: NDArray[np.int64]
+    start: NDArray[np.int64] | None
     graph_arc: NDArray[np.int64]
     options: dict[str, Any]
 
@@ -319,6 +320,40 @@ def share_problem(
     return ShareTask(problem, _walk_arcs(problem, graph, graph_arc, share.walk), graph_arc, options)
 
 
+def cut_off_tasks(
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    weight: NDArray[np.float64],
+    segments: NDArray[np.int64],
+    options: dict[str, Any],
+) -> list[tuple[ShareTask, NDArray[np.int64]]]:
+    """Covering tour problems of the graph's parts cut off from the one the main tour walks.
+
+    ``segments`` are those only such parts observe; each goes to the first part (by node
+    order) that observes it. Returns each part's task and the segment ids it must observe.
+    """
+    _, label = connected_components(_adjacency(graph), directed=False)
+    seen = sp.csc_matrix(observes)[:, segments].tocoo()
+    owner = np.full(len(segments), graph.n_nodes, dtype=np.int64)
+    np.minimum.at(owner, seen.col, label[graph.edges[seen.row, 0]])
+    tasks = []
+    for part in np.unique(owner):
+        mine = segments[owner == part]
+        edges = np.flatnonzero(label[graph.edges[:, 0]] == part)
+        pairs = graph.edges[edges]
+        problem, _ = build_problem(
+            np.concatenate([pairs, pairs[:, ::-1]]),
+            np.tile(np.arange(len(edges)), 2),
+            graph.n_nodes,
+            observes[edges][:, mine],
+            weight[edges],
+            graph.length[edges],
+        )
+        graph_arc = np.concatenate([edges, edges + len(graph.edges)])[problem.arc_ids]
+        tasks.append((ShareTask(problem, None, graph_arc, options), mine))
+    return tasks
+
+
 def _walk_arcs(
     problem: SurveyProblem, graph: NavGraph, graph_arc: NDArray[np.int64], walk: NDArray[np.int64]
 ) -> NDArray[np.int64]:
@@ -355,7 +390,7 @@ def session_tour(
     """
     result, arcs = solved
     route = euler_route(graph, arcs, share.start)
-    if route.length <= limit * (1 + 1e-9):
+    if route.length <= limit * (1 + 1e-9) or task.start is None:
         return route, result
     log.info("session tour of %.1f m is over the limit: the share's walk instead", route.length)
     objective = float(task.problem.weight[task.start].sum())
@@ -388,22 +423,41 @@ def plan_sessions(
     platforms: int,
     options: dict[str, Any],
     engine: Engine,
+    cut_off: NDArray[np.int64] = _NONE,
     progress: bool = False,
 ) -> tuple[Session, ...]:
-    """Split a covering tour into sessions of at most ``limit`` metres and solve each share.
+    """Split covering tours into sessions of at most ``limit`` metres and solve each share.
 
-    ``options`` are the keyword arguments of :func:`osm_kls.optimize.solve` for every share
-    (one thread each: the shares run side by side on the engine's workers).
+    ``tour`` covers the ``required`` segments; ``cut_off`` are segments that only parts of the
+    graph cut off from that tour observe (without a depot each such part gets covering tours
+    of its own, solved on the engine, and is split in the same way). ``options`` are the
+    keyword arguments of :func:`osm_kls.optimize.solve` for every task (one thread each: the
+    tasks run side by side on the engine's workers).
     """
-    shares = split_tour(tour, graph, observes, required, limit, depot=depot, overlap=overlap)
+    tours = [(tour, required)]
+    if len(cut_off) and depot is None:
+        parts = cut_off_tasks(graph, observes, weight, cut_off, options)
+        log.info("%d parts of the graph cut off from the main one get tours", len(parts))
+        solved_parts = engine.map(solve_share, [t for t, _ in parts], progress=progress)
+        tours += [
+            (euler_route(graph, arcs), mine)
+            for (_, mine), (_, arcs) in zip(parts, solved_parts, strict=True)
+        ]
+    shares = [
+        share
+        for route, segments in tours
+        for share in split_tour(
+            route, graph, observes, segments, limit, depot=depot, overlap=overlap
+        )
+    ]
     log.info("%d sessions of at most %.0f m", len(shares), limit)
     tasks = [share_problem(graph, observes, weight, share, options) for share in shares]
     solved = engine.map(solve_share, tasks, progress=progress, what="sessions")
-    tours = [
+    sessions = [
         session_tour(graph, share, task, outcome, limit)
         for share, task, outcome in zip(shares, tasks, solved, strict=True)
     ]
-    platform = assign_platforms(np.array([route.length for route, _ in tours]), platforms)
+    platform = assign_platforms(np.array([route.length for route, _ in sessions]), platforms)
     return tuple(
         Session(
             id=k + 1,
@@ -413,5 +467,5 @@ def plan_sessions(
             minutes=route.length / speed / 60.0,
             ties=share.ties,
         )
-        for k, (share, (route, result)) in enumerate(zip(shares, tours, strict=True))
+        for k, (share, (route, result)) in enumerate(zip(shares, sessions, strict=True))
     )

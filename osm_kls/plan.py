@@ -277,10 +277,13 @@ def plan(
                     root=start_node,
                 )
                 reason = visibility.reason.astype(object)
-                reason[unreachable] = UNREACHABLE
+                # a campaign without a depot gives the cut-off parts sessions of their own
+                covers_cut_off = limit is not None and config.depot is None
+                if not covers_cut_off:
+                    reason[unreachable] = UNREACHABLE
+                    if len(unreachable):
+                        _warn_unreachable(facades, unreachable, config)
                 reason = reason.astype(str)
-                if len(unreachable):
-                    _warn_unreachable(facades, unreachable, config)
                 _check_strict(config, reason)
                 if not problem.cover:
                     raise InfeasiblePlanError(
@@ -317,6 +320,7 @@ def plan(
                         platforms=config.platforms,
                         options={**options, "threads": 1},
                         engine=workers,
+                        cut_off=unreachable,
                         progress=progress,
                     )
     finally:

@@ -153,3 +153,27 @@ def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_p
     assert printed[0].startswith("session 1: ") and printed[1].startswith("session 2: ")
     assert printed[0].endswith(": OK") and printed[1].endswith(": OK")
     assert printed[-2].endswith("by all sessions together") and printed[-1] == "OK"
+
+
+def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
+    import shapely
+    from shapely.geometry import LineString, box
+
+    from .scenes import at, make_scene
+
+    # as in test_plan: the 5 m of east wall inside a fenced yard are seen only from the yard
+    yard = LineString([(10, 9), (20, 9), (20, 16), (10, 16)])
+    scene = make_scene([box(0, 0, 10, 30)], fences=[yard], d_max=12.0)
+    config = osm_kls.PlanConfig(
+        l_grid=3.0, d_max=12.0, time_limit=10, max_session_length=400, scheduler="in-process"
+    )
+    plan = osm_kls.plan(scene, config=config, progress=False)
+    assert plan.summary()["unreachable"] == {"n_segments": 0, "facade_m": 0.0}
+    assert (plan.segment_status[plan.visibility.observable] == "covered").all()
+    assert "seen only from parts" not in caplog.text
+    inside = at(box(10, 9, 20, 16))
+    in_yard = [s for s in plan.sessions if shapely.contains_xy(inside, *s.route.xy.T).all()]
+    assert len(in_yard) == 1  # one session walks the yard alone
+    for session in plan.sessions:
+        assert session.route.nodes[0] == session.route.nodes[-1]
+        assert session.length_m <= 400
