@@ -15,7 +15,9 @@ Route first, cluster second, then exact per session:
    walk, with every edge walked at most twice, is a tour of that problem, so the solved tour is
    no longer than the share's walk; when the solver's tour is longer (a time-limited search, or
    the VRF weighting) the walk is the session.
-4. Sessions go to platforms longest first, each to the least loaded one (LPT): the makespan is
+4. Adjacent sessions that fit in one are solved as one (:func:`merged_sessions`), in two
+   passes, while that shortens the total.
+5. Sessions go to platforms longest first, each to the least loaded one (LPT): the makespan is
    at most 4/3 of the best assignment of these sessions.
 
 Bound: with a depot every session is a closed walk through it, so their union is one connected
@@ -46,6 +48,7 @@ __all__ = [
     "Session",
     "Share",
     "assign_platforms",
+    "merged_sessions",
     "plan_sessions",
     "session_tour",
     "share_problem",
@@ -57,6 +60,8 @@ log = logging.getLogger(__name__)
 
 #: A share's problem holds the nodes within this many grid steps (graph distance) of its walk.
 CORRIDOR_STEPS = 3
+#: Adjacent sessions whose lengths add up to at most this many limits are tried as one.
+MERGE_REACH = 1.5
 _NONE = np.zeros(0, dtype=np.int64)
 
 
@@ -398,6 +403,61 @@ def session_tour(
     return euler_route(graph, task.graph_arc[task.start], share.start), walk
 
 
+def spliced(first: Share, second: Share) -> Share | None:
+    """One share for two: the second's closed walk inserted where the first's passes its start.
+
+    ``None`` when the first walk never passes the second's start (the two do not meet).
+    """
+    where = np.flatnonzero(first.walk == second.start)
+    if len(where) == 0:
+        return None
+    k = int(where[0])
+    walk = np.concatenate([first.walk[:k], second.walk, first.walk[k + 1 :]])
+    ties = tuple(dict.fromkeys(first.ties + second.ties))
+    return Share(np.union1d(first.segments, second.segments), walk, first.start, ties)
+
+
+def merged_sessions(
+    graph: NavGraph,
+    observes: sp.csr_matrix,
+    weight: NDArray[np.float64],
+    shares: list[Share],
+    tours: list[tuple[Route, MilpResult]],
+    *,
+    limit: float,
+    options: dict[str, Any],
+    engine: Engine,
+    progress: bool = False,
+) -> tuple[list[Share], list[tuple[Route, MilpResult]]]:
+    """Improvement across sessions: adjacent sessions that fit in one are solved as one.
+
+    Two passes, over the pairs (1, 2), (3, 4), … then (2, 3), (4, 5), …: every pair whose
+    lengths add up to at most :data:`MERGE_REACH` limits and whose walks meet is solved as one
+    share; the merged session replaces the pair when it fits the limit and is shorter than the
+    two together. Each pass solves its pairs side by side on the engine.
+    """
+    for offset in (0, 1):
+        trials = []
+        for k in range(offset, len(shares) - 1, 2):
+            together = tours[k][0].length + tours[k + 1][0].length
+            merged = spliced(shares[k], shares[k + 1])
+            if merged is not None and together <= MERGE_REACH * limit:
+                trials.append((k, merged, together))
+        tasks = [share_problem(graph, observes, weight, merged, options) for _, merged, _ in trials]
+        solved = engine.map(solve_share, tasks, progress=progress, what="merging sessions")
+        gone = set()
+        for (k, merged, together), task, outcome in zip(trials, tasks, solved, strict=True):
+            route, result = session_tour(graph, merged, task, outcome, limit)
+            if route.length <= limit * (1 + 1e-9) and route.length < together - 1e-6:
+                shares[k], tours[k] = merged, (route, result)
+                gone.add(k + 1)
+        if gone:
+            log.info("%d pairs of sessions merged", len(gone))
+        shares = [share for i, share in enumerate(shares) if i not in gone]
+        tours = [tour for i, tour in enumerate(tours) if i not in gone]
+    return shares, tours
+
+
 def assign_platforms(lengths: NDArray[np.float64], platforms: int) -> NDArray[np.int64]:
     """Platform (from 1) of each session: longest first, each to the least loaded platform."""
     load = np.zeros(platforms)
@@ -457,6 +517,17 @@ def plan_sessions(
         session_tour(graph, share, task, outcome, limit)
         for share, task, outcome in zip(shares, tasks, solved, strict=True)
     ]
+    shares, sessions = merged_sessions(
+        graph,
+        observes,
+        weight,
+        shares,
+        sessions,
+        limit=limit,
+        options=options,
+        engine=engine,
+        progress=progress,
+    )
     platform = assign_platforms(np.array([route.length for route, _ in sessions]), platforms)
     return tuple(
         Session(

@@ -177,3 +177,40 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
     for session in plan.sessions:
         assert session.route.nodes[0] == session.route.nodes[-1]
         assert session.length_m <= 400
+
+
+def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
+    from osm_kls import campaign
+    from osm_kls.engine import Engine
+
+    from .conftest import SMALL_BUILDING
+
+    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 122.4 m tour
+    graph, observes = single.graph, single.visibility.observes
+    weight = single.edge_weight
+    required = np.flatnonzero(single.segment_reason == "")
+    shares = campaign.split_tour(single.route, graph, observes, required, 70.0, depot=None)
+    assert len(shares) >= 3
+    options = {"time_limit": 20, "threads": 1}
+    tasks = [campaign.share_problem(graph, observes, weight, s, options) for s in shares]
+    tours = [
+        campaign.session_tour(graph, share, task, campaign.solve_share(task), 70.0)
+        for share, task in zip(shares, tasks, strict=True)
+    ]
+    before = sum(route.length for route, _ in tours)
+    merged, merged_tours = campaign.merged_sessions(
+        graph,
+        observes,
+        weight,
+        list(shares),
+        list(tours),
+        limit=130.0,
+        options=options,
+        engine=Engine(),
+    )
+    assert len(merged) < len(shares)
+    after = [route.length for route, _ in merged_tours]
+    assert max(after) <= 130.0 and sum(after) < before
+    arcs = np.concatenate([route.arcs for route, _ in merged_tours])
+    seen = np.asarray(observes[graph.arc_edge[arcs]].sum(axis=0)).ravel() > 0
+    assert seen[required].all()
