@@ -117,7 +117,7 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
             n_workers=n_workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # any free port: two clusters at once do not clash
             silence_logs=logging.ERROR,
         ) as cluster,
         Client(cluster) as client,
