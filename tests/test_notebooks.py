@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -97,3 +98,22 @@ def test_custom_scene_plans_and_exports(plain_kernel):
     text = " ".join(str(o.get("data", {}).get("text/plain", "")) for o in results)
     assert "plan.gpkg" in text and "route.gpx" in text
     assert any("image/png" in o.get("data", {}) for o in results)
+
+
+def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
+    results = outputs(run_notebook("plan_district.ipynb", plain_kernel))
+    assert not [o for o in results if o.get("output_type") == "error"]
+    printed = " ".join(o.get("text", "") for o in results if o.get("output_type") == "stream")
+    found = re.search(r"(\d+) sessions of at most 1500 m", printed)
+    assert found, printed
+    n_sessions = int(found.group(1))
+    assert n_sessions > 1
+    tables = [o.get("data", {}).get("text/html", "") for o in results]
+    per_session = [t for t in tables if all(c in t for c in ("platform", "length_m", "status"))]
+    assert per_session, "no session table"
+    assert per_session[0].split("<tbody>")[1].count("<tr>") == n_sessions  # a row per session
+    assert any("makespan_m" in t and "campaign_bound" in t for t in tables)  # campaign totals
+    assert "campaign_bound: " in printed  # with its note
+    scale = [t for t in tables if "whole extract" in t]
+    assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 4  # 1, 4, 16 tiles, extract
+    assert sum("image/png" in o.get("data", {}) for o in results) >= 2
