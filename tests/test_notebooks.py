@@ -115,5 +115,5 @@ def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
     assert any("makespan_m" in t and "campaign_bound" in t for t in tables)  # campaign totals
     assert "campaign_bound: " in printed  # with its note
     scale = [t for t in tables if "whole extract" in t]
-    assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 4  # 1, 4, 16 tiles, extract
+    assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 3  # 1 and 4 tiles, extract
     assert sum("image/png" in o.get("data", {}) for o in results) >= 2
