@@ -96,9 +96,12 @@ class Session:
     result
         The solve of its share (``arcs`` index the share's problem).
     minutes
-        Duration at the plan's walking speed.
+        Duration of its walk (:attr:`walked_m`) at the plan's walking speed.
     ties
         Nodes it shares with its neighbouring sessions.
+    walk
+        The smoothed walk (:mod:`osm_kls.smoothing`): the positions in ``route.nodes`` it keeps,
+        joined by straight legs; ``None`` when the tour is walked as it is.
     """
 
     id: int
@@ -107,11 +110,27 @@ class Session:
     result: MilpResult
     minutes: float
     ties: tuple[int, ...] = field(default_factory=tuple)
+    walk: NDArray[np.int64] | None = None
 
     @property
     def length_m(self) -> float:
-        """Length of the tour (m)."""
+        """Length of the tour on the navigation graph (m)."""
         return self.route.length
+
+    @property
+    def walk_positions(self) -> NDArray[np.int64]:
+        """Positions in ``route.nodes`` of the vertices of the walk (all without smoothing)."""
+        return np.arange(len(self.route.nodes)) if self.walk is None else self.walk
+
+    @property
+    def walk_xy(self) -> NDArray[np.float64]:
+        """Local coordinates of the walk's vertices, from the start back to it."""
+        return self.route.xy[self.walk_positions]
+
+    @property
+    def walked_m(self) -> float:
+        """Length of the walk (m): at most :attr:`length_m`."""
+        return float(np.hypot(*np.diff(self.walk_xy, axis=0).T).sum())
 
 
 def _adjacency(graph: NavGraph) -> sp.csr_matrix:

@@ -176,6 +176,13 @@ def _build_parser() -> argparse.ArgumentParser:
         default=None,
         help="fail (exit 3) when a façade segment cannot be observed, listing them",
     )
+    plan.add_argument(
+        "--no-smoothing",
+        dest="smooth",
+        action="store_false",
+        default=None,
+        help="walk the tour on the grid as it is, without straightening it into any-angle legs",
+    )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
     campaign = plan.add_argument_group(
         "campaign",
@@ -245,7 +252,7 @@ def _build_parser() -> argparse.ArgumentParser:
 def _config(args: argparse.Namespace) -> PlanConfig:
     names = (
         "l_grid l_seg l_eval l_safe d_min d_max min_incidence time_limit mip_gap weighting "
-        "grid_alignment start formulation solver threads seed strict max_session_length "
+        "grid_alignment start formulation solver threads seed strict smooth max_session_length "
         "max_session_minutes walking_speed platforms depot session_overlap scheduler workers"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
@@ -288,7 +295,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     result.save(args.out, overwrite=args.overwrite)
     s = result.summary()
     print(
-        f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m over "
+        f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m{_walked(s)} over "
         f"{s['n_selected_edges']} edges ({_proof(s)}), {s['n_covered']}/{s['n_segments']} façade "
         f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
         if s["n_sessions"] == 1
@@ -303,13 +310,20 @@ def _campaign_line(summary: dict) -> str:
     bound = summary["campaign_bound"]
     return (
         f"{summary['n_sessions']} sessions ({proven} proven optimal), "
-        f"{summary['total_length_m']:.1f} m in all, longest platform "
+        f"{summary['total_length_m']:.1f} m in all{_walked(summary)}, longest platform "
         f"{summary['makespan_m']:.1f} m ({summary['makespan_minutes']:.0f} min) on "
         f"{summary['platforms']} platform(s), "
         + ("no bound without a depot" if bound is None else f"bound {bound:.1f}")
         + f", {summary['n_covered']}/{summary['n_segments']} façade segments covered, "
         f"{summary['n_unobservable']} unobservable"
     )
+
+
+def _walked(summary: dict) -> str:
+    """How far the smoothed walk is, when the plan was smoothed."""
+    if not summary["config"]["smooth"]:
+        return ""
+    return f" (walked {summary['walked_length_m']:.1f} m after smoothing)"
 
 
 def _proof(summary: dict) -> str:

@@ -67,6 +67,9 @@ class PlanConfig:
         Largest survey area accepted (km²).
     strict
         Raise instead of leaving unobservable façade segments out of the plan.
+    smooth
+        String-pull every session's tour into straight legs through free space that observe
+        all its legs observe (:mod:`osm_kls.smoothing`); the walk is never longer.
     max_session_length
         Longest session (m): the survey becomes a campaign of closed sessions, each at most
         this long (:mod:`osm_kls.campaign`). ``None``: one tour.
@@ -107,6 +110,7 @@ class PlanConfig:
     seed: int = 0
     max_area_km2: float = 25.0
     strict: bool = False
+    smooth: bool = True
     max_session_length: float | None = None
     max_session_minutes: float | None = None
     walking_speed: float = 1.0

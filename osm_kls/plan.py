@@ -1,7 +1,7 @@
 """The whole pipeline and its result: ``plan(area) -> Plan``.
 
-sources -> scene -> facades -> navgraph -> visibility -> optimize -> route; ``Plan.save`` writes
-every output through :mod:`osm_kls.export`.
+sources -> scene -> facades -> navgraph -> visibility -> optimize -> route (-> campaign) ->
+smoothing; ``Plan.save`` writes every output through :mod:`osm_kls.export`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from .navgraph import NavGraph, build_navgraph
 from .optimize import MilpResult, build_problem, solve
 from .route import Route, euler_route
 from .scene import Scene, load_scene
+from .smoothing import smooth_sessions
 from .visibility import Visibility, compute_visibility
 
 __all__ = ["Plan", "plan"]
@@ -51,7 +52,8 @@ class Plan:
         The solver's outcome for the single tour of the whole area (through the depot in a
         campaign, whose total it bounds).
     sessions
-        The closed tours to walk: one, or a campaign's sessions (:mod:`.campaign`).
+        The closed tours to walk: one, or a campaign's sessions (:mod:`.campaign`), each with
+        its smoothed walk (:attr:`.Session.walk`) unless ``config.smooth`` is off.
     segment_status
         Per façade segment: ``covered``, or ``unobservable`` (see :attr:`segment_reason`).
     segment_reason
@@ -94,6 +96,11 @@ class Plan:
     def length_m(self) -> float:
         """Length of all sessions together (m)."""
         return float(sum(s.length_m for s in self.sessions))
+
+    @property
+    def walked_m(self) -> float:
+        """Length of the walks of all sessions together (m), after smoothing."""
+        return float(sum(s.walked_m for s in self.sessions))
 
     @property
     def campaign_bound(self) -> float | None:
@@ -239,7 +246,7 @@ def plan(
     limit = config.session_limit_m
     timings: dict[str, float] = {}
     began = time.perf_counter()
-    steps = STEPS + (("sessions",) if limit is not None else ())
+    steps = STEPS + (("sessions",) if limit is not None else ()) + ("smoothing",) * config.smooth
     bar = tqdm(total=len(steps), disable=not progress, leave=False)
     # the engine first: an unreachable scheduler is reported before any work
     engine = connect(config.scheduler, workers=config.workers) if limit else nullcontext(Engine())
@@ -322,6 +329,19 @@ def plan(
                         engine=workers,
                         cut_off=unreachable,
                         progress=progress,
+                    )
+            if config.smooth:
+                with _timed(timings, "smoothing", bar):
+                    sessions = smooth_sessions(
+                        sessions,
+                        scene,
+                        facades,
+                        graph,
+                        visibility.observes,
+                        tie_nodes=[node for node, _ in tie_nodes],
+                        l_safe=config.l_safe,
+                        scanner=config.scanner,
+                        speed=config.walking_speed,
                     )
     finally:
         bar.close()

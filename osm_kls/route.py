@@ -11,7 +11,7 @@ from shapely.geometry import LineString
 
 from .navgraph import NavGraph
 
-__all__ = ["Route", "euler_route"]
+__all__ = ["Route", "euler_route", "turns"]
 
 #: A change of heading above this (degrees) makes a waypoint a turn.
 TURN_ANGLE = 1.0
@@ -59,11 +59,16 @@ class Route:
 
     def turns(self) -> NDArray[np.int64]:
         """Positions in :attr:`nodes` where the heading changes."""
-        if len(self.nodes) < 3:
-            return np.zeros(0, np.int64)
-        heading = np.degrees(np.arctan2(*np.diff(self.xy, axis=0)[:, ::-1].T))
-        change = np.abs((np.diff(heading) + 180) % 360 - 180)
-        return np.flatnonzero(change > TURN_ANGLE) + 1
+        return turns(self.xy)
+
+
+def turns(xy: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Positions of the vertices of a polyline ``(n, 2)`` where its heading changes."""
+    if len(xy) < 3:
+        return np.zeros(0, np.int64)
+    heading = np.degrees(np.arctan2(*np.diff(xy, axis=0)[:, ::-1].T))
+    change = np.abs((np.diff(heading) + 180) % 360 - 180)
+    return np.flatnonzero(change > TURN_ANGLE) + 1
 
 
 def euler_route(graph: NavGraph, arcs: NDArray[np.int64], start: int | None = None) -> Route:

@@ -120,17 +120,21 @@ def _description(layers: dict[str, gpd.GeoDataFrame]) -> str:
     first = route.iloc[0]
     if len(route) == 1:
         return (
-            f"osm_kls survey tour: {first.length_m:.1f} m, {first.weighting} weighting, "
+            f"osm_kls survey tour: {first.walked_m:.1f} m walked ({first.length_m:.1f} m on "
+            f"the grid), {first.weighting} weighting, "
             f"status {first.status}, gap {first.gap:.4f}"
         )
     return (
         f"osm_kls survey campaign: {len(route)} sessions on {route.platform.nunique()} "
-        f"platforms, {route.length_m.sum():.1f} m in all, {first.weighting} weighting"
+        f"platforms, {route.walked_m.sum():.1f} m walked in all, {first.weighting} weighting"
     )
 
 
 def _session_description(row: pd.Series) -> str:
-    return f"{row.length_m:.1f} m, {row.minutes:.1f} min, status {row.status}, gap {row.gap:.4f}"
+    return (
+        f"{row.walked_m:.1f} m walked, {row.minutes:.1f} min, status {row.status}, "
+        f"gap {row.gap:.4f}"
+    )
 
 
 def _named_points(points: gpd.GeoDataFrame) -> list[tuple[str, float, float]]:

@@ -63,7 +63,7 @@ def plot_plan(
         _draw_tour(ax, shapely.get_coordinates(row.geometry), colour, max(1, arrows // len(route)))
         label = f"Session {row.session}" if several else "tour"
         handles.append(
-            Line2D([], [], color=colour, linewidth=2, label=f"{label} ({row.length_m:.0f} m)")
+            Line2D([], [], color=colour, linewidth=2, label=f"{label} ({row.walked_m:.0f} m)")
         )
     points = field_points(layers)
     for start in points.geometry[points.kind == "start"]:
@@ -84,12 +84,12 @@ def plot_plan(
     if several:
         ax.set_title(
             f"osm_kls survey campaign: {len(route)} sessions on {route.platform.nunique()} "
-            f"platforms, {route.length_m.sum():.1f} m, {first.weighting} weighting"
+            f"platforms, {route.walked_m.sum():.1f} m walked, {first.weighting} weighting"
         )
     else:
         gap = "" if first.status == "optimal" else f", gap {first.gap:.1%}"
         ax.set_title(
-            f"osm_kls survey tour: {first.length_m:.1f} m, {first.weighting} weighting, "
+            f"osm_kls survey tour: {first.walked_m:.1f} m walked, {first.weighting} weighting, "
             f"{first.status}{gap}"
         )
     ax.set_aspect("equal")

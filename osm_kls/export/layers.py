@@ -19,6 +19,7 @@ import shapely
 from ..area import area_km2
 from ..facades import Facades
 from ..optimize import MilpResult
+from ..route import turns
 from ..scene import Scene
 
 if TYPE_CHECKING:
@@ -110,13 +111,17 @@ def _sessions(plan: Plan) -> gpd.GeoDataFrame:
 
 
 def _route(plan: Plan) -> gpd.GeoDataFrame:
-    """The tours with their solves, one row per session (the single tour: one row)."""
+    """The walks with their solves, one row per session (the single tour: one row).
+
+    The line is the smoothed walk; ``length_m`` is the tour on the graph, ``walked_m`` the walk.
+    """
     sessions, results = plan.sessions, _session_results(plan)
     return gpd.GeoDataFrame(
         {
             "session": [s.id for s in sessions],
             "platform": [s.platform for s in sessions],
             "length_m": [s.length_m for s in sessions],
+            "walked_m": [s.walked_m for s in sessions],
             "minutes": [s.minutes for s in sessions],
             "weighting": [plan.config.weighting] * len(sessions),
             "objective": [r.objective for r in results],
@@ -125,7 +130,7 @@ def _route(plan: Plan) -> gpd.GeoDataFrame:
             "status": [r.status for r in results],
             "solve_s": [r.seconds for r in results],
         },
-        geometry=[s.route.line() for s in sessions],
+        geometry=[shapely.LineString(s.walk_xy) for s in sessions],
         crs=plan.scene.crs,
     )
 
@@ -152,7 +157,7 @@ def _route_legs(plan: Plan, vrf: np.ndarray) -> gpd.GeoDataFrame:
 
 
 def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
-    """Per session: its start, the tie nodes it passes and its turns, in visit order.
+    """Per session: its start, the tie nodes it passes and the turns of its walk, in visit order.
 
     A node is a ``tie`` when it is a user tie point, or a loop-closure tie of the session or
     of the session after it (:attr:`osm_kls.campaign.Session.ties`).
@@ -164,10 +169,9 @@ def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
         route = session.route
         following = sessions[k + 1].ties if k + 1 < len(sessions) else ()
         tie = user | set(session.ties) | set(following)
-        turns = set(route.turns().tolist())
-        positions = [0] + [
-            i for i in range(1, len(route.nodes) - 1) if i in turns or int(route.nodes[i]) in tie
-        ]
+        walk = session.walk_positions
+        bends = set(walk[turns(route.xy[walk])].tolist())
+        positions = [0] + [int(i) for i in walk[1:-1] if i in bends or int(route.nodes[i]) in tie]
         roles = ["start"] + ["tie" if int(route.nodes[i]) in tie else "turn" for i in positions[1:]]
         frames.append(
             gpd.GeoDataFrame(

@@ -31,13 +31,14 @@ def _unreachable(plan: Plan) -> dict[str, float]:
 
 
 def _sessions(plan: Plan) -> list[dict[str, Any]]:
-    """Per session: its id, platform, length, duration, solve and start."""
+    """Per session: its id, platform, length (on the graph and walked), duration, solve, start."""
     single = len(plan.sessions) == 1
     return [
         {
             "id": s.id,
             "platform": s.platform,
             "length_m": round(s.length_m, 3),
+            "walked_m": round(s.walked_m, 3),
             "minutes": round(s.minutes, 3),
             "status": (plan.result if single else s.result).status,
             "gap": _number((plan.result if single else s.result).gap),
@@ -89,8 +90,9 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
     """Return the summary dictionary (keys: README, "Outputs").
 
     ``status``, ``objective``, ``bound`` and ``gap`` are those of the covering tour of the
-    whole area (:attr:`osm_kls.Plan.result`); ``length_m`` is the total of every session and
-    ``start`` the start of session 1. ``sessions`` lists each session; ``campaign_bound`` is a
+    whole area (:attr:`osm_kls.Plan.result`); ``length_m`` is the total of every session on
+    the graph, ``walked_length_m`` that of their smoothed walks, and ``start`` the start of
+    session 1. ``sessions`` lists each session; ``campaign_bound`` is a
     proven lower bound on ``total_length_m`` (or null) and ``campaign_bound_note`` says why.
     """
     import mip
@@ -112,6 +114,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
         "bound": _number(result.bound),
         "gap": _number(result.gap),
         "length_m": round(plan.length_m, 3),
+        "walked_length_m": round(plan.walked_m, 3),
         "heuristic_length_m": _number(plan.heuristic_length_m, 3),
         "n_selected_edges": len(selected),
         "n_legs": len(plan.legs),
