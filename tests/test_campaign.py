@@ -48,7 +48,7 @@ def test_sessions_from_a_depot_are_closed_within_the_limit_and_cover_it_all(camp
         assert np.array_equal(walked[:, 1], route.nodes[1:])
         assert session.length_m <= LIMIT
         assert session.result.status == "optimal"
-        assert session.minutes == pytest.approx(session.length_m / 60.0)
+        assert session.minutes == pytest.approx(session.walked_m / 60.0)
     together = observed(campaign, campaign.legs)
     observable = campaign.segment_reason == ""
     assert together[observable].all()

@@ -63,7 +63,16 @@ def test_layer_fields_and_counts_match_the_summary(saved):
     summary = json.loads((out / "summary.json").read_text())
     read = {name: gpd.read_file(out / "plan.gpkg", layer=name) for name in LAYERS}
     fields = {
-        "route": {"length_m", "weighting", "objective", "bound", "gap", "status", "solve_s"},
+        "route": {
+            "length_m",
+            "walked_m",
+            "weighting",
+            "objective",
+            "bound",
+            "gap",
+            "status",
+            "solve_s",
+        },
         "route_legs": {"seq", "from_node", "to_node", "length_m", "vrf"},
         "waypoints": {"seq", "node", "role"},
         "sessions": {"session", "platform", "length_m", "minutes", "status", "gap", "limit_m"},
@@ -76,6 +85,9 @@ def test_layer_fields_and_counts_match_the_summary(saved):
         assert names <= set(read[name].columns), name
     assert len(read["route"]) == 1
     assert read["route"].length_m.iloc[0] == pytest.approx(summary["length_m"], abs=1e-3)
+    assert read["route"].walked_m.iloc[0] == pytest.approx(summary["walked_length_m"], abs=1e-3)
+    assert read["route"].geometry.length.iloc[0] == pytest.approx(summary["walked_length_m"])
+    assert summary["walked_length_m"] < summary["length_m"]  # the route line is the walk
     assert len(read["route_legs"]) == summary["n_legs"]
     assert read["route_legs"].length_m.sum() == pytest.approx(summary["length_m"], abs=1e-3)
     assert len(read["facades"]) == summary["n_segments"]
@@ -139,7 +151,8 @@ def test_kml_parses_and_round_trips_to_the_route(saved):
     text = root.find(".//k:LineString/k:coordinates", ns).text
     lonlat = np.array([[float(v) for v in c.split(",")[:2]] for c in text.split()])
     x, y = plan.scene.frame.to_local(lonlat[:, 0], lonlat[:, 1])
-    assert np.hypot(x - plan.route.xy[:, 0], y - plan.route.xy[:, 1]).max() < 0.1
+    walk = plan.sessions[0].walk_xy  # the smoothed walk
+    assert np.hypot(x - walk[:, 0], y - walk[:, 1]).max() < 0.1
     names = [p.text for p in root.findall(".//k:Placemark/k:name", ns)]
     assert "Start" in names and any(n.startswith("Tie point") for n in names)
     gdal = gpd.read_file(out / "route.kml")
@@ -155,7 +168,7 @@ def test_gpx_validates_against_gpx_1_1_and_gdal_reads_the_track(saved):
     track = gpd.read_file(out / "route.gpx", layer="tracks")
     assert track.crs.to_epsg() == 4326
     points = gpd.read_file(out / "route.gpx", layer="track_points")
-    assert len(points) == len(plan.route.nodes)
+    assert len(points) == len(plan.sessions[0].walk_xy)
     assert len(gpd.read_file(out / "route.gpx", layer="waypoints")) == 1 + len(plan.tie_nodes)
 
 
@@ -342,11 +355,11 @@ def test_campaign_gpx_has_one_timed_track_per_session(saved_campaign):
     clock = dict.fromkeys(range(1, plan.config.platforms + 1), 0.0)
     for session, track in zip(plan.sessions, tracks, strict=True):
         points = track.findall(f"{GPX}trkseg/{GPX}trkpt")
-        assert len(points) == len(session.route.nodes)
+        assert len(points) == len(session.walk_xy)
         times = np.array([_seconds(p.findtext(f"{GPX}time")) for p in points])
         # each platform walks its sessions back to back from the epoch, at the walking speed
         assert times[0] == pytest.approx(clock[session.platform], abs=1e-3)
-        walked = np.concatenate([[0.0], np.cumsum(session.route.leg_length)])
+        walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(session.walk_xy, axis=0).T))])
         assert times - times[0] == pytest.approx(walked / speed, abs=2e-3)
         clock[session.platform] = times[-1]
     tracks_read = gpd.read_file(out / "route.gpx", layer="tracks")
@@ -393,7 +406,7 @@ def test_gpsbabel_reads_one_track_per_session(saved_campaign, tmp_path: Path):
     ]
     for session, track in zip(plan.sessions, tracks, strict=True):
         points = track.findall(f".//{GPX}trkpt")
-        assert len(points) == len(session.route.nodes)
+        assert len(points) == len(session.walk_xy)
         assert all(p.findtext(f"{GPX}time") for p in points)
 
 
@@ -407,7 +420,8 @@ def test_campaign_kml_has_a_folder_per_session(saved_campaign):
         (text,) = [e.text for e in folder.findall(".//k:LineString/k:coordinates", KML)]
         lonlat = np.array([[float(v) for v in c.split(",")[:2]] for c in text.split()])
         x, y = plan.scene.frame.to_local(lonlat[:, 0], lonlat[:, 1])
-        assert np.hypot(x - session.route.xy[:, 0], y - session.route.xy[:, 1]).max() < 0.1
+        walk = session.walk_xy
+        assert np.hypot(x - walk[:, 0], y - walk[:, 1]).max() < 0.1
         names = [p.findtext("k:name", namespaces=KML) for p in folder.findall("k:Placemark", KML)]
         assert f"Start of session {session.id}" in names
         style = folder.findtext("k:Placemark/k:styleUrl", namespaces=KML)

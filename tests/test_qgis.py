@@ -116,7 +116,7 @@ def test_gpx_and_kml_open_in_wgs84_with_the_plan_features(report, saved, saved_u
         assert all(layer["valid"] and layer["crs"] == "EPSG:4326" for layer in sublayers.values())
     counts = {name.split(":")[0]: layer["features"] for name, layer in gpx.items()}
     assert counts["tracks"] == 1
-    assert counts["track_points"] == len(plan.route.nodes)
+    assert counts["track_points"] == len(plan.sessions[0].walk_xy)
     assert counts["waypoints"] == points
     by_type = {
         name.split(":")[1].removesuffix("25D"): layer["features"] for name, layer in kml.items()
@@ -151,7 +151,7 @@ def test_campaign_gpx_and_kml_open_with_one_track_or_folder_per_session(report, 
     assert gpx["tracks"]["valid"] and gpx["tracks"]["crs"] == "EPSG:4326"
     assert gpx["tracks"]["features"] == len(plan.sessions)
     assert gpx["tracks"]["names"] == sorted(names)
-    assert gpx["track_points"]["features"] == sum(len(s.route.nodes) for s in plan.sessions)
+    assert gpx["track_points"]["features"] == sum(len(s.walk_xy) for s in plan.sessions)
     kml = report["campaign"]["route.kml"]
     lines = {name.split(":")[0] for name, layer in kml.items() if "LineString" in name}
     assert lines == set(names)
