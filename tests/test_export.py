@@ -86,7 +86,9 @@ def test_layer_fields_and_counts_match_the_summary(saved):
     assert len(read["route"]) == 1
     assert read["route"].length_m.iloc[0] == pytest.approx(summary["length_m"], abs=1e-3)
     assert read["route"].walked_m.iloc[0] == pytest.approx(summary["walked_length_m"], abs=1e-3)
-    assert read["route"].geometry.length.iloc[0] == pytest.approx(summary["walked_length_m"])
+    assert read["route"].geometry.length.iloc[0] == pytest.approx(
+        summary["walked_length_m"], abs=1e-3
+    )
     assert summary["walked_length_m"] < summary["length_m"]  # the route line is the walk
     assert len(read["route_legs"]) == summary["n_legs"]
     assert read["route_legs"].length_m.sum() == pytest.approx(summary["length_m"], abs=1e-3)
@@ -448,8 +450,9 @@ def test_campaign_summary_lists_the_sessions(saved_campaign):
     assert summary["total_length_m"] == summary["length_m"] == pytest.approx(total, abs=1e-3)
     loads = [sum(s.length_m for s in plan.sessions if s.platform == p) for p in (1, 2)]
     assert summary["makespan_m"] == pytest.approx(max(loads), abs=1e-3)
-    speed = plan.config.walking_speed
-    assert summary["makespan_minutes"] == pytest.approx(max(loads) / speed / 60, abs=1e-3)
+    speed = plan.config.walking_speed  # minutes are those of the smoothed walks
+    walks = [sum(s.walked_m for s in plan.sessions if s.platform == p) for p in (1, 2)]
+    assert summary["makespan_minutes"] == pytest.approx(max(walks) / speed / 60, abs=1e-3)
     assert summary["n_legs"] == len(plan.legs)
     assert summary["campaign_bound"] is None  # no depot: no bound
     assert "depot" in summary["campaign_bound_note"]
