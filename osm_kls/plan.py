@@ -94,7 +94,7 @@ class Plan:
 
     @property
     def length_m(self) -> float:
-        """Length of all sessions together (m)."""
+        """Length of all sessions together on the navigation graph (m)."""
         return float(sum(s.length_m for s in self.sessions))
 
     @property
