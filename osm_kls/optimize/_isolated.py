@@ -85,7 +85,7 @@ class SolverInterruptedError(SolverProcessError):
 
 def grace(time_limit: float) -> float:
     """Seconds a solve may overrun its time limit before it is stopped."""
-    return 30.0 + 0.1 * time_limit
+    return 10.0 + 0.1 * time_limit
 
 
 def _context() -> Any:
