@@ -22,7 +22,6 @@ from osm_kls.facades import segment_facades
 from osm_kls.navgraph import build_navgraph
 from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, greedy_tour, solve
 from osm_kls.optimize.heuristic import _greedy_cover, _joined
-from osm_kls.optimize.problem import arc_graph
 from osm_kls.visibility import compute_visibility, observability_reference
 from tests.scenes import grid_problem
 
@@ -217,7 +216,7 @@ def odd_nodes(problem: SurveyProblem) -> int:
     """Odd nodes the warm start's T-join pairs: those of the greedy cover joined into one piece."""
     chosen = np.array(_greedy_cover(problem), dtype=np.int64)
     anchors = {int(problem.tail[a]) for a in chosen}
-    edges = _joined(problem, arc_graph(problem), np.unique(problem.edge_of_arc[chosen]), anchors)
+    edges = _joined(problem, np.unique(problem.edge_of_arc[chosen]), anchors)
     first = problem.edge_arcs[edges, 0]
     degree = np.bincount(
         np.concatenate([problem.tail[first], problem.head[first]]), minlength=problem.n_nodes

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from shapely.geometry import LineString
 
 from .navgraph import NavGraph
+from .optimize._graph import euler_circuit
 
 __all__ = ["Route", "euler_route"]
 
@@ -79,14 +79,11 @@ def euler_route(graph: NavGraph, arcs: NDArray[np.int64], start: int | None = No
         Start node; default: the chosen node nearest the south-west corner of the graph.
     """
     pairs = graph.arcs[arcs]
-    tour = nx.MultiDiGraph()
-    for a, (u, v) in zip(arcs, pairs, strict=True):
-        tour.add_edge(int(u), int(v), arc=int(a))
-    if start is None or start not in tour:
+    if start is None or start not in set(pairs.ravel().tolist()):
         start = _south_west_node(graph, np.unique(pairs))
-    circuit = list(nx.eulerian_circuit(tour, source=start, keys=True))
-    nodes = np.array([start] + [v for _, v, _ in circuit], dtype=np.int64)
-    leg_arcs = np.array([tour.edges[u, v, k]["arc"] for u, v, k in circuit], dtype=np.int64)
+    legs = np.array([i for i, _ in euler_circuit(pairs[:, 0], pairs[:, 1], start)], np.int64)
+    nodes = np.concatenate([[start], pairs[legs, 1]]).astype(np.int64)
+    leg_arcs = np.asarray(arcs, dtype=np.int64)[legs]
     return Route(nodes=nodes, arcs=leg_arcs, xy=graph.xy[nodes], lonlat=graph.lonlat[nodes])
 
 

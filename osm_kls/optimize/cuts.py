@@ -160,7 +160,7 @@ class _EdgeModel:
         self.problem = problem
         self.solver = solver
         self.arcs = problem.edge_arcs
-        self.ends = np.column_stack([problem.tail[self.arcs[:, 0]], problem.head[self.arcs[:, 0]]])
+        self.ends = problem.edge_ends
         self.weight = problem.weight[self.arcs[:, 0]]
         self.model = model = new_model("osm_kls_cuts", seed=seed, threads=threads, solver=solver)
         n_edges = len(self.arcs)
@@ -189,11 +189,7 @@ class _EdgeModel:
         # edges that see nothing), which lift the bound most; a cut is missed only when it is
         # violated by less than 1 / _FLOW_SCALE per cheap edge crossing it
         self.cheap = (self.weight < self.weight.max() / 100).astype(np.int64)
-        self.incident: dict[int, NDArray[np.int64]] = {}
-        order = np.argsort(self.ends.ravel(), kind="stable")
-        nodes, first = np.unique(self.ends.ravel()[order], return_index=True)
-        for node, group in zip(nodes, np.split(order // 2, first[1:]), strict=True):
-            self.incident[int(node)] = group
+        self.incident = problem.incident_edges
         self.y_index = np.full(problem.n_nodes, -1, dtype=np.int64)
         self.w: dict[int, mip.Var] = {}
         for node, edges in self.incident.items():

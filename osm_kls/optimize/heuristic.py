@@ -13,10 +13,11 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
+from ._graph import components
 from .improve import improved_tour
-from .problem import SurveyProblem, arc_graph, oriented, pieces
+from .problem import SurveyProblem, oriented, pieces
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +47,7 @@ def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[n
     if problem.root is not None:
         anchors.add(problem.root)
     edges = np.unique(problem.edge_of_arc[chosen])
-    arcs = _balanced_arcs(problem, _joined(problem, arc_graph(problem), edges, anchors))
+    arcs = _balanced_arcs(problem, _joined(problem, edges, anchors))
     if arcs is None:
         return None
     tour = _with_tie_loops(problem, {int(a) for a in arcs})
@@ -60,7 +61,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     used at most once and the balance is kept. ``None`` when no such path exists.
     """
     used = {int(a) for a in balanced}
-    graph = _undirected(problem)
+    graph = problem.undirected_graph()
     arc_of = problem.arc_of
     graph.remove_edges_from(
         [(u, v) for u, v in graph.edges if arc_of[(u, v)] in used or arc_of[(v, u)] in used]
@@ -146,14 +147,6 @@ def _greedy_cover(problem: SurveyProblem) -> list[int]:
     return chosen
 
 
-def _undirected(problem: SurveyProblem) -> nx.Graph:
-    graph = nx.Graph()
-    for a, (u, v, w) in enumerate(zip(problem.tail, problem.head, problem.weight, strict=True)):
-        if int(u) < int(v):
-            graph.add_edge(int(u), int(v), weight=float(w), arc=a)
-    return graph
-
-
 def _nearest(
     graph: csr_matrix, sources: NDArray[np.int64]
 ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.int32]]:
@@ -181,16 +174,16 @@ def _crossings(
     A region is the set of nodes nearest to one source (its label in ``region``, -1 where
     unreachable); the path runs from one region's source over the edge to the other's.
     """
-    first = problem.edge_arcs[:, 0]
-    u, v = problem.tail[first], problem.head[first]
+    u, v = problem.edge_ends.T
     crossing = np.flatnonzero((region[u] != region[v]) & (region[u] >= 0) & (region[v] >= 0))
-    cost = distance[u[crossing]] + problem.weight[first[crossing]] + distance[v[crossing]]
+    cost = distance[u[crossing]] + problem.weight[problem.edge_arcs[crossing, 0]]
+    cost += distance[v[crossing]]
     order = np.lexsort((crossing, cost))
     return crossing[order], cost[order]
 
 
 def _joined(
-    problem: SurveyProblem, graph: csr_matrix, edges: NDArray[np.int64], anchors: set[int]
+    problem: SurveyProblem, edges: NDArray[np.int64], anchors: set[int]
 ) -> NDArray[np.int64]:
     """The edges plus shortest paths that join them and the anchors into one piece.
 
@@ -199,29 +192,21 @@ def _joined(
     a minimum spanning tree of the pieces, over the cheapest path across each pair of
     adjacent regions, chooses which of those paths join them.
     """
-    first = problem.edge_arcs[edges, 0]
-    terminals = np.union1d(
-        np.concatenate([problem.tail[first], problem.head[first]]),
-        np.array(sorted(anchors), dtype=np.int64),
-    ).astype(np.int64)
+    ends = problem.edge_ends[edges]
+    terminals = np.union1d(ends.ravel(), np.array(sorted(anchors), dtype=np.int64)).astype(np.int64)
     if len(terminals) == 0:
         return edges
-    adjacency = csr_matrix(
-        (np.ones(len(first)), (problem.tail[first], problem.head[first])),
-        shape=(problem.n_nodes, problem.n_nodes),
-    )
-    _, label = connected_components(adjacency, directed=False)
+    label = components(problem.n_nodes, ends[:, 0], ends[:, 1])
     piece = np.unique(label[terminals], return_inverse=True)[1]
     n_pieces = int(piece.max()) + 1
     if n_pieces == 1:
         return edges
-    distance, predecessor, source = _nearest(graph, terminals)
+    distance, predecessor, source = _nearest(problem.adjacency, terminals)
     piece_of = np.full(problem.n_nodes, -1, dtype=np.int64)
     piece_of[terminals] = piece
     region = np.where(source >= 0, piece_of[np.maximum(source, 0)], -1)
     crossing, cost = _crossings(problem, distance, region)
-    u = region[problem.tail[problem.edge_arcs[crossing, 0]]]
-    v = region[problem.head[problem.edge_arcs[crossing, 0]]]
+    u, v = region[problem.edge_ends[crossing]].T
     low, high = np.minimum(u, v), np.maximum(u, v)
     # the cheapest crossing of every pair of regions (crossings come cheapest first)
     _, cheapest_of_pair = np.unique(low * n_pieces + high, return_index=True)
@@ -240,15 +225,13 @@ def _joined(
     added = []
     for i, j in zip(tree.row.tolist(), tree.col.tolist(), strict=True):
         e = by_pair[(min(i, j), max(i, j))]
-        a = problem.edge_arcs[e, 0]
-        added += [e, *_path_edges(problem, predecessor, int(problem.tail[a]))]
-        added += _path_edges(problem, predecessor, int(problem.head[a]))
+        tail, head = problem.edge_ends[e].tolist()
+        added += [e, *_path_edges(problem, predecessor, tail)]
+        added += _path_edges(problem, predecessor, head)
     return np.union1d(edges, np.array(added, dtype=np.int64))
 
 
-def _evened(
-    problem: SurveyProblem, graph: csr_matrix, times: NDArray[np.int64]
-) -> NDArray[np.int64] | None:
+def _evened(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64] | None:
     """``times`` (walks per edge) plus paths that pair its odd nodes up (a T-join).
 
     Greedy pairing by rounds: one multi-source Dijkstra from the unpaired odd nodes, then the
@@ -257,19 +240,17 @@ def _evened(
     ``None`` when odd nodes are left that no path pairs.
     """
     times = times.copy()
-    ends = problem.edge_arcs[:, 0]
+    ends = problem.edge_ends
     degree = np.bincount(
-        np.concatenate([problem.tail[ends], problem.head[ends]]),
-        weights=np.tile(times, 2),
-        minlength=problem.n_nodes,
+        ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
     ).astype(np.int64)
     odd = np.flatnonzero(degree % 2)
     while len(odd):
-        distance, predecessor, source = _nearest(graph, odd)
+        distance, predecessor, source = _nearest(problem.adjacency, odd)
         crossing, _ = _crossings(problem, distance, source.astype(np.int64))
         paired = np.zeros(problem.n_nodes, dtype=bool)
         for e in crossing.tolist():
-            u, v = int(problem.tail[ends[e]]), int(problem.head[ends[e]])
+            u, v = ends[e].tolist()
             s, t = int(source[u]), int(source[v])
             if paired[s] or paired[t]:
                 continue
@@ -286,7 +267,7 @@ def _balanced_arcs(problem: SurveyProblem, edges: NDArray[np.int64]) -> NDArray[
     """Arcs of a closed walk through the edges, evened by a T-join (:func:`_evened`)."""
     times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
     times[edges] = 1
-    evened = _evened(problem, arc_graph(problem), times)
+    evened = _evened(problem, times)
     if evened is None:
         log.warning("greedy tour: could not pair the odd nodes of the joined edges")
         return None

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import logging
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from .problem import SurveyProblem, arc_graph, oriented
+from ._graph import euler_circuit
+from .problem import SurveyProblem, oriented
 
 __all__ = ["improved_tour"]
 
@@ -56,12 +56,11 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
         passes = np.append(passes, -1)  # -1: stand on the root (a pass of length zero)
     tail = np.where(passes >= 0, problem.tail[passes], problem.root or 0)
     head = np.where(passes >= 0, problem.head[passes], problem.root or 0)
-    graph = arc_graph(problem)
     ends = np.unique(np.concatenate([tail, head]))
     if len(ends) * problem.n_nodes > _MAX_TABLE:
         log.info("tour not improved: %d pass ends x %d nodes", len(ends), problem.n_nodes)
         return arcs
-    distance, predecessor = dijkstra(graph, indices=ends, return_predecessors=True)
+    distance, predecessor = dijkstra(problem.adjacency, indices=ends, return_predecessors=True)
     row = np.full(problem.n_nodes, -1)
     row[ends] = np.arange(len(ends))
     order, flipped = _local_search(distance[:, ends], row[tail], row[head])
@@ -76,11 +75,7 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
 
 def _circuit(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[int]:
     """The arcs in the order of an Euler circuit."""
-    graph = nx.MultiDiGraph()
-    for a in arcs:
-        graph.add_edge(int(problem.tail[a]), int(problem.head[a]), arc=int(a))
-    start = int(problem.tail[arcs[0]])
-    return [graph.edges[u, v, k]["arc"] for u, v, k in nx.eulerian_circuit(graph, start, keys=True)]
+    return [int(arcs[i]) for i, _ in euler_circuit(problem.tail[arcs], problem.head[arcs])]
 
 
 def _seeing_passes(problem: SurveyProblem, circuit: list[int]) -> NDArray[np.int64]:

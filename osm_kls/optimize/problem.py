@@ -14,11 +14,11 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 
 from .._errors import InfeasiblePlanError
+from ._graph import components, euler_circuit
 
-__all__ = ["SurveyProblem", "arc_graph", "build_problem", "oriented", "pieces"]
+__all__ = ["SurveyProblem", "build_problem", "oriented", "pieces"]
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +82,35 @@ class SurveyProblem:
         return order.reshape(-1, 2)
 
     @cached_property
+    def edge_ends(self) -> NDArray[np.int64]:
+        """End nodes of every undirected edge, ``(n_edges, 2)``: its forward arc's tail, head."""
+        forwards = self.edge_arcs[:, 0]
+        return np.column_stack([self.tail[forwards], self.head[forwards]])
+
+    @cached_property
+    def incident_edges(self) -> dict[int, NDArray[np.int64]]:
+        """The edges at every node that has any, by node."""
+        order = np.argsort(self.edge_ends.ravel(), kind="stable")
+        nodes, first = np.unique(self.edge_ends.ravel()[order], return_index=True)
+        return {
+            int(node): group
+            for node, group in zip(nodes, np.split(order // 2, first[1:]), strict=True)
+        }
+
+    @cached_property
+    def adjacency(self) -> sp.csr_matrix:
+        """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their weights (for csgraph)."""
+        return sp.csr_matrix((self.weight, (self.tail, self.head)), shape=(self.n_nodes,) * 2)
+
+    def undirected_graph(self) -> nx.Graph:
+        """A new networkx graph of the edges, each with its weight and forward ``arc``."""
+        graph = nx.Graph()
+        for a, (u, v, w) in enumerate(zip(self.tail, self.head, self.weight, strict=True)):
+            if int(u) < int(v):
+                graph.add_edge(int(u), int(v), weight=float(w), arc=a)
+        return graph
+
+    @cached_property
     def edge_of_arc(self) -> NDArray[np.int64]:
         """Undirected edge (row of :attr:`edge_arcs`) of every arc."""
         edge = np.empty(self.n_arcs, dtype=np.int64)
@@ -111,34 +140,19 @@ def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int
     A doubled edge is walked there and back; the single edges are oriented along an Euler
     circuit of each connected piece they form (their degrees are even).
     """
-    arcs = problem.edge_arcs
-    chosen = [arcs[times == 2].ravel()]
-    single = nx.MultiGraph()
-    for e in np.flatnonzero(times == 1):
-        single.add_edge(int(problem.tail[arcs[e, 0]]), int(problem.head[arcs[e, 0]]), edge=int(e))
-    for piece in nx.connected_components(single):
-        for u, v, key in nx.eulerian_circuit(single.subgraph(piece), keys=True):
-            e = single.edges[u, v, key]["edge"]
-            chosen.append(arcs[e, :1] if int(problem.tail[arcs[e, 0]]) == u else arcs[e, 1:])
-    return np.sort(np.concatenate(chosen)).astype(np.int64)
-
-
-def arc_graph(problem: SurveyProblem) -> sp.csr_matrix:
-    """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their weights (for csgraph)."""
-    return sp.csr_matrix(
-        (problem.weight, (problem.tail, problem.head)), shape=(problem.n_nodes, problem.n_nodes)
-    )
+    single = np.flatnonzero(times == 1)
+    ends = problem.edge_ends[single]
+    steps = euler_circuit(ends[:, 0], ends[:, 1], directed=False)
+    walked = [problem.edge_arcs[single[i], 0 if forwards else 1] for i, forwards in steps]
+    chosen = np.concatenate([problem.edge_arcs[times == 2].ravel(), np.array(walked, np.int64)])
+    return np.sort(chosen).astype(np.int64)
 
 
 def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
     """Node sets of the weakly connected pieces formed by some arcs, by smallest node."""
     if len(arcs) == 0:
         return []
-    matrix = sp.csr_matrix(
-        (np.ones(len(arcs)), (problem.tail[arcs], problem.head[arcs])),
-        shape=(problem.n_nodes, problem.n_nodes),
-    )
-    _, label = connected_components(matrix, directed=False)
+    label = components(problem.n_nodes, problem.tail[arcs], problem.head[arcs])
     used = np.unique(np.concatenate([problem.tail[arcs], problem.head[arcs]]))
     return [used[label[used] == k] for k in np.unique(label[used])]
 
@@ -184,10 +198,7 @@ def build_problem(
         If the start and tie points lie in different, unconnected parts of the graph.
     """
     edges = arcs[: len(arcs) // 2]
-    adjacency = sp.coo_matrix(
-        (np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_nodes, n_nodes)
-    )
-    _, label = connected_components(adjacency, directed=False)
+    label = components(n_nodes, edges[:, 0], edges[:, 1])
     edge_label = label[edges[:, 0]]
     component = _chosen_component(label, edge_label, observes, tie_nodes, root)
 
@@ -233,8 +244,8 @@ def build_problem(
 
 
 def _chosen_component(
-    label: NDArray[np.int64],
-    edge_label: NDArray[np.int64],
+    label: NDArray[np.int32],
+    edge_label: NDArray[np.int32],
     observes: sp.csr_matrix,
     tie_nodes: tuple[tuple[int, int], ...],
     root: int | None,
