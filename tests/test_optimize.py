@@ -205,7 +205,7 @@ def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
 def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
     tiny, monkeypatch, caplog
 ):
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize import separation
 
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
@@ -215,7 +215,7 @@ def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
             raise ValueError("simulated separation failure")
         return []
 
-    monkeypatch.setattr(cuts._EdgeModel, "separate", broken)
+    monkeypatch.setattr(separation.Separator, "separate", broken)
     result, _ = solve(problem, formulation="cuts", solver="scip", time_limit=30)
     assert result.formulation == "flow"
     assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
@@ -334,8 +334,8 @@ def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed)
     smallest = min(minimum, key=lambda inside: inside.sum())
     largest = max(minimum, key=lambda inside: inside.sum())
     need = least + 1
-    (found_small, *_) = network.min_cuts(targets, need, 1, back=True)
-    (found_large, *_) = network.min_cuts(targets, need, 1, back=False)
+    (found_small, *_) = network.min_cuts(targets, need, 1, smallest=True)
+    (found_large, *_) = network.min_cuts(targets, need, 1, smallest=False)
     assert np.array_equal(found_small, smallest)
     assert np.array_equal(found_large, largest)
     assert network.min_cuts(targets, least, 1) == []  # none below the minimum
@@ -458,13 +458,14 @@ def two_squares() -> tuple[np.ndarray, np.ndarray, object, np.ndarray]:
 
 
 def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize.edge_model import EdgeModel
+    from osm_kls.optimize.separation import Separator, anchor_nodes
 
     arcs, arc_edge, observes, weight = two_squares()
     problem, _ = build_problem(arcs, arc_edge, 8, observes, weight, weight)
-    anchor = set(cuts.anchor_nodes(problem).tolist())
+    anchor = set(anchor_nodes(problem).tolist())
     assert anchor & {0, 1, 2, 3} and anchor & {4, 5, 6, 7}
-    em = cuts._EdgeModel(problem, seed=0, threads=1)
+    em = EdgeModel(problem, seed=0, threads=1)
     values = np.zeros(em.model.num_cols)
     ends = {tuple(sorted(map(int, pair))) for pair in em.ends}
     squares = {(0, 1), (1, 2), (2, 3), (0, 3), (4, 5), (5, 6), (6, 7), (4, 7)}
@@ -475,7 +476,7 @@ def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
     values[em.y_index[:8]] = 1.0
     for w in em.w.values():
         values[w.idx] = 1.0
-    rows = em.separate(values, integer=True)
+    rows = Separator(em).separate(values, integer=True)
     assert rows and all(row.violation(values) > 0.5 for row in rows)
 
 

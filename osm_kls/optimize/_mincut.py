@@ -35,8 +35,8 @@ class FlowNetwork:
         self.n = n_nodes
         self.ends = ends
         self.nodes = np.arange(n_nodes)
-        self.fed = np.zeros(n_nodes)
-        self.fed[anchors] = _UNBOUNDED
+        self.from_source = np.zeros(n_nodes)
+        self.from_source[anchors] = _UNBOUNDED
         self.capacity = np.zeros(len(ends))
 
     def set_capacity(self, capacity: NDArray[np.int64]) -> None:
@@ -44,24 +44,24 @@ class FlowNetwork:
         self.capacity = capacity.astype(np.float64)
 
     def min_cuts(
-        self, nodes: NDArray[np.int64], need: int, nested: int, *, back: bool = True
+        self, nodes: NDArray[np.int64], need: int, nested: int, *, smallest: bool = True
     ) -> list[NDArray[np.bool_]]:
         """Up to ``nested`` node sets W holding ``nodes``, no anchor, with capacity below ``need``.
 
-        With ``back``, each is the smallest minimum cut around ``nodes`` (the nodes that still
+        With ``smallest``, each is the smallest minimum cut around ``nodes`` (the nodes that still
         reach the sink in the residual graph), which lifts the LP fastest at first; else the
         largest (the nodes the source no longer reaches). After each, the edges crossing it are
         raised to ``need`` and the next minimum cut is sought.
         """
-        drained = np.zeros(self.n)
-        drained[nodes] = _UNBOUNDED
+        to_sink = np.zeros(self.n)
+        to_sink[nodes] = _UNBOUNDED
         capacity = self.capacity.copy()
         found = []
         for _ in range(nested):
-            if back:
-                value, inside = self._max_flow(capacity, self.fed, drained)
+            if smallest:
+                value, inside = self._max_flow(capacity, self.from_source, to_sink)
             else:  # on the reversed network the sink side is what the source reaches here
-                value, reached = self._max_flow(capacity, drained, self.fed)
+                value, reached = self._max_flow(capacity, to_sink, self.from_source)
                 inside = ~reached
             if value >= need:
                 break
@@ -72,15 +72,19 @@ class FlowNetwork:
         return found
 
     def _max_flow(
-        self, capacity: NDArray[np.float64], fed: NDArray[np.float64], drained: NDArray[np.float64]
+        self,
+        capacity: NDArray[np.float64],
+        from_source: NDArray[np.float64],
+        to_sink: NDArray[np.float64],
     ) -> tuple[float, NDArray[np.bool_]]:
         """The maximum flow value and the nodes that reach the sink in its residual graph.
 
-        Boykov-Kolmogorov ends with its sink tree holding exactly those nodes.
+        ``from_source`` and ``to_sink`` are the capacities of every node's arcs from the source
+        and to the sink. Boykov-Kolmogorov ends with its sink tree holding exactly those nodes.
         """
         graph = maxflow.Graph[float](self.n, len(self.ends))
         graph.add_nodes(self.n)
         graph.add_edges(self.ends[:, 0], self.ends[:, 1], capacity, capacity)
-        graph.add_grid_tedges(self.nodes, fed, drained)
+        graph.add_grid_tedges(self.nodes, from_source, to_sink)
         value = graph.maxflow()
         return value, graph.get_grid_segments(self.nodes)

@@ -34,6 +34,9 @@ TIE_BREAK = ABSOLUTE_GAP / 2
 #: Absolute gap at which the solvers stop: with the perturbation taken off the bound, the true
 #: gap is then at most :data:`ABSOLUTE_GAP`.
 SOLVER_ABSOLUTE_GAP = ABSOLUTE_GAP - TIE_BREAK
+#: How far a solution may fall short of a row and still satisfy it (and how far it must stay
+#: inside a cut for the cut to count as slack).
+VIOLATION = 1e-4
 
 
 @dataclass(frozen=True)

@@ -282,9 +282,9 @@ def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> NDArray[np.int64]
         for a in leaving:
             if missing <= 0:
                 break
-            back = problem.arc_of[(int(problem.head[a]), node)]
-            if a not in arcs and back not in arcs:
-                arcs |= {a, back}
+            returning = problem.arc_of[(int(problem.head[a]), node)]
+            if a not in arcs and returning not in arcs:
+                arcs |= {a, returning}
                 missing -= 1
         if missing > 0:
             return None

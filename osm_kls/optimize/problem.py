@@ -75,6 +75,11 @@ class SurveyProblem:
         return tuple(np.unique(np.concatenate([self.tail[a], self.head[a]])) for a in self.cover)
 
     @cached_property
+    def cover_edges(self) -> tuple[NDArray[np.int64], ...]:
+        """The undirected edges (rows of :attr:`edge_arcs`) of each covering row, sorted."""
+        return tuple(np.unique(self.edge_of_arc[arcs]) for arcs in self.cover)
+
+    @cached_property
     def edge_arcs(self) -> NDArray[np.int64]:
         """The two arcs of every undirected edge, ``(n_edges, 2)``: forwards, backwards."""
         low, high = np.minimum(self.tail, self.head), np.maximum(self.tail, self.head)

@@ -1,0 +1,175 @@
+"""The edge model: undirected edges walked once or twice, its variables and its cuts.
+
+Coverage does not depend on the direction of travel, so this model chooses *edges*: ``u_e = 1``
+when the tour walks edge e, ``d_e = 1`` when it walks e a second time, ``z_e = u_e + d_e``. An
+optimal tour never walks an edge more than twice, and every connected multigraph with even
+degrees and ``z_e <= 2`` is walked by a closed tour that uses each direction of an edge at most
+once (a doubled edge there and back, the single edges along Euler circuits of their own), so
+this model has the optimum of the directed one (:mod:`.flow`). Its LP is stronger: a segment
+counts as covered by ``u`` only, and every second pass costs ``d``.
+
+With node variables ``y_v`` (1 when the tour visits v) and ``w_v`` (half its degree)::
+
+    Σ_{e sees s} u_e >= 1                    every covering row
+    z(δ(v)) = 2 w_v,  w_v integer            even degrees
+    y_v >= u_e  for e in δ(v)                visited nodes
+    d_e <= u_e                               a second pass only after a first
+
+Connectivity comes from cuts (:mod:`.separation`), added as the solve goes (:mod:`.cuts`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mip
+import numpy as np
+from numpy.typing import NDArray
+
+from ._model import TIE_BREAK, VIOLATION, Row, new_model
+from .problem import SurveyProblem, oriented
+
+__all__ = ["EdgeModel", "tie_broken", "true_bound"]
+
+_GOLDEN = (5**0.5 - 1) / 2
+
+
+def tie_broken(weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights raised by distinct amounts that sum to less than half of :data:`TIE_BREAK`.
+
+    Many tours have the same length on a grid; distinct weights leave one optimum for the
+    search to prove. The amounts are the same in every run. The objective charges them on both
+    copies ``u`` and ``d`` of an edge, so a tour carries less than :data:`TIE_BREAK` of them,
+    and :func:`true_bound` turns a bound of the perturbed model into a true one.
+    """
+    share = (np.arange(len(weight)) * _GOLDEN) % 1.0
+    return weight + TIE_BREAK / 2 * share / max(len(weight), 1)
+
+
+def true_bound(perturbed: float) -> float:
+    """A lower bound on the true objective from one on the :func:`tie_broken` objective."""
+    return perturbed - TIE_BREAK
+
+
+class EdgeModel:
+    """The edge model (see the module docstring) with the cuts added to it.
+
+    ``relaxed`` makes every variable continuous: the LP of the root cut loop, which HiGHS then
+    re-solves from its last basis (python-mip's ``relax=True`` retypes every column per solve).
+    """
+
+    def __init__(
+        self,
+        problem: SurveyProblem,
+        *,
+        seed: int,
+        threads: int | None,
+        solver: str = "cbc",
+        relaxed: bool = False,
+    ) -> None:
+        binary, integer = (mip.CONTINUOUS, mip.CONTINUOUS) if relaxed else (mip.BINARY, mip.INTEGER)
+        self.problem = problem
+        self.solver = solver
+        self.arcs = problem.edge_arcs
+        self.ends = problem.edge_ends
+        self.weight = problem.weight[self.arcs[:, 0]]
+        self.model = model = new_model("osm_kls_cuts", seed=seed, threads=threads, solver=solver)
+        n_edges = len(self.arcs)
+        self.u = [model.add_var(var_type=binary, ub=1, name=f"u_{e}") for e in range(n_edges)]
+        self.d = [model.add_var(var_type=binary, ub=1, name=f"d_{e}") for e in range(n_edges)]
+        model.objective = mip.xsum(
+            float(w) * (u + d)
+            for w, u, d in zip(tie_broken(self.weight), self.u, self.d, strict=True)
+        )
+        for row, edges in zip(problem.cover_segments, problem.cover_edges, strict=True):
+            model.add_constr(mip.xsum(self.u[int(e)] for e in edges) >= 1, name=f"cover_{row}")
+        self.incident = problem.incident_edges
+        self.y_index = np.full(problem.n_nodes, -1, dtype=np.int64)
+        self.w: dict[int, mip.Var] = {}
+        for node, edges in self.incident.items():
+            self.w[node] = model.add_var(var_type=integer, lb=0, ub=len(edges), name=f"w_{node}")
+            model.add_constr(self.z(edges) == 2 * self.w[node], name=f"even_{node}")
+            y = model.add_var(lb=0.0, ub=1.0, name=f"y_{node}")
+            self.y_index[node] = y.idx
+            model.add_constr(y <= mip.xsum(self.u[int(e)] for e in edges))
+            for e in edges:
+                model.add_constr(y >= self.u[int(e)])
+        for e in range(n_edges):
+            model.add_constr(self.d[e] <= self.u[e])
+        for node, m_t in problem.tie_nodes:
+            model.add_constr(self.z(self.incident[node]) >= 2 * m_t, name=f"tie_{node}")
+        if problem.root is not None:
+            model.add_constr(self.z(self.incident[problem.root]) >= 2, name="root")
+        self.u_index = np.array([v.idx for v in self.u])
+        self.d_index = np.array([v.idx for v in self.d])
+        self.cuts: list[tuple[mip.Constr, Row]] = []
+        self.n_cuts = 0
+
+    def z(self, edges: NDArray[np.int64]) -> mip.LinExpr:
+        """How often the tour walks the given edges."""
+        return mip.xsum(self.u[int(e)] + self.d[int(e)] for e in edges)
+
+    @property
+    def cut_rows(self) -> list[Row]:
+        """The cuts in the model."""
+        return [row for _, row in self.cuts]
+
+    def add(self, rows: list[Row]) -> int:
+        """Add rows to the model as constraints; return how many."""
+        self.cuts += [(self.model.add_constr(row.on(self.model.vars)), row) for row in rows]
+        self.n_cuts += len(rows)
+        return len(rows)
+
+    def drop_slack_cuts(self, values: NDArray[np.float64]) -> int:
+        """Remove the cuts a solution does not touch; return how many."""
+        slack = [row.violation(values) < -VIOLATION for _, row in self.cuts]
+        if any(slack):
+            self.model.remove([c for (c, _), gone in zip(self.cuts, slack, strict=True) if gone])
+            self.cuts = [cut for cut, gone in zip(self.cuts, slack, strict=True) if not gone]
+        return sum(slack)
+
+    def values(self) -> NDArray[np.float64]:
+        """The model's current solution, every variable by index."""
+        return np.array([v.x or 0.0 for v in self.model.vars])
+
+    def times(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+        """How often a solution walks every edge."""
+        return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
+
+    def walk(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
+        return oriented(self.problem, self.times(values))
+
+    def selected(self) -> NDArray[np.int64]:
+        """Arcs of a closed walk through the chosen edges of the model's current solution."""
+        return self.walk(self.values())
+
+    def start_values(self, arcs: NDArray[np.int64]) -> list[tuple[int, float]]:
+        """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
+        times = np.isin(self.arcs, arcs).sum(axis=1)
+        start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
+        start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
+        for node, edges in self.incident.items():
+            passes = int(times[edges].sum())
+            start += [
+                (self.w[node].idx, float(passes // 2)),
+                (int(self.y_index[node]), float(passes > 0)),
+            ]
+        return start
+
+    def set_start(self, arcs: NDArray[np.int64] | None) -> None:
+        """Give the solver a feasible tour (directed arcs) as its MIP start."""
+        if arcs is not None and len(arcs):
+            self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]
+
+    def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
+        """Forbid some edges; return the function that opens them again."""
+        variables = [v for e in np.flatnonzero(closed) for v in (self.u[e], self.d[e])]
+        for var in variables:
+            var.ub = 0.0
+
+        def reopen() -> None:
+            for var in variables:
+                var.ub = 1.0
+
+        return reopen
