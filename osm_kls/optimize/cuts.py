@@ -34,7 +34,7 @@ from ._solverlog import quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
 from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
-from .problem import SurveyProblem, pieces
+from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .separation import Separator
 
@@ -70,7 +70,7 @@ class _Search:
         *,
         time_limit: float,
         mip_gap: float,
-        start: NDArray[np.int64] | None,
+        start: ArcArray | None,
         incumbent: IncumbentCallback | None,
     ) -> None:
         self.began = time.perf_counter()
@@ -86,7 +86,7 @@ class _Search:
         """Seconds left of the time limit."""
         return self.time_limit - (time.perf_counter() - self.began)
 
-    def offer(self, tour: NDArray[np.int64] | None) -> bool:
+    def offer(self, tour: ArcArray | None) -> bool:
         """Make ``tour`` the best one if it is cheaper; return whether it was."""
         if tour is None or self.problem.weight[tour].sum() >= self.best_value - 1e-9:
             return False
@@ -133,7 +133,7 @@ def solve_cuts(
     mip_gap: float,
     threads: int,
     seed: int,
-    start: NDArray[np.int64] | None = None,
+    start: ArcArray | None = None,
     progress: Progress | None = None,
     solver: str = "cbc",
     incumbent: IncumbentCallback | None = None,
@@ -224,7 +224,7 @@ def _drop_slack_cuts(model: EdgeModel, separator: Separator, values: NDArray[np.
         separator.forget()
 
 
-def _lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> NDArray[np.int64] | None:
+def _lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> ArcArray | None:
     """A tour rounded from an LP solution of the edge model (:func:`.heuristic.rounded_tour`)."""
     arc_value = np.zeros(lp.problem.n_arcs)
     arc_value[lp.arcs[:, 0]] = values[lp.u_index]
@@ -235,7 +235,7 @@ def _on_scip(
     milp: EdgeModel,
     separator: Separator,
     seconds: float,
-    arcs: NDArray[np.int64] | None,
+    arcs: ArcArray | None,
     progress: Progress | None = None,
 ) -> ScipOutcome:
     """Solve on SCIP, connectivity enforced in its tree; ``arcs`` is the start tour."""
@@ -256,8 +256,8 @@ def _support_tour(
     separator: Separator,
     values: NDArray[np.float64],
     seconds: float,
-    tour: NDArray[np.int64] | None,
-) -> NDArray[np.int64] | None:
+    tour: ArcArray | None,
+) -> ArcArray | None:
     """The LP-rounded ``tour`` improved by the MILP restricted to the LP solution's support.
 
     ``tour`` is the restricted MILP's start (CBC rarely finds a first solution of it on its

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._model import TIE_BREAK, VIOLATION, Row, new_model
-from .problem import SurveyProblem, oriented
+from .problem import ArcArray, EdgeArray, NodeId, SurveyProblem, oriented
 
 __all__ = ["EdgeModel", "tie_broken", "true_bound"]
 
@@ -85,7 +85,7 @@ class EdgeModel:
             model.add_constr(mip.xsum(self.u[int(e)] for e in edges) >= 1, name=f"cover_{row}")
         self.incident = problem.incident_edges
         self.y_index = np.full(problem.n_nodes, -1, dtype=np.int64)
-        self.w: dict[int, mip.Var] = {}
+        self.w: dict[NodeId, mip.Var] = {}
         for node, edges in self.incident.items():
             self.w[node] = model.add_var(var_type=integer, lb=0, ub=len(edges), name=f"w_{node}")
             model.add_constr(self.z(edges) == 2 * self.w[node], name=f"even_{node}")
@@ -105,7 +105,7 @@ class EdgeModel:
         self.cuts: list[tuple[mip.Constr, Row]] = []
         self.n_cuts = 0
 
-    def z(self, edges: NDArray[np.int64]) -> mip.LinExpr:
+    def z(self, edges: EdgeArray) -> mip.LinExpr:
         """How often the tour walks the given edges."""
         return mip.xsum(self.u[int(e)] + self.d[int(e)] for e in edges)
 
@@ -136,15 +136,15 @@ class EdgeModel:
         """How often a solution walks every edge."""
         return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
 
-    def walk(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+    def walk(self, values: NDArray[np.float64]) -> ArcArray:
         """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
         return oriented(self.problem, self.times(values))
 
-    def selected(self) -> NDArray[np.int64]:
+    def selected(self) -> ArcArray:
         """Arcs of a closed walk through the chosen edges of the model's current solution."""
         return self.walk(self.values())
 
-    def start_values(self, arcs: NDArray[np.int64]) -> list[tuple[int, float]]:
+    def start_values(self, arcs: ArcArray) -> list[tuple[int, float]]:
         """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
         times = np.isin(self.arcs, arcs).sum(axis=1)
         start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
@@ -157,7 +157,7 @@ class EdgeModel:
             ]
         return start
 
-    def set_start(self, arcs: NDArray[np.int64] | None) -> None:
+    def set_start(self, arcs: ArcArray | None) -> None:
         """Give the solver a feasible tour (directed arcs) as its MIP start."""
         if arcs is not None and len(arcs):
             self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]

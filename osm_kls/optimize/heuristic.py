@@ -17,7 +17,17 @@ from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
 from ._graph import components
 from .improve import improved_tour
-from .problem import SurveyProblem, oriented, pieces
+from .problem import (
+    ArcArray,
+    ArcPos,
+    EdgeArray,
+    EdgePos,
+    NodeArray,
+    NodeId,
+    SurveyProblem,
+    oriented,
+    pieces,
+)
 
 log = logging.getLogger(__name__)
 
@@ -25,7 +35,7 @@ log = logging.getLogger(__name__)
 _ROUNDED = 0.99
 
 
-def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
+def greedy_tour(problem: SurveyProblem) -> ArcArray | None:
     """Return the positions of the arcs of a closed, connected, covering tour (or ``None``).
 
     Greedy set cover (repeatedly the arc with most uncovered rows per unit weight), made into
@@ -34,7 +44,7 @@ def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
     return tour_through(problem, np.array(_greedy_cover(problem), dtype=np.int64))
 
 
-def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def tour_through(problem: SurveyProblem, chosen: ArcArray) -> ArcArray | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
     1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
@@ -54,7 +64,7 @@ def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[n
     return None if tour is None else improved_tour(problem, tour)
 
 
-def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def joined_tour(problem: SurveyProblem, balanced: ArcArray) -> ArcArray | None:
     """Join the pieces of balanced arcs into one tour by paths walked there and back.
 
     Each joining path uses only edges whose two arcs are both unused, so every arc is still
@@ -93,7 +103,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     return _with_tie_loops(problem, used)
 
 
-def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[np.int64] | None:
+def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> ArcArray | None:
     """A tour through the arcs an LP chose fully, plus the best-valued arc of each row they miss.
 
     ``value`` holds an LP value per arc; the arcs are made into a tour by :func:`tour_through`.
@@ -105,20 +115,20 @@ def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[
     return tour_through(problem, np.flatnonzero(chosen))
 
 
-def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def repaired_tour(problem: SurveyProblem, arcs: ArcArray) -> ArcArray | None:
     """The cheapest of :func:`joined_tour` (improved) and :func:`tour_through` for covering arcs."""
     joined = joined_tour(problem, arcs)
     improved = None if joined is None else improved_tour(problem, joined)
     return cheapest(problem, joined, improved, tour_through(problem, arcs))
 
 
-def cheapest(problem: SurveyProblem, *tours: NDArray[np.int64] | None) -> NDArray[np.int64] | None:
+def cheapest(problem: SurveyProblem, *tours: ArcArray | None) -> ArcArray | None:
     """The tour of least weight among those given (``None`` entries skipped, ``None`` if all)."""
     found = [t for t in tours if t is not None]
     return min(found, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 
-def _greedy_cover(problem: SurveyProblem) -> list[int]:
+def _greedy_cover(problem: SurveyProblem) -> list[ArcPos]:
     """Arcs chosen greedily until every covering row holds one.
 
     Lazy greedy: an arc's uncovered rows per unit weight only fall as rows get covered, so a
@@ -131,7 +141,7 @@ def _greedy_cover(problem: SurveyProblem) -> list[int]:
     weight = problem.weight.tolist()
     heap = [(-len(rows) / weight[a], a) for a, rows in enumerate(rows_of) if len(rows)]
     heapq.heapify(heap)
-    chosen: list[int] = []
+    chosen: list[ArcPos] = []
     while left and heap:
         _, a = heapq.heappop(heap)
         gain = int(np.count_nonzero(uncovered[rows_of[a]]))
@@ -143,12 +153,12 @@ def _greedy_cover(problem: SurveyProblem) -> list[int]:
             continue
         uncovered[rows_of[a]] = False
         left -= gain
-        chosen.append(a)
+        chosen.append(ArcPos(a))
     return chosen
 
 
 def _nearest(
-    graph: csr_matrix, sources: NDArray[np.int64]
+    graph: csr_matrix, sources: NodeArray
 ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.int32]]:
     """Distance to the nearest source, predecessor towards it, and that source, for every node.
 
@@ -157,18 +167,22 @@ def _nearest(
     return dijkstra(graph, indices=sources, min_only=True, return_predecessors=True)
 
 
-def _path_edges(problem: SurveyProblem, predecessor: NDArray[np.int32], node: int) -> list[int]:
+def _path_edges(
+    problem: SurveyProblem, predecessor: NDArray[np.int32], node: NodeId
+) -> list[EdgePos]:
     """Edges of the shortest path from ``node`` back to its nearest source."""
     edges = []
     while predecessor[node] >= 0:
-        edges.append(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
-        node = int(predecessor[node])
+        edges.append(
+            EdgePos(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
+        )
+        node = NodeId(int(predecessor[node]))
     return edges
 
 
 def _crossings(
     problem: SurveyProblem, distance: NDArray[np.float64], region: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+) -> tuple[EdgeArray, NDArray[np.float64]]:
     """Edges between two regions and the length of the path through each, cheapest first.
 
     A region is the set of nodes nearest to one source (its label in ``region``, -1 where
@@ -182,9 +196,7 @@ def _crossings(
     return crossing[order], cost[order]
 
 
-def _joined(
-    problem: SurveyProblem, edges: NDArray[np.int64], anchors: set[int]
-) -> NDArray[np.int64]:
+def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> EdgeArray:
     """The edges plus shortest paths that join them and the anchors into one piece.
 
     Mehlhorn's Steiner tree heuristic (at most twice the optimal joint): one multi-source
@@ -263,7 +275,7 @@ def _evened(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int6
     return np.where(times > 2, 2 - times % 2, times)
 
 
-def _balanced_arcs(problem: SurveyProblem, edges: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def _balanced_arcs(problem: SurveyProblem, edges: EdgeArray) -> ArcArray | None:
     """Arcs of a closed walk through the edges, evened by a T-join (:func:`_evened`)."""
     times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
     times[edges] = 1
@@ -274,7 +286,7 @@ def _balanced_arcs(problem: SurveyProblem, edges: NDArray[np.int64]) -> NDArray[
     return oriented(problem, evened)
 
 
-def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> NDArray[np.int64] | None:
+def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> ArcArray | None:
     """Add closed two-arc loops at tie points until each is left m_t times."""
     for node, m_t in problem.tie_nodes:
         leaving = np.flatnonzero(problem.tail == node).tolist()

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from ._graph import euler_circuit
-from .problem import SurveyProblem, oriented
+from .problem import ArcArray, ArcPos, SurveyProblem, oriented
 
 __all__ = ["improved_tour"]
 
@@ -31,7 +31,7 @@ _MAX_ROUNDS = 20
 _MAX_TABLE = 40_000_000
 
 
-def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64]:
+def improved_tour(problem: SurveyProblem, arcs: ArcArray) -> ArcArray:
     """A tour no heavier than ``arcs`` (a closed connected covering tour) that covers the same.
 
     Improves until a round gains nothing (the joining paths of one round may see what a pass
@@ -49,7 +49,7 @@ def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np
     return arcs
 
 
-def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64]:
+def _improved_once(problem: SurveyProblem, arcs: ArcArray) -> ArcArray:
     """One round: minimal seeing passes in circuit order, 2-opt, shortest-path joins."""
     passes = _seeing_passes(problem, _circuit(problem, arcs))
     if problem.root is not None and not np.isin(problem.root, problem.tail[passes]).any():
@@ -73,12 +73,12 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
     return tour if problem.weight[tour].sum() < problem.weight[arcs].sum() else arcs
 
 
-def _circuit(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[int]:
+def _circuit(problem: SurveyProblem, arcs: ArcArray) -> list[ArcPos]:
     """The arcs in the order of an Euler circuit."""
-    return [int(arcs[i]) for i, _ in euler_circuit(problem.tail[arcs], problem.head[arcs])]
+    return [ArcPos(int(arcs[i])) for i, _ in euler_circuit(problem.tail[arcs], problem.head[arcs])]
 
 
-def _seeing_passes(problem: SurveyProblem, circuit: list[int]) -> NDArray[np.int64]:
+def _seeing_passes(problem: SurveyProblem, circuit: list[ArcPos]) -> ArcArray:
     """A minimal set of the circuit's arcs that still covers every row, in circuit order.
 
     The heaviest arcs are dropped first while every row they cover stays covered.

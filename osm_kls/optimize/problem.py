@@ -2,6 +2,13 @@
 
 Built from the navigation graph and the observability matrix, restricted to the connected part
 of the graph from which the tour can see the most, with dominated covering rows removed.
+
+The problem has five index spaces, named apart by the types below: graph nodes
+(:data:`NodeId`), candidate arcs (:data:`ArcPos`, positions in ``tail``/``head``), undirected
+edges (:data:`EdgePos`, rows of :attr:`SurveyProblem.edge_arcs`), covering rows
+(:data:`RowPos`, positions in ``cover``) and façade segments (:data:`SegmentId`, columns of the
+observability matrix). numpy arrays carry no ``NewType``: the ``...Array`` aliases name the
+space of their elements for the reader and mean ``NDArray[np.int64]`` to mypy.
 """
 
 from __future__ import annotations
@@ -9,6 +16,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NewType, TypeAlias
 
 import networkx as nx
 import numpy as np
@@ -18,9 +26,40 @@ from numpy.typing import NDArray
 from .._errors import InfeasiblePlanError
 from ._graph import components, euler_circuit
 
-__all__ = ["SurveyProblem", "build_problem", "oriented", "pieces"]
+__all__ = [
+    "ArcArray",
+    "ArcPos",
+    "EdgeArray",
+    "EdgePos",
+    "NodeArray",
+    "NodeId",
+    "RowArray",
+    "RowPos",
+    "SegmentArray",
+    "SegmentId",
+    "SurveyProblem",
+    "build_problem",
+    "oriented",
+    "pieces",
+]
 
 log = logging.getLogger(__name__)
+
+#: A node of the navigation graph, ``0 .. n_nodes - 1``.
+NodeId = NewType("NodeId", int)
+#: A candidate arc: a position in :attr:`SurveyProblem.tail`, ``head``, ``weight``, ...
+ArcPos = NewType("ArcPos", int)
+#: An undirected edge: a row of :attr:`SurveyProblem.edge_arcs`.
+EdgePos = NewType("EdgePos", int)
+#: A covering row: a position in :attr:`SurveyProblem.cover`.
+RowPos = NewType("RowPos", int)
+#: A façade segment: a column of the observability matrix.
+SegmentId = NewType("SegmentId", int)
+NodeArray: TypeAlias = NDArray[np.int64]
+ArcArray: TypeAlias = NDArray[np.int64]
+EdgeArray: TypeAlias = NDArray[np.int64]
+RowArray: TypeAlias = NDArray[np.int64]
+SegmentArray: TypeAlias = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -32,17 +71,18 @@ class SurveyProblem:
     n_nodes
         Nodes of the whole graph (only those of :attr:`nodes` take part).
     nodes
-        Nodes of the connected part the tour lives in.
+        Nodes (:data:`NodeId`) of the connected part the tour lives in.
     tail, head
-        End nodes of the candidate arcs (indices into the graph's arcs: :attr:`arc_ids`).
+        End nodes of the candidate arcs, by :data:`ArcPos` (the arcs are a subset of the
+        graph's: :attr:`arc_ids`).
     arc_ids
         Index of each candidate arc in ``NavGraph.arcs``.
     weight, length
         Objective weight and geometric length of each candidate arc.
     cover
-        One array of candidate-arc positions per covering row (paper eq. 6).
+        The arcs (:data:`ArcPos`) of each covering row (:data:`RowPos`; paper eq. 6).
     cover_segments
-        Segment id of each covering row.
+        Segment (:data:`SegmentId`) of each covering row.
     required
         Every segment the tour must observe (rows implied by others included).
     tie_nodes
@@ -52,17 +92,17 @@ class SurveyProblem:
     """
 
     n_nodes: int
-    nodes: NDArray[np.int64]
-    tail: NDArray[np.int64]
-    head: NDArray[np.int64]
+    nodes: NodeArray
+    tail: NodeArray
+    head: NodeArray
     arc_ids: NDArray[np.int64]
     weight: NDArray[np.float64]
     length: NDArray[np.float64]
-    cover: tuple[NDArray[np.int64], ...]
-    cover_segments: NDArray[np.int64]
-    required: NDArray[np.int64]
-    tie_nodes: tuple[tuple[int, int], ...]
-    root: int | None
+    cover: tuple[ArcArray, ...]
+    cover_segments: SegmentArray
+    required: SegmentArray
+    tie_nodes: tuple[tuple[NodeId, int], ...]
+    root: NodeId | None
 
     @property
     def n_arcs(self) -> int:
@@ -70,35 +110,35 @@ class SurveyProblem:
         return len(self.tail)
 
     @cached_property
-    def cover_nodes(self) -> tuple[NDArray[np.int64], ...]:
+    def cover_nodes(self) -> tuple[NodeArray, ...]:
         """End nodes of the arcs of each covering row (where the tour must pass to see it)."""
         return tuple(np.unique(np.concatenate([self.tail[a], self.head[a]])) for a in self.cover)
 
     @cached_property
-    def cover_edges(self) -> tuple[NDArray[np.int64], ...]:
+    def cover_edges(self) -> tuple[EdgeArray, ...]:
         """The undirected edges (rows of :attr:`edge_arcs`) of each covering row, sorted."""
         return tuple(np.unique(self.edge_of_arc[arcs]) for arcs in self.cover)
 
     @cached_property
-    def edge_arcs(self) -> NDArray[np.int64]:
+    def edge_arcs(self) -> ArcArray:
         """The two arcs of every undirected edge, ``(n_edges, 2)``: forwards, backwards."""
         low, high = np.minimum(self.tail, self.head), np.maximum(self.tail, self.head)
         order = np.lexsort((self.tail > self.head, high, low))
         return order.reshape(-1, 2)
 
     @cached_property
-    def edge_ends(self) -> NDArray[np.int64]:
+    def edge_ends(self) -> NodeArray:
         """End nodes of every undirected edge, ``(n_edges, 2)``: its forward arc's tail, head."""
         forwards = self.edge_arcs[:, 0]
         return np.column_stack([self.tail[forwards], self.head[forwards]])
 
     @cached_property
-    def incident_edges(self) -> dict[int, NDArray[np.int64]]:
+    def incident_edges(self) -> dict[NodeId, EdgeArray]:
         """The edges at every node that has any, by node."""
         order = np.argsort(self.edge_ends.ravel(), kind="stable")
         nodes, first = np.unique(self.edge_ends.ravel()[order], return_index=True)
         return {
-            int(node): group
+            NodeId(int(node)): group
             for node, group in zip(nodes, np.split(order // 2, first[1:]), strict=True)
         }
 
@@ -116,21 +156,22 @@ class SurveyProblem:
         return graph
 
     @cached_property
-    def edge_of_arc(self) -> NDArray[np.int64]:
+    def edge_of_arc(self) -> EdgeArray:
         """Undirected edge (row of :attr:`edge_arcs`) of every arc."""
         edge = np.empty(self.n_arcs, dtype=np.int64)
         edge[self.edge_arcs.ravel()] = np.repeat(np.arange(len(self.edge_arcs)), 2)
         return edge
 
     @cached_property
-    def arc_of(self) -> dict[tuple[int, int], int]:
+    def arc_of(self) -> dict[tuple[int, int], ArcPos]:
         """Arc position by its ``(tail, head)`` nodes."""
         return {
-            (int(u), int(v)): a for a, (u, v) in enumerate(zip(self.tail, self.head, strict=True))
+            (int(u), int(v)): ArcPos(a)
+            for a, (u, v) in enumerate(zip(self.tail, self.head, strict=True))
         }
 
     @cached_property
-    def rows_of_arc(self) -> tuple[NDArray[np.int64], ...]:
+    def rows_of_arc(self) -> tuple[RowArray, ...]:
         """Covering rows that hold each arc."""
         rows = np.repeat(np.arange(len(self.cover)), [len(c) for c in self.cover])
         arcs = np.concatenate(self.cover) if self.cover else np.zeros(0, np.int64)
@@ -139,8 +180,8 @@ class SurveyProblem:
         return tuple(np.split(rows[order], split))
 
 
-def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Arcs walking every edge ``times[e]`` (0, 1 or 2) times, balanced at every node.
+def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> ArcArray:
+    """Arcs walking every edge ``times[e]`` (0, 1 or 2; by :data:`EdgePos`) times, balanced.
 
     A doubled edge is walked there and back; the single edges are oriented along an Euler
     circuit of each connected piece they form (their degrees are even).
@@ -153,7 +194,7 @@ def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int
     return np.sort(chosen).astype(np.int64)
 
 
-def pieces(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[NDArray[np.int64]]:
+def pieces(problem: SurveyProblem, arcs: ArcArray) -> list[NodeArray]:
     """Node sets of the weakly connected pieces formed by some arcs, by smallest node."""
     if len(arcs) == 0:
         return []
@@ -172,7 +213,7 @@ def build_problem(
     *,
     tie_nodes: tuple[tuple[int, int], ...] = (),
     root: int | None = None,
-) -> tuple[SurveyProblem, NDArray[np.int64]]:
+) -> tuple[SurveyProblem, SegmentArray]:
     """Assemble the problem and report the segments the tour cannot reach.
 
     Parameters
@@ -234,8 +275,8 @@ def build_problem(
         cover=tuple(cover),
         cover_segments=rows,
         required=required,
-        tie_nodes=tie_nodes,
-        root=root,
+        tie_nodes=tuple((NodeId(node), m_t) for node, m_t in tie_nodes),
+        root=None if root is None else NodeId(root),
     )
     log.info(
         "problem: %d arcs, %d nodes, %d covering rows (%d segments, %d implied)",
@@ -274,7 +315,7 @@ def _chosen_component(
     return component
 
 
-def _undominated(csc: sp.csc_matrix, segments: NDArray[np.int64]) -> NDArray[np.int64]:
+def _undominated(csc: sp.csc_matrix, segments: SegmentArray) -> SegmentArray:
     """Drop covering rows implied by others: if edges(s1) ⊆ edges(s2), covering s1 covers s2."""
     columns = csc[:, segments].astype(bool).astype(np.int32)
     sizes = np.asarray(columns.sum(axis=0)).ravel()

@@ -31,7 +31,7 @@ from scipy.sparse import csr_matrix
 from ._mincut import FlowNetwork
 from ._model import VIOLATION, Row
 from .edge_model import EdgeModel
-from .problem import SurveyProblem, pieces
+from .problem import EdgeArray, NodeArray, NodeId, SurveyProblem, pieces
 
 __all__ = ["Separator", "anchor_nodes"]
 
@@ -46,7 +46,7 @@ _SOURCES = 3
 _FLOWS_PER_ROUND = 2000
 
 
-def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
+def anchor_nodes(problem: SurveyProblem) -> NodeArray:
     """Nodes of which every feasible tour visits at least one (see the module docstring)."""
     if problem.root is not None:
         return np.array([problem.root])
@@ -55,7 +55,7 @@ def anchor_nodes(problem: SurveyProblem) -> NDArray[np.int64]:
     return _smallest_rows_first(problem)[0]
 
 
-def _smallest_rows_first(problem: SurveyProblem) -> list[NDArray[np.int64]]:
+def _smallest_rows_first(problem: SurveyProblem) -> list[NodeArray]:
     """The nodes of every covering row, fewest first (ties by node ids, so every run alike)."""
     return sorted(problem.cover_nodes, key=lambda s: (len(s), s.tolist()))
 
@@ -76,6 +76,11 @@ def _source_sets(problem: SurveyProblem, anchor: NDArray[np.bool_]) -> list[NDAr
             sets.append(mask)
             taken |= mask
     return sets
+
+
+def _first(inside: NDArray[np.bool_]) -> NodeId:
+    """The smallest node of a node set."""
+    return NodeId(int(np.flatnonzero(inside)[0]))
 
 
 class Separator:
@@ -125,7 +130,9 @@ class Separator:
         """Empty the pool: a cut the model dropped is found again if it becomes violated."""
         self.pool.clear()
 
-    def cutset(self, inside: NDArray[np.bool_], target: int, *, fresh: bool = True) -> Row | None:
+    def cutset(
+        self, inside: NDArray[np.bool_], target: NodeId, *, fresh: bool = True
+    ) -> Row | None:
         """z(δ(W)) >= 2 y_target, or >= 2 when the tour surely visits W; ``None`` if invalid.
 
         Valid when the tour surely visits a node outside W: W holds no anchor, or some covering
@@ -153,7 +160,7 @@ class Separator:
             return Row(index, coef, 2.0)
         return Row(np.append(index, self.y_index[target]), np.append(coef, -2.0), 0.0)
 
-    def pair_cutset(self, inside: NDArray[np.bool_], s: int, t: int) -> Row:
+    def pair_cutset(self, inside: NDArray[np.bool_], s: NodeId, t: NodeId) -> Row:
         """z(δ(W)) >= 2 (y_s + y_t - 1) for s in W and t outside: always valid.
 
         A tour that visits both s and t crosses δ(W) at least twice. It closes the case that
@@ -189,10 +196,8 @@ class Separator:
             if len(parts) < 2:
                 return []
             return [
-                self.cutset(part, int(np.flatnonzero(part)[0]), fresh=False)
-                or self.pair_cutset(
-                    part, int(np.flatnonzero(part)[0]), int(np.flatnonzero(other)[0])
-                )
+                self.cutset(part, _first(part), fresh=False)
+                or self.pair_cutset(part, _first(part), _first(other))
                 for part, other in zip(parts, parts[1:] + parts[:1], strict=True)
             ]
         y = np.where(self.y_index >= 0, values[np.maximum(self.y_index, 0)], 0.0)
@@ -203,7 +208,7 @@ class Separator:
         singles = list(self.incident.values())
         return [row for _, row in found] + self._parity_cuts(values, singles + crossing)
 
-    def crossing(self, inside: NDArray[np.bool_]) -> NDArray[np.int64]:
+    def crossing(self, inside: NDArray[np.bool_]) -> EdgeArray:
         """Edges with one end in the node set."""
         ends_inside = inside[self.ends]
         return np.flatnonzero(ends_inside[:, 0] != ends_inside[:, 1])
@@ -226,7 +231,7 @@ class Separator:
             for inside in self._pieces(z > threshold):
                 if self.anchor[inside].any():
                     continue
-                target = int(np.flatnonzero(inside)[np.argmax(y[inside])])
+                target = NodeId(int(np.flatnonzero(inside)[np.argmax(y[inside])]))
                 row = self.cutset(inside, target)
                 if row is not None and row.violation(values) > VIOLATION:
                     rows.append((inside, row))
@@ -248,12 +253,12 @@ class Separator:
         separated = np.zeros(self.problem.n_nodes, dtype=bool)
         flows = 0
         for source, network in self.networks:
-            targets: list[tuple[NDArray[np.int64], float, int]] = [
-                (nodes, 1.0, int(nodes[0]))
+            targets: list[tuple[NodeArray, float, NodeId]] = [
+                (nodes, 1.0, NodeId(int(nodes[0])))
                 for nodes in self.problem.cover_nodes
                 if not source[nodes].any()
             ]
-            targets += [(np.array([t]), float(y[t]), t) for t in visited if not source[t]]
+            targets += [(np.array([t]), float(y[t]), NodeId(t)) for t in visited if not source[t]]
             network.set_capacity(capacity)
             for nodes, need, target in targets:
                 if flows > _FLOWS_PER_ROUND and separated[nodes].all():
@@ -269,9 +274,7 @@ class Separator:
                     rows.append((inside, row))
         return rows
 
-    def _parity_cuts(
-        self, values: NDArray[np.float64], edge_sets: list[NDArray[np.int64]]
-    ) -> list[Row]:
+    def _parity_cuts(self, values: NDArray[np.float64], edge_sets: list[EdgeArray]) -> list[Row]:
         """The most violated parity cut of every edge set δ(W) where one is violated.
 
         The tour crosses δ(W) an even number of times, so for every odd set F of the copies
