@@ -1,7 +1,7 @@
 """SCIP as the MILP solver of a python-mip model, with constraints enforced lazily in its tree.
 
 python-mip speaks to CBC and HiGHS only, so the model is copied into SCIP (pyscipopt) row by
-row. Inequalities that are too many to state, such as the cutsets of :mod:`.cuts`, come from a
+row. Inequalities that are too many to state, such as the cutsets of :mod:`.separation`, come from a
 ``lazy`` function: SCIP asks it about every integer solution of its LP relaxation and every
 candidate tour of its heuristics, and adds what it returns as constraints. Because SCIP only
 learns of those inequalities one by one, its dual reductions (which would assume the stated
