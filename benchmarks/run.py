@@ -217,10 +217,7 @@ def odd_nodes(problem: SurveyProblem) -> int:
     chosen = np.array(_greedy_cover(problem), dtype=np.int64)
     anchors = {int(problem.tail[a]) for a in chosen}
     edges = _joined(problem, np.unique(problem.edge_of_arc[chosen]), anchors)
-    first = problem.edge_arcs[edges, 0]
-    degree = np.bincount(
-        np.concatenate([problem.tail[first], problem.head[first]]), minlength=problem.n_nodes
-    )
+    degree = np.bincount(problem.edge_ends[edges].ravel(), minlength=problem.n_nodes)
     return int(np.count_nonzero(degree % 2))
 
 
