@@ -13,10 +13,21 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
+from ._graph import components
 from .improve import improved_tour
-from .problem import SurveyProblem, arc_graph, oriented, pieces
+from .problem import (
+    ArcArray,
+    ArcPos,
+    EdgeArray,
+    EdgePos,
+    NodeArray,
+    NodeId,
+    SurveyProblem,
+    oriented,
+    pieces,
+)
 
 log = logging.getLogger(__name__)
 
@@ -24,7 +35,7 @@ log = logging.getLogger(__name__)
 _ROUNDED = 0.99
 
 
-def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
+def greedy_tour(problem: SurveyProblem) -> ArcArray | None:
     """Return the positions of the arcs of a closed, connected, covering tour (or ``None``).
 
     Greedy set cover (repeatedly the arc with most uncovered rows per unit weight), made into
@@ -33,7 +44,7 @@ def greedy_tour(problem: SurveyProblem) -> NDArray[np.int64] | None:
     return tour_through(problem, np.array(_greedy_cover(problem), dtype=np.int64))
 
 
-def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def tour_through(problem: SurveyProblem, chosen: ArcArray) -> ArcArray | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
     1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
@@ -46,21 +57,21 @@ def tour_through(problem: SurveyProblem, chosen: NDArray[np.int64]) -> NDArray[n
     if problem.root is not None:
         anchors.add(problem.root)
     edges = np.unique(problem.edge_of_arc[chosen])
-    arcs = _balanced_arcs(problem, _joined(problem, arc_graph(problem), edges, anchors))
+    arcs = _balanced_arcs(problem, _joined(problem, edges, anchors))
     if arcs is None:
         return None
     tour = _with_tie_loops(problem, {int(a) for a in arcs})
     return None if tour is None else improved_tour(problem, tour)
 
 
-def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def joined_tour(problem: SurveyProblem, balanced: ArcArray) -> ArcArray | None:
     """Join the pieces of balanced arcs into one tour by paths walked there and back.
 
     Each joining path uses only edges whose two arcs are both unused, so every arc is still
     used at most once and the balance is kept. ``None`` when no such path exists.
     """
     used = {int(a) for a in balanced}
-    graph = _undirected(problem)
+    graph = problem.undirected_graph()
     arc_of = problem.arc_of
     graph.remove_edges_from(
         [(u, v) for u, v in graph.edges if arc_of[(u, v)] in used or arc_of[(v, u)] in used]
@@ -92,7 +103,7 @@ def joined_tour(problem: SurveyProblem, balanced: NDArray[np.int64]) -> NDArray[
     return _with_tie_loops(problem, used)
 
 
-def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[np.int64] | None:
+def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> ArcArray | None:
     """A tour through the arcs an LP chose fully, plus the best-valued arc of each row they miss.
 
     ``value`` holds an LP value per arc; the arcs are made into a tour by :func:`tour_through`.
@@ -104,20 +115,20 @@ def rounded_tour(problem: SurveyProblem, value: NDArray[np.float64]) -> NDArray[
     return tour_through(problem, np.flatnonzero(chosen))
 
 
-def repaired_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def repaired_tour(problem: SurveyProblem, arcs: ArcArray) -> ArcArray | None:
     """The cheapest of :func:`joined_tour` (improved) and :func:`tour_through` for covering arcs."""
     joined = joined_tour(problem, arcs)
     improved = None if joined is None else improved_tour(problem, joined)
     return cheapest(problem, joined, improved, tour_through(problem, arcs))
 
 
-def cheapest(problem: SurveyProblem, *tours: NDArray[np.int64] | None) -> NDArray[np.int64] | None:
+def cheapest(problem: SurveyProblem, *tours: ArcArray | None) -> ArcArray | None:
     """The tour of least weight among those given (``None`` entries skipped, ``None`` if all)."""
     found = [t for t in tours if t is not None]
     return min(found, key=lambda t: float(problem.weight[t].sum()), default=None)
 
 
-def _greedy_cover(problem: SurveyProblem) -> list[int]:
+def _greedy_cover(problem: SurveyProblem) -> list[ArcPos]:
     """Arcs chosen greedily until every covering row holds one.
 
     Lazy greedy: an arc's uncovered rows per unit weight only fall as rows get covered, so a
@@ -130,7 +141,7 @@ def _greedy_cover(problem: SurveyProblem) -> list[int]:
     weight = problem.weight.tolist()
     heap = [(-len(rows) / weight[a], a) for a, rows in enumerate(rows_of) if len(rows)]
     heapq.heapify(heap)
-    chosen: list[int] = []
+    chosen: list[ArcPos] = []
     while left and heap:
         _, a = heapq.heappop(heap)
         gain = int(np.count_nonzero(uncovered[rows_of[a]]))
@@ -142,20 +153,12 @@ def _greedy_cover(problem: SurveyProblem) -> list[int]:
             continue
         uncovered[rows_of[a]] = False
         left -= gain
-        chosen.append(a)
+        chosen.append(ArcPos(a))
     return chosen
 
 
-def _undirected(problem: SurveyProblem) -> nx.Graph:
-    graph = nx.Graph()
-    for a, (u, v, w) in enumerate(zip(problem.tail, problem.head, problem.weight, strict=True)):
-        if int(u) < int(v):
-            graph.add_edge(int(u), int(v), weight=float(w), arc=a)
-    return graph
-
-
 def _nearest(
-    graph: csr_matrix, sources: NDArray[np.int64]
+    graph: csr_matrix, sources: NodeArray
 ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.int32]]:
     """Distance to the nearest source, predecessor towards it, and that source, for every node.
 
@@ -164,34 +167,36 @@ def _nearest(
     return dijkstra(graph, indices=sources, min_only=True, return_predecessors=True)
 
 
-def _path_edges(problem: SurveyProblem, predecessor: NDArray[np.int32], node: int) -> list[int]:
+def _path_edges(
+    problem: SurveyProblem, predecessor: NDArray[np.int32], node: NodeId
+) -> list[EdgePos]:
     """Edges of the shortest path from ``node`` back to its nearest source."""
     edges = []
     while predecessor[node] >= 0:
-        edges.append(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
-        node = int(predecessor[node])
+        edges.append(
+            EdgePos(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
+        )
+        node = NodeId(int(predecessor[node]))
     return edges
 
 
 def _crossings(
     problem: SurveyProblem, distance: NDArray[np.float64], region: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+) -> tuple[EdgeArray, NDArray[np.float64]]:
     """Edges between two regions and the length of the path through each, cheapest first.
 
     A region is the set of nodes nearest to one source (its label in ``region``, -1 where
     unreachable); the path runs from one region's source over the edge to the other's.
     """
-    first = problem.edge_arcs[:, 0]
-    u, v = problem.tail[first], problem.head[first]
+    u, v = problem.edge_ends.T
     crossing = np.flatnonzero((region[u] != region[v]) & (region[u] >= 0) & (region[v] >= 0))
-    cost = distance[u[crossing]] + problem.weight[first[crossing]] + distance[v[crossing]]
+    cost = distance[u[crossing]] + problem.weight[problem.edge_arcs[crossing, 0]]
+    cost += distance[v[crossing]]
     order = np.lexsort((crossing, cost))
     return crossing[order], cost[order]
 
 
-def _joined(
-    problem: SurveyProblem, graph: csr_matrix, edges: NDArray[np.int64], anchors: set[int]
-) -> NDArray[np.int64]:
+def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> EdgeArray:
     """The edges plus shortest paths that join them and the anchors into one piece.
 
     Mehlhorn's Steiner tree heuristic (at most twice the optimal joint): one multi-source
@@ -199,29 +204,21 @@ def _joined(
     a minimum spanning tree of the pieces, over the cheapest path across each pair of
     adjacent regions, chooses which of those paths join them.
     """
-    first = problem.edge_arcs[edges, 0]
-    terminals = np.union1d(
-        np.concatenate([problem.tail[first], problem.head[first]]),
-        np.array(sorted(anchors), dtype=np.int64),
-    ).astype(np.int64)
+    ends = problem.edge_ends[edges]
+    terminals = np.union1d(ends.ravel(), np.array(sorted(anchors), dtype=np.int64)).astype(np.int64)
     if len(terminals) == 0:
         return edges
-    adjacency = csr_matrix(
-        (np.ones(len(first)), (problem.tail[first], problem.head[first])),
-        shape=(problem.n_nodes, problem.n_nodes),
-    )
-    _, label = connected_components(adjacency, directed=False)
+    label = components(problem.n_nodes, ends[:, 0], ends[:, 1])
     piece = np.unique(label[terminals], return_inverse=True)[1]
     n_pieces = int(piece.max()) + 1
     if n_pieces == 1:
         return edges
-    distance, predecessor, source = _nearest(graph, terminals)
+    distance, predecessor, source = _nearest(problem.adjacency, terminals)
     piece_of = np.full(problem.n_nodes, -1, dtype=np.int64)
     piece_of[terminals] = piece
     region = np.where(source >= 0, piece_of[np.maximum(source, 0)], -1)
     crossing, cost = _crossings(problem, distance, region)
-    u = region[problem.tail[problem.edge_arcs[crossing, 0]]]
-    v = region[problem.head[problem.edge_arcs[crossing, 0]]]
+    u, v = region[problem.edge_ends[crossing]].T
     low, high = np.minimum(u, v), np.maximum(u, v)
     # the cheapest crossing of every pair of regions (crossings come cheapest first)
     _, cheapest_of_pair = np.unique(low * n_pieces + high, return_index=True)
@@ -240,15 +237,13 @@ def _joined(
     added = []
     for i, j in zip(tree.row.tolist(), tree.col.tolist(), strict=True):
         e = by_pair[(min(i, j), max(i, j))]
-        a = problem.edge_arcs[e, 0]
-        added += [e, *_path_edges(problem, predecessor, int(problem.tail[a]))]
-        added += _path_edges(problem, predecessor, int(problem.head[a]))
+        tail, head = problem.edge_ends[e].tolist()
+        added += [e, *_path_edges(problem, predecessor, tail)]
+        added += _path_edges(problem, predecessor, head)
     return np.union1d(edges, np.array(added, dtype=np.int64))
 
 
-def _evened(
-    problem: SurveyProblem, graph: csr_matrix, times: NDArray[np.int64]
-) -> NDArray[np.int64] | None:
+def _evened(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64] | None:
     """``times`` (walks per edge) plus paths that pair its odd nodes up (a T-join).
 
     Greedy pairing by rounds: one multi-source Dijkstra from the unpaired odd nodes, then the
@@ -257,19 +252,17 @@ def _evened(
     ``None`` when odd nodes are left that no path pairs.
     """
     times = times.copy()
-    ends = problem.edge_arcs[:, 0]
+    ends = problem.edge_ends
     degree = np.bincount(
-        np.concatenate([problem.tail[ends], problem.head[ends]]),
-        weights=np.tile(times, 2),
-        minlength=problem.n_nodes,
+        ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
     ).astype(np.int64)
     odd = np.flatnonzero(degree % 2)
     while len(odd):
-        distance, predecessor, source = _nearest(graph, odd)
+        distance, predecessor, source = _nearest(problem.adjacency, odd)
         crossing, _ = _crossings(problem, distance, source.astype(np.int64))
         paired = np.zeros(problem.n_nodes, dtype=bool)
         for e in crossing.tolist():
-            u, v = int(problem.tail[ends[e]]), int(problem.head[ends[e]])
+            u, v = ends[e].tolist()
             s, t = int(source[u]), int(source[v])
             if paired[s] or paired[t]:
                 continue
@@ -282,18 +275,18 @@ def _evened(
     return np.where(times > 2, 2 - times % 2, times)
 
 
-def _balanced_arcs(problem: SurveyProblem, edges: NDArray[np.int64]) -> NDArray[np.int64] | None:
+def _balanced_arcs(problem: SurveyProblem, edges: EdgeArray) -> ArcArray | None:
     """Arcs of a closed walk through the edges, evened by a T-join (:func:`_evened`)."""
     times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
     times[edges] = 1
-    evened = _evened(problem, arc_graph(problem), times)
+    evened = _evened(problem, times)
     if evened is None:
         log.warning("greedy tour: could not pair the odd nodes of the joined edges")
         return None
     return oriented(problem, evened)
 
 
-def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> NDArray[np.int64] | None:
+def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> ArcArray | None:
     """Add closed two-arc loops at tie points until each is left m_t times."""
     for node, m_t in problem.tie_nodes:
         leaving = np.flatnonzero(problem.tail == node).tolist()
@@ -301,9 +294,9 @@ def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> NDArray[np.int64]
         for a in leaving:
             if missing <= 0:
                 break
-            back = problem.arc_of[(int(problem.head[a]), node)]
-            if a not in arcs and back not in arcs:
-                arcs |= {a, back}
+            returning = problem.arc_of[(int(problem.head[a]), node)]
+            if a not in arcs and returning not in arcs:
+                arcs |= {a, returning}
                 missing -= 1
         if missing > 0:
             return None

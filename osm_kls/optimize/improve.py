@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import logging
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from .problem import SurveyProblem, arc_graph, oriented
+from ._graph import euler_circuit
+from .problem import ArcArray, ArcPos, SurveyProblem, oriented
 
 __all__ = ["improved_tour"]
 
@@ -31,7 +31,7 @@ _MAX_ROUNDS = 20
 _MAX_TABLE = 40_000_000
 
 
-def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64]:
+def improved_tour(problem: SurveyProblem, arcs: ArcArray) -> ArcArray:
     """A tour no heavier than ``arcs`` (a closed connected covering tour) that covers the same.
 
     Improves until a round gains nothing (the joining paths of one round may see what a pass
@@ -49,19 +49,18 @@ def improved_tour(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np
     return arcs
 
 
-def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[np.int64]:
+def _improved_once(problem: SurveyProblem, arcs: ArcArray) -> ArcArray:
     """One round: minimal seeing passes in circuit order, 2-opt, shortest-path joins."""
     passes = _seeing_passes(problem, _circuit(problem, arcs))
     if problem.root is not None and not np.isin(problem.root, problem.tail[passes]).any():
         passes = np.append(passes, -1)  # -1: stand on the root (a pass of length zero)
     tail = np.where(passes >= 0, problem.tail[passes], problem.root or 0)
     head = np.where(passes >= 0, problem.head[passes], problem.root or 0)
-    graph = arc_graph(problem)
     ends = np.unique(np.concatenate([tail, head]))
     if len(ends) * problem.n_nodes > _MAX_TABLE:
         log.info("tour not improved: %d pass ends x %d nodes", len(ends), problem.n_nodes)
         return arcs
-    distance, predecessor = dijkstra(graph, indices=ends, return_predecessors=True)
+    distance, predecessor = dijkstra(problem.adjacency, indices=ends, return_predecessors=True)
     row = np.full(problem.n_nodes, -1)
     row[ends] = np.arange(len(ends))
     order, flipped = _local_search(distance[:, ends], row[tail], row[head])
@@ -74,16 +73,12 @@ def _improved_once(problem: SurveyProblem, arcs: NDArray[np.int64]) -> NDArray[n
     return tour if problem.weight[tour].sum() < problem.weight[arcs].sum() else arcs
 
 
-def _circuit(problem: SurveyProblem, arcs: NDArray[np.int64]) -> list[int]:
+def _circuit(problem: SurveyProblem, arcs: ArcArray) -> list[ArcPos]:
     """The arcs in the order of an Euler circuit."""
-    graph = nx.MultiDiGraph()
-    for a in arcs:
-        graph.add_edge(int(problem.tail[a]), int(problem.head[a]), arc=int(a))
-    start = int(problem.tail[arcs[0]])
-    return [graph.edges[u, v, k]["arc"] for u, v, k in nx.eulerian_circuit(graph, start, keys=True)]
+    return [ArcPos(int(arcs[i])) for i, _ in euler_circuit(problem.tail[arcs], problem.head[arcs])]
 
 
-def _seeing_passes(problem: SurveyProblem, circuit: list[int]) -> NDArray[np.int64]:
+def _seeing_passes(problem: SurveyProblem, circuit: list[ArcPos]) -> ArcArray:
     """A minimal set of the circuit's arcs that still covers every row, in circuit order.
 
     The heaviest arcs are dropped first while every row they cover stays covered.
