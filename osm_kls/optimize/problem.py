@@ -259,10 +259,14 @@ def build_problem(
     position[arc_keep] = np.arange(len(arc_keep))
     csc = in_part.tocsc()
     rows = _undominated(csc, required)
+    by_edge = np.argsort(arc_edge, kind="stable")  # arcs grouped by their edge
+    first = np.searchsorted(arc_edge[by_edge], np.arange(observes.shape[0] + 1))
     cover = []
     for segment in rows:
         seeing_edges = csc.indices[csc.indptr[segment] : csc.indptr[segment + 1]]
-        seeing_arcs = np.flatnonzero(np.isin(arc_edge, seeing_edges))
+        seeing_arcs = np.sort(
+            np.concatenate([by_edge[first[e] : first[e + 1]] for e in seeing_edges])
+        )
         cover.append(position[seeing_arcs])
     problem = SurveyProblem(
         n_nodes=n_nodes,
@@ -319,14 +323,14 @@ def _undominated(csc: sp.csc_matrix, segments: SegmentArray) -> SegmentArray:
     """Drop covering rows implied by others: if edges(s1) ⊆ edges(s2), covering s1 covers s2."""
     columns = csc[:, segments].astype(bool).astype(np.int32)
     sizes = np.asarray(columns.sum(axis=0)).ravel()
-    overlap = (columns.T @ columns).toarray()
-    # s1 (row) dominates s2 (column) when every edge seeing s1 also sees s2.
-    implies = overlap == sizes[:, None]
-    np.fill_diagonal(implies, False)
+    # edges shared by each pair of segments, only for pairs that share one (sparse)
+    overlap = (columns.T @ columns).tocoo()
+    s1, s2, shared = overlap.row, overlap.col, overlap.data
+    # s1 dominates s2 when every edge seeing s1 also sees s2
+    implies = (shared == sizes[s1]) & (s1 != s2)
     # among identical sets keep the first one
-    identical = implies & implies.T
-    implies &= ~(
-        identical & (np.arange(len(segments))[:, None] > np.arange(len(segments))[None, :])
-    )
-    dominated = implies.any(axis=0)
+    identical = implies & (shared == sizes[s2])
+    implies &= ~(identical & (s1 > s2))
+    dominated = np.zeros(len(segments), dtype=bool)
+    dominated[s2[implies]] = True
     return segments[~dominated]
