@@ -302,12 +302,16 @@ def _campaign_case(area: tuple[float, ...], workers: int, time_limit: float) -> 
 
 
 def _in_fresh_process(function, *args):
-    """``function(*args)`` in a spawned process (its own peak memory), returning its value."""
+    """``function(*args)`` in a spawned process (its own peak memory), returning its value.
+
+    Not a ``multiprocessing.Pool``: its workers are daemonic and could not start a cluster.
+    """
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("spawn")
-    with context.Pool(1) as pool:
-        return pool.apply(function, args)
+    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        return pool.submit(function, *args).result()
 
 
 def bench_campaign(time_limit: float) -> str:

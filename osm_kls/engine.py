@@ -14,6 +14,7 @@ daemonic, each solve runs inside the worker instead (``_isolated`` says so in th
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -84,7 +85,8 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
     Parameters
     ----------
     scheduler
-        ``None``: a ``LocalCluster`` of ``workers`` processes (0: one per core) started here;
+        ``None``: a ``LocalCluster`` of ``workers`` processes (0: one per core) started here
+        (in a daemonic process, which may not start one, the tasks run in it instead);
         :data:`IN_PROCESS`: no Dask, every task in this process; else the address of a running
         Dask scheduler (``tcp://host:8786``).
 
@@ -94,6 +96,10 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
         When the scheduler at the address does not answer.
     """
     if scheduler == IN_PROCESS:
+        yield Engine()
+        return
+    if scheduler is None and multiprocessing.current_process().daemon:
+        log.warning("a daemonic process cannot start a local Dask cluster: tasks run in it")
         yield Engine()
         return
     import dask

@@ -214,3 +214,18 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     arcs = np.concatenate([route.arcs for route, _ in merged_tours])
     seen = np.asarray(observes[graph.arc_edge[arcs]].sum(axis=0)).ravel() > 0
     assert seen[required].all()
+
+
+def _campaign_lengths_in_this_process() -> list[float]:
+    plan = osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(scheduler=None))
+    return [s.length_m for s in plan.sessions]
+
+
+def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(campaign):
+    import multiprocessing
+
+    # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster nor the
+    # solver's child processes, so both run in it
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        lengths = pool.apply(_campaign_lengths_in_this_process)
+    assert lengths == pytest.approx([s.length_m for s in campaign.sessions])
