@@ -4,13 +4,15 @@ Route first, cluster second, then exact per session:
 
 1. The single covering tour of the whole area is solved as usual, through the depot when one is
    given (:func:`osm_kls.plan.plan` does this step); its proven bound bounds the campaign.
+   Without a depot, every part of the graph cut off from that tour that observes segments only
+   it sees gets a covering tour of its own (:func:`cut_off_tasks`), split in the same way.
 2. :func:`split_tour` walks that tour and cuts it into consecutive shares, each closed by
    shortest paths from and back to the depot (without a depot: back to the share's own first
    node, which is where the share before it ended) and no longer than the session limit. A
    share ends at the last leg that sees a segment no earlier share saw.
 3. Every share becomes a survey problem of its own (:func:`share_problem`): the segments first
    seen in it, on the graph's corridor around its walk, from the depot (or its first node),
-   passing the node where the share before it ended (loop closure across sessions). These are
+   passing the nodes it shares with its neighbours (loop closure across sessions). These are
    independent tasks (:mod:`.engine`), each solved exactly (:func:`solve_share`). The share's
    walk, with every edge walked at most twice, is a tour of that problem, so the solved tour is
    no longer than the share's walk; when the solver's tour is longer (a time-limited search, or
