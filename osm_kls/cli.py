@@ -350,6 +350,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if args.verbose < 2:
+        if args.command == "plan":
+            import distributed  # noqa: F401 (its import sets its loggers to INFO: quiet them after)
         for noisy in ("pyogrio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
     handlers = {"info": _run_info, "plan": _run_plan, "verify": _run_verify}
