@@ -226,6 +226,6 @@ def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(campai
 
     # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster nor the
     # solver's child processes, so both run in it
-    with multiprocessing.get_context("fork").Pool(1) as pool:
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
         lengths = pool.apply(_campaign_lengths_in_this_process)
     assert lengths == pytest.approx([s.length_m for s in campaign.sessions])

@@ -140,13 +140,14 @@ def run_isolated(
     """
     if multiprocessing.current_process().daemon:
         # a daemonic process (a worker of a Dask cluster started with daemonic workers) may
-        # not have children: solve here, without the protection of a process of its own
-        log.info("daemonic process: the solver runs in it, not in a child process")
+        # not have children: solve here, without the protection of a process of its own, and
+        # on one thread, as HiGHS fails when one process runs it with another thread count
+        log.info("daemonic process: the solver runs in it, on one thread, not in a child")
         return function(
             time_limit=time_limit,
             progress=progress,
             incumbent=lambda arcs, objective, bound: None,
-            **kwargs,
+            **{**kwargs, "threads": 1},
         )
     context = _context()
     receiver, sender = context.Pipe(duplex=False)
