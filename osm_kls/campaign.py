@@ -140,14 +140,6 @@ class Session:
         return float(np.hypot(*np.diff(self.walk_xy, axis=0).T).sum())
 
 
-def _adjacency(graph: NavGraph) -> sp.csr_matrix:
-    u, v = graph.edges.T
-    n = graph.n_nodes
-    return sp.csr_matrix(
-        (np.concatenate([graph.length, graph.length]), (np.r_[u, v], np.r_[v, u])), shape=(n, n)
-    )
-
-
 def _path(predecessors: NDArray[np.int64], source: int, target: int) -> list[int]:
     """Nodes of the shortest path source → target from a Dijkstra predecessor row."""
     nodes = [target]
@@ -177,7 +169,7 @@ def nearest_loops(
     if depot is None:
         loop = 2 * length  # the edge there and back
     else:  # to one end, along the edge, back from the other end
-        distance = dijkstra(_adjacency(graph), indices=depot)
+        distance = dijkstra(graph.adjacency, indices=depot)
         loop = distance[u] + length + distance[v]
     best = np.full(len(segments), np.inf)
     np.minimum.at(best, seen_by.col, loop)
@@ -218,7 +210,7 @@ def split_tour(
     tails, heads = route.nodes[:-1], route.nodes[1:]
     walked = np.concatenate([[0.0], np.cumsum(route.leg_length)])
     seeing = np.unique(first[first >= 0])
-    adjacency = _adjacency(graph)
+    adjacency = graph.adjacency
     if depot is not None:
         home, home_pred = dijkstra(adjacency, indices=depot, return_predecessors=True)
     shares: list[Share] = []
@@ -278,7 +270,7 @@ def _single_segment_shares(
     """
     csc = sp.csc_matrix(observes)
     if depot is not None:
-        distance, pred = dijkstra(_adjacency(graph), indices=depot, return_predecessors=True)
+        distance, pred = dijkstra(graph.adjacency, indices=depot, return_predecessors=True)
     by_edge: dict[int, list[int]] = {}
     for segment in segments:
         edges = csc.indices[csc.indptr[segment] : csc.indptr[segment + 1]]
@@ -322,7 +314,7 @@ def share_problem(
     walked at most twice is a feasible start (:attr:`ShareTask.start`).
     """
     near = dijkstra(
-        _adjacency(graph),
+        graph.adjacency,
         indices=np.unique(share.walk),
         min_only=True,
         limit=CORRIDOR_STEPS * graph.spacing,
@@ -358,7 +350,7 @@ def cut_off_tasks(
     ``segments`` are those only such parts observe; each goes to the first part (by node
     order) that observes it. Returns each part's task and the segment ids it must observe.
     """
-    _, label = connected_components(_adjacency(graph), directed=False)
+    _, label = connected_components(graph.adjacency, directed=False)
     seen = sp.csc_matrix(observes)[:, segments].tocoo()
     owner = np.full(len(segments), graph.n_nodes, dtype=np.int64)
     np.minimum.at(owner, seen.col, label[graph.edges[seen.row, 0]])

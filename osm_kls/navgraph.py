@@ -14,10 +14,12 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import geopandas as gpd
 import numpy as np
 import pyproj
+import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
@@ -82,6 +84,14 @@ class NavGraph:
     def arc_edge(self) -> NDArray[np.int64]:
         """Undirected edge of every arc of :attr:`arcs`."""
         return np.tile(np.arange(len(self.edges)), 2)
+
+    @cached_property
+    def adjacency(self) -> sp.csr_matrix:
+        """Symmetric ``(n_nodes, n_nodes)`` matrix of edge lengths (m), for shortest paths."""
+        u, v = self.edges.T
+        n = self.n_nodes
+        both = np.concatenate([self.length, self.length])
+        return sp.csr_matrix((both, (np.r_[u, v], np.r_[v, u])), shape=(n, n))
 
     def lines(self) -> NDArray[np.object_]:
         """Undirected edges as shapely LineStrings."""
