@@ -23,10 +23,19 @@ from ._isolated import Incumbent, SolverInterruptedError, SolverProcessError, ru
 from .cuts import solve_cuts
 from .flow import solve_flow
 from .heuristic import greedy_tour
+from .levers import DEFAULT_LEVERS, Levers
 from .problem import SurveyProblem, build_problem
 from .result import MilpResult, tour_status
 
-__all__ = ["FORMULATIONS", "MilpResult", "SurveyProblem", "build_problem", "greedy_tour", "solve"]
+__all__ = [
+    "FORMULATIONS",
+    "Levers",
+    "MilpResult",
+    "SurveyProblem",
+    "build_problem",
+    "greedy_tour",
+    "solve",
+]
 
 #: The formulations, tried in this order after the requested one fails.
 FORMULATIONS = {"cuts": solve_cuts, "flow": solve_flow}
@@ -45,11 +54,13 @@ def solve(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     start: NDArray[np.int64] | None = None,
+    levers: Levers = DEFAULT_LEVERS,
 ) -> tuple[MilpResult, NDArray[np.int64] | None]:
     """Solve a survey problem within ``time_limit`` seconds, the greedy warm start included.
 
     ``start`` is a known tour (arc positions, closed, connected, covering); the solver then
-    starts from the cheaper of it and the greedy tour.
+    starts from the cheaper of it and the greedy tour. ``levers`` switches optional parts of
+    the ``cuts`` search (:class:`.Levers`).
 
     Returns
     -------
@@ -103,6 +114,7 @@ def solve(
                 solver=solver,
                 time_limit=max(left, 1.0),
                 **options,
+                **({"levers": levers} if name == "cuts" else {}),
             )
             break
         except SolverProcessError as exc:

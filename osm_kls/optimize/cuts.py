@@ -34,6 +34,7 @@ from ._solverlog import quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
 from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
+from .levers import DEFAULT_LEVERS, Levers
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .separation import Separator
@@ -137,6 +138,7 @@ def solve_cuts(
     progress: Progress | None = None,
     solver: str = "cbc",
     incumbent: IncumbentCallback | None = None,
+    levers: Levers = DEFAULT_LEVERS,
 ) -> MilpResult:
     """Solve the covering tour on the edge model with cutset separation.
 

@@ -1,0 +1,37 @@
+"""Optional parts of the ``cuts`` search, switched one by one so the bench measures each alone.
+
+``make bench ARGS="--part levers"`` solves the bench instances with every lever on, and with
+each lever off in turn; the defaults are the levers that won there (``benchmarks/results.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["DEFAULT_LEVERS", "Levers"]
+
+
+@dataclass(frozen=True)
+class Levers:
+    """Which optional parts of the search run.
+
+    Attributes
+    ----------
+    exact_parity
+        Separate parity cuts exactly (Padberg-Rao odd cuts on a Gomory-Hu tree), not only on the
+        sets the connectivity separation finds.
+    reduced_cost_fixing
+        Close the edges whose root-LP reduced cost proves them absent from every tour cheaper
+        than the incumbent.
+    lns
+        Improve the incumbent by large-neighbourhood search: re-optimise windows of the tour
+        exactly with the rest fixed.
+    """
+
+    exact_parity: bool = False
+    reduced_cost_fixing: bool = False
+    lns: bool = False
+
+
+#: The levers of a plain :func:`osm_kls.optimize.solve` call.
+DEFAULT_LEVERS = Levers()
