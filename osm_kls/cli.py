@@ -107,8 +107,10 @@ def _build_parser() -> argparse.ArgumentParser:
     plan = commands.add_parser(
         "plan",
         help="plan a survey tour and write it (GeoPackage, KML, GPX, summary.json)",
-        description="Plan a survey tour. Defaults are the paper's: 2-20 m range, 30° "
-        "incidence, 10 m grid, 1 m sample spacing.",
+        description="Plan a survey tour. Scanner defaults are the paper's: 2-20 m range, 30° "
+        "incidence, 1 m sample spacing. The navigation graph is a seeing grid: 5 m wherever "
+        "the scanner could see a façade, 10 m connectors elsewhere (--grid uniform: the "
+        "paper's 10 m grid everywhere).",
     )
     _add_source_options(plan)
     plan.add_argument("--out", type=Path, required=True, help="output folder")
@@ -140,6 +142,19 @@ def _build_parser() -> argparse.ArgumentParser:
         choices=("length", "vrf"),
         help="objective: tour length, or length / VRF to prefer edges that see more; a metre "
         "that sees nothing then costs 100x the dearest seeing metre (default: length)",
+    )
+    plan.add_argument(
+        "--grid",
+        choices=("seeing", "uniform"),
+        help="navigation graph: seeing (--grid-refine times finer than --l-grid wherever the "
+        "scanner could see a façade, --l-grid elsewhere) or uniform (the paper's grid of "
+        "--l-grid everywhere) (default: seeing)",
+    )
+    plan.add_argument(
+        "--grid-refine",
+        type=int,
+        help="how many times finer a seeing grid is near façades "
+        f"(default: {defaults.grid_refine})",
     )
     plan.add_argument(
         "--grid-alignment",
@@ -251,9 +266,10 @@ def _build_parser() -> argparse.ArgumentParser:
 
 def _config(args: argparse.Namespace) -> PlanConfig:
     names = (
-        "l_grid l_seg l_eval l_safe d_min d_max min_incidence time_limit mip_gap weighting "
-        "grid_alignment start formulation solver threads seed strict smooth max_session_length "
-        "max_session_minutes walking_speed platforms depot session_overlap scheduler workers"
+        "l_grid grid grid_refine l_seg l_eval l_safe d_min d_max min_incidence time_limit "
+        "mip_gap weighting grid_alignment start formulation solver threads seed strict smooth "
+        "max_session_length max_session_minutes walking_speed platforms depot session_overlap "
+        "scheduler workers"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:

@@ -20,6 +20,7 @@ __all__ = ["PlanConfig"]
 Weighting = Literal["length", "vrf"]
 Formulation = Literal["flow", "cuts"]
 Solver = Literal["cbc", "highs", "scip"]
+Grid = Literal["seeing", "uniform"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,7 +32,13 @@ class PlanConfig:
     l_seg
         Maximal façade segment length (m).
     l_grid
-        Grid spacing of the navigation graph (m).
+        Grid spacing of the navigation graph (m); of its connectors, on a ``seeing`` grid.
+    grid
+        ``"seeing"``: a grid :attr:`grid_refine` times finer wherever the scanner can see a
+        façade, ``l_grid`` elsewhere; ``"uniform"``: the paper's grid of ``l_grid`` everywhere
+        (see :mod:`osm_kls.navgraph`).
+    grid_refine
+        How many times finer a ``seeing`` grid is where the scanner sees façades (integer >= 1).
     l_eval
         Maximal spacing of visibility sample points along an edge (m).
     l_safe
@@ -93,6 +100,8 @@ class PlanConfig:
 
     l_seg: float = 5.0
     l_grid: float = 10.0
+    grid: Grid = "seeing"
+    grid_refine: int = 2
     l_eval: float = 1.0
     l_safe: float = 1.0
     d_min: float = 2.0
@@ -139,6 +148,11 @@ class PlanConfig:
         _require(
             0 <= self.min_incidence < 90,
             f"min_incidence must be in [0, 90) degrees, got {self.min_incidence}",
+        )
+        _require(self.grid in ("seeing", "uniform"), f"unknown grid {self.grid!r}")
+        _require(
+            isinstance(self.grid_refine, int) and self.grid_refine >= 1,
+            f"grid_refine must be an integer >= 1, got {self.grid_refine}",
         )
         _require(self.weighting in ("length", "vrf"), f"unknown weighting {self.weighting!r}")
         _require(self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}")

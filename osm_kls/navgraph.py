@@ -1,7 +1,21 @@
 """The navigation graph G: an 8-connected grid inside the routable space.
 
 The grid has spacing ``l_grid``, is rotated to the longest façade and every edge stands for
-both directions.
+both directions. Two kinds:
+
+``uniform``
+    The paper's graph: one grid of spacing ``l_grid`` everywhere.
+``seeing``
+    Candidate positions where viewing happens: a grid ``refine`` times finer inside the
+    *seeing band* (:func:`seeing_band`, the places from which the scanner model can see some
+    façade end point at all) and the ``l_grid`` grid elsewhere, as connectors. The fine grid
+    has the same origin and axes, so every ``l_grid`` node is a fine node. A fine edge is kept
+    within ``l_grid / √2`` of the band, so every coarse edge that touches the band is there as
+    its fine halves, and a coarse edge is kept where its halves are not both kept. Hence
+    (both by construction, and tested): every segment that the uniform grid of the fine
+    spacing observes is observed by the seeing graph (an edge that sees something touches the
+    band), and every walk of the uniform ``l_grid`` grid is a walk of the seeing graph, so its
+    optimum is no longer.
 
 An edge exists only when it stays inside the boundary, crosses no building or obstacle and
 keeps ``l_safe`` from all of them. Gates and entrances open a gap of
@@ -13,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -25,16 +40,26 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from . import tags
-from .facades import ring_edges
+from .config import PlanConfig
+from .facades import Facades, ring_edges
 from .scene import Scene
 
-__all__ = ["NavGraph", "build_navgraph", "grid_angle", "passable_edges"]
+__all__ = [
+    "NavGraph",
+    "build_navgraph",
+    "grid_angle",
+    "navigation_graph",
+    "passable_edges",
+    "seeing_band",
+]
 
 log = logging.getLogger(__name__)
 
 _NEIGHBOURS = np.array([(1, 0), (0, 1), (1, 1), (1, -1)])
 #: ``grid_ij`` of the extra nodes placed at gates and entrances.
 OPENING_INDEX = -(10**9)
+#: Vertices per quarter circle of the polygons that bound a seeing sector.
+_ARC_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -130,7 +155,13 @@ def grid_angle(scene: Scene, alignment: str | float) -> float:
 
 
 def build_navgraph(
-    scene: Scene, l_grid: float, l_safe: float, alignment: str | float = "longest-facade"
+    scene: Scene,
+    l_grid: float,
+    l_safe: float,
+    alignment: str | float = "longest-facade",
+    *,
+    band: shapely.Geometry | None = None,
+    refine: int = 2,
 ) -> NavGraph:
     """Build the navigation graph of a scene.
 
@@ -139,16 +170,25 @@ def build_navgraph(
     scene
         The scene (local metric CRS).
     l_grid
-        Grid spacing (m).
+        Grid spacing (m); of the connectors, in a seeing graph.
     l_safe
         Clearance of every edge from buildings and obstacles (m).
     alignment
         ``"longest-facade"``, ``"north"`` or an angle in degrees.
+    band
+        The seeing band (:func:`seeing_band`): a seeing graph, ``refine`` times finer near
+        the band. ``None``: the uniform grid.
+    refine
+        How many times finer the grid is near the band.
     """
     angle = grid_angle(scene, alignment)
     origin = np.array(scene.boundary.centroid.coords[0])
-    grid_ij, xy = _grid_points(scene, origin, angle, l_grid)
-    edges = _candidate_edges(grid_ij)
+    step = l_grid / refine if band is not None else l_grid
+    grid_ij, xy = _grid_points(scene, origin, angle, step)
+    if band is None:
+        edges = _candidate_edges(grid_ij)
+    else:
+        edges = _seeing_candidates(grid_ij, xy, band, refine, l_grid)
     gates = _opening_points(scene)
     if len(gates):
         edges = np.concatenate([edges, _opening_edges(xy, gates, l_grid)])
@@ -159,7 +199,8 @@ def build_navgraph(
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
     lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
-    log.info("navigation graph: %d nodes, %d edges at %.1f°", len(xy), len(edges), angle)
+    kind = "uniform" if band is None else f"seeing ({step:g} m in the band)"
+    log.info("navigation graph, %s: %d nodes, %d edges at %.1f°", kind, len(xy), len(edges), angle)
     return NavGraph(
         xy=xy,
         lonlat=np.column_stack([lon, lat]),
@@ -169,6 +210,93 @@ def build_navgraph(
         spacing=l_grid,
         crs=scene.crs,
     )
+
+
+def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavGraph:
+    """The navigation graph a plan with ``config`` uses (its ``grid`` kind, see the module)."""
+    band = None
+    if config.grid == "seeing":
+        band = seeing_band(facades, config.d_max, config.min_incidence)
+    return build_navgraph(
+        scene,
+        config.l_grid,
+        config.l_safe,
+        config.grid_alignment,
+        band=band,
+        refine=config.grid_refine,
+    )
+
+
+def seeing_band(facades: Facades, d_max: float, min_incidence: float) -> shapely.Geometry:
+    """The places from which the scanner could see some façade end point, sight lines aside.
+
+    The union over every segment end point ``e`` (outward normal ``n``) of the sector of
+    radius ``d_max`` around ``n`` with half-angle ``90° - min_incidence``: the points ``p``
+    with ``|p - e| <= d_max`` and ``(p - e) · n >= |p - e| sin(min_incidence)`` (the range and
+    incidence tests of :mod:`osm_kls.visibility`). Each sector's polygon circumscribes its arc,
+    so the band contains every point from which an end point can be seen.
+    """
+    ends = np.concatenate([facades.start, facades.end])
+    normals = np.concatenate([facades.normal, facades.normal])
+    half = math.radians(90.0 - min_incidence)
+    steps = max(2, math.ceil(_ARC_STEPS * half / (math.pi / 2)))
+    theta = np.arctan2(normals[:, 1], normals[:, 0])[:, None] + np.linspace(-half, half, steps + 1)
+    radius = d_max / math.cos(half / steps)
+    arc = ends[:, None, :] + radius * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    apex = ends[:, None, :]
+    return shapely.union_all(shapely.polygons(np.concatenate([apex, arc, apex], axis=1)))
+
+
+def _seeing_candidates(
+    grid_ij: NDArray[np.int64],
+    xy: NDArray[np.float64],
+    band: shapely.Geometry,
+    refine: int,
+    l_grid: float,
+) -> NDArray[np.int64]:
+    """Edges of a seeing graph on the fine grid points (see the module docstring)."""
+    fine = _candidate_edges(grid_ij)
+    lines = shapely.linestrings(np.stack([xy[fine[:, 0]], xy[fine[:, 1]]], axis=1))
+    shapely.prepare(band)
+    fine = fine[shapely.intersects(lines, band)]
+    coarse_node = np.flatnonzero((grid_ij % refine == 0).all(axis=1))
+    coarse = coarse_node[_candidate_edges(grid_ij[coarse_node] // refine)]
+    return np.concatenate([fine, coarse[~_pieces_kept(coarse, fine, grid_ij, refine)]])
+
+
+def _pieces_kept(
+    coarse: NDArray[np.int64], fine: NDArray[np.int64], grid_ij: NDArray[np.int64], refine: int
+) -> NDArray[np.bool_]:
+    """Coarse edges whose ``refine`` fine pieces are all among the ``fine`` edges."""
+    node_at = _node_lookup(grid_ij)
+    n = len(grid_ij)
+    keys = np.sort(fine, axis=1) @ np.array([n, 1])  # a pair (u < v) as one number
+    a, b = grid_ij[coarse[:, 0]], grid_ij[coarse[:, 1]]
+    stride = (b - a) // refine
+    inside = np.ones(len(coarse), dtype=bool)
+    for k in range(refine):
+        piece = np.sort(
+            np.column_stack([node_at(a + k * stride), node_at(a + (k + 1) * stride)]), 1
+        )
+        inside &= np.isin(piece @ np.array([n, 1]), keys) & (piece[:, 0] >= 0)
+    return inside
+
+
+def _node_lookup(grid_ij: NDArray[np.int64]) -> Callable[[NDArray[np.int64]], NDArray[np.int64]]:
+    """The function from grid indices to node index (-1 where there is no node)."""
+    low = grid_ij.min(axis=0)
+    cell = grid_ij - low
+    table = np.full(cell.max(axis=0) + 1, -1, dtype=np.int64)
+    table[cell[:, 0], cell[:, 1]] = np.arange(len(cell))
+
+    def node_at(ij: NDArray[np.int64]) -> NDArray[np.int64]:
+        at = ij - low
+        inside = (at >= 0).all(axis=1) & (at < np.array(table.shape)).all(axis=1)
+        found = np.full(len(ij), -1, dtype=np.int64)
+        found[inside] = table[at[inside, 0], at[inside, 1]]
+        return found
+
+    return node_at
 
 
 def _grid_points(
@@ -206,15 +334,10 @@ def _opening_edges(
 
 def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
     """8-connected neighbour pairs ``u < v`` among the grid points."""
-    cell = grid_ij - grid_ij.min(axis=0)
-    lookup = np.full(cell.max(axis=0) + 2, -1, dtype=np.int64)
-    lookup[cell[:, 0], cell[:, 1]] = np.arange(len(cell))
+    node_at = _node_lookup(grid_ij)
     pairs = []
     for offset in _NEIGHBOURS:
-        neighbour = cell + offset
-        inside = (neighbour >= 0).all(axis=1)
-        other = np.full(len(cell), -1)
-        other[inside] = lookup[neighbour[inside, 0], neighbour[inside, 1]]
+        other = node_at(grid_ij + offset)
         found = other >= 0
         pairs.append(np.column_stack([np.flatnonzero(found), other[found]]))
     return np.sort(np.concatenate(pairs), axis=1)

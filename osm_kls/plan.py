@@ -24,7 +24,7 @@ from .campaign import Session, plan_sessions
 from .config import PlanConfig
 from .engine import Engine, connect
 from .facades import Facades, segment_facades
-from .navgraph import NavGraph, build_navgraph
+from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult, build_problem, solve
 from .route import Route, euler_route
 from .scene import Scene, load_scene
@@ -261,7 +261,7 @@ def plan(
             with _timed(timings, "facades", bar):
                 facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
             with _timed(timings, "navgraph", bar):
-                graph = build_navgraph(scene, config.l_grid, config.l_safe, config.grid_alignment)
+                graph = navigation_graph(scene, facades, config)
             with _timed(timings, "visibility", bar):
                 visibility = compute_visibility(scene, facades, graph, **config.scanner)
             with _timed(timings, "solve", bar):

@@ -9,13 +9,15 @@ import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.sparse import csgraph
 from shapely.geometry import LineString, box
 
 import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
-from osm_kls.navgraph import OPENING_INDEX, build_navgraph
+from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
+from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
 from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
 
 PAPER = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
@@ -137,9 +139,19 @@ def test_grid_follows_the_longest_facade(campus_scene):
     assert north.angle_deg == 0.0
 
 
-@pytest.mark.parametrize("l_grid", [10.0, 5.0])
-def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, l_grid):
-    graph = build_navgraph(campus_scene, l_grid, 1.0)
+def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
+    """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    band = seeing_band(facades, PAPER["d_max"], PAPER["min_incidence"])
+    return build_navgraph(scene, l_grid, 1.0, band=band, refine=2)
+
+
+@pytest.mark.parametrize("kind", ["uniform 10 m", "uniform 5 m", "seeing 10 m"])
+def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, kind):
+    if kind == "seeing 10 m":
+        graph = seeing_graph(campus_scene, 10.0)
+    else:
+        graph = build_navgraph(campus_scene, float(kind.split()[1]), 1.0)
     lines = graph.lines()
     buildings = shapely.union_all(campus_scene.buildings.geometry.to_numpy())
     assert not shapely.intersects(lines, buildings).any()
@@ -149,6 +161,30 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, l_
     away = ~shapely.intersects(lines, gates)
     assert shapely.distance(lines[away], obstacles).min() >= 1.0 - 1e-9
     assert shapely.covered_by(lines, campus_scene.boundary).all()
+
+
+def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> set[int]:
+    """Segments some edge of the graph observes, with the paper's scanner."""
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    vis = compute_visibility(scene, facades, graph, **PAPER)
+    return set(np.flatnonzero(vis.observable).tolist())
+
+
+@pytest.mark.parametrize(
+    "area", [CAMPUS, TREES, HEDGES, DENSE], ids=["campus", "trees", "hedges", "dense"]
+)
+def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_coarse_walk(area):
+    scene = osm_kls.load_scene(area, source=PBF)
+    seeing = seeing_graph(scene, 10.0)
+    fine, coarse = build_navgraph(scene, 5.0, 1.0), build_navgraph(scene, 10.0, 1.0)
+    assert observed_segments(scene, seeing) >= observed_segments(scene, fine)
+    # every walk of the uniform 10 m grid exists: its node-to-node distances are no shorter
+    at = {tuple(np.round(p, 3)): i for i, p in enumerate(seeing.xy)}
+    same = np.array([at[tuple(np.round(p, 3))] for p in coarse.xy])
+    sources = np.arange(0, coarse.n_nodes, max(coarse.n_nodes // 15, 1))
+    on_coarse = csgraph.dijkstra(coarse.adjacency, indices=sources)
+    on_seeing = csgraph.dijkstra(seeing.adjacency, indices=same[sources])[:, same]
+    assert np.all(on_seeing <= on_coarse + 1e-6)
 
 
 def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
