@@ -6,6 +6,7 @@ import faulthandler
 import os
 import time
 
+import mip
 import numpy as np
 import pytest
 from shapely.geometry import box
@@ -493,3 +494,43 @@ def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkey
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected)
     assert len(pieces(problem, result.arcs)) == 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_reduced_cost_fixing_never_closes_an_edge_of_a_brute_force_optimum(tiny, seed):
+    from osm_kls.optimize.edge_model import EdgeModel
+    from osm_kls.optimize.fixing import closable_passes
+    from osm_kls.optimize.separation import Separator
+
+    graph, vis = tiny
+    rng = np.random.default_rng(seed)
+    weight = graph.length * rng.uniform(0.5, 1.5, len(graph.edges))
+    problem, _ = build_problem(
+        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length, root=4
+    )
+    optimum = brute_force_optimum(graph.arcs, graph.arc_edge, vis.observes, weight, root=4)
+    lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
+    separator = Separator(lp)
+    assert lp.model.optimize() == mip.OptimizationStatus.OPTIMAL
+    rounds = 0 if seed == 0 else 50  # the plain LP, or with cuts until none is violated
+    while rounds and lp.add(separator.separate(lp.values(), integer=False)):
+        assert lp.model.optimize() == mip.OptimizationStatus.OPTIMAL
+        rounds -= 1
+    assert lp.model.optimize() == mip.OptimizationStatus.OPTIMAL
+    tour = greedy_tour(problem)
+    first, _ = closable_passes(
+        lp,
+        lp.values(),
+        lp.reduced_costs(),
+        lp.model.objective_value,
+        tour,
+        problem.weight[tour].sum(),
+    )
+    # without the closed edges (problem edges -> graph edges), the graph has the same optimum
+    closed = np.zeros(len(graph.edges), dtype=bool)
+    closed[graph.arc_edge[problem.arc_ids[problem.edge_arcs[first, 0]]]] = True
+    kept = ~closed[graph.arc_edge]
+    remaining = brute_force_optimum(
+        graph.arcs[kept], graph.arc_edge[kept], vis.observes, weight, root=4
+    )
+    assert remaining == pytest.approx(optimum, rel=1e-9)

@@ -32,6 +32,7 @@ from ._model import ABSOLUTE_GAP, STATUS_NAMES
 from ._scip import ScipOutcome, solve_scip
 from ._solverlog import quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
+from .fixing import closable_passes
 from .heuristic import cheapest, repaired_tour, rounded_tour
 from .improve import improved_tour
 from .levers import DEFAULT_LEVERS, Levers
@@ -153,11 +154,13 @@ def solve_cuts(
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     lp_cuts = Separator(lp)
     search.raise_bound(_root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
-    values, rounded = None, None
+    values, rounded, fixing = None, None, None
     if lp.cuts:
         with quiet_stdout():
-            lp.model.optimize(max_seconds=max(search.remaining(), 1e-3))
+            status = lp.model.optimize(max_seconds=max(search.remaining(), 1e-3))
         values = lp.values()
+        if status == mip.OptimizationStatus.OPTIMAL:
+            fixing = (values, lp.reduced_costs(), float(lp.model.objective_value))
         _drop_slack_cuts(lp, lp_cuts, values)
         say(f"root LP: bound {search.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
         rounded = _lp_tour(lp, values)
@@ -174,6 +177,13 @@ def solve_cuts(
         seconds = min(search.remaining(), time_limit * _SUPPORT_SHARE)
         if search.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
             say(f"tour on the root LP support: objective {search.best_value:.2f}")
+    if levers.reduced_cost_fixing and fixing is not None and search.best is not None:
+        first, second = closable_passes(lp, *fixing, search.best, search.best_value)
+        milp.close_passes(first, second)
+        say(
+            f"reduced-cost fixing: {first.sum()} of {len(first)} edges closed, "
+            f"{(second & ~first).sum()} more walked at most once"
+        )
     if solver == "scip":
         return _scip_phase(search, milp, milp_cuts, progress)
     return _resolve_phase(search, milp, milp_cuts, progress)

@@ -144,9 +144,17 @@ class EdgeModel:
         """Arcs of a closed walk through the chosen edges of the model's current solution."""
         return self.walk(self.values())
 
+    def walked(self, arcs: ArcArray) -> NDArray[np.int64]:
+        """How often a tour (directed arcs) walks every edge."""
+        return np.isin(self.arcs, arcs).sum(axis=1)
+
+    def reduced_costs(self) -> NDArray[np.float64]:
+        """Reduced cost of every variable (by index) in the last LP solve of a relaxed model."""
+        return np.array([v.rc or 0.0 for v in self.model.vars])
+
     def start_values(self, arcs: ArcArray) -> list[tuple[int, float]]:
         """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
-        times = np.isin(self.arcs, arcs).sum(axis=1)
+        times = self.walked(arcs)
         start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
         start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
         for node, edges in self.incident.items():
@@ -164,7 +172,14 @@ class EdgeModel:
 
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
         """Forbid some edges; return the function that opens them again."""
-        variables = [v for e in np.flatnonzero(closed) for v in (self.u[e], self.d[e])]
+        return self.close_passes(closed, closed)
+
+    def close_passes(
+        self, first: NDArray[np.bool_], second: NDArray[np.bool_]
+    ) -> Callable[[], None]:
+        """Forbid walking some edges at all, others twice; return the function that undoes it."""
+        variables = [self.u[e] for e in np.flatnonzero(first)]
+        variables += [self.d[e] for e in np.flatnonzero(second)]
         for var in variables:
             var.ub = 0.0
 
