@@ -5,7 +5,8 @@ A segment end point ``e`` with outward normal ``n`` is *seen* from a sample poin
 ``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
 from ``p`` to ``e`` crosses no building or blocker. A segment is *observed* by an edge when both
 its end points are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie
-at most ``l_eval`` apart on every edge, its end nodes included.
+at most ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
+applies the same rules to single points that lie on no graph.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ __all__ = [
     "Visibility",
     "compute_visibility",
     "observability_reference",
+    "observed_from_points",
     "sight_blockers",
 ]
 
@@ -167,21 +169,8 @@ def compute_visibility(
     """
     points, incidence = sample_points(graph, l_eval)
     ends, normals, end_of_segment = _unique_end_points(facades)
-
-    pairs = cKDTree(points).sparse_distance_matrix(
-        cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
-    )
-    p_idx, e_idx = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
-    beam = points[p_idx] - ends[e_idx]
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
-    in_range = (dist >= d_min) & (dist <= d_max)
-    facing = np.einsum("ij,ij->i", beam, normals[e_idx])
-    sin_min = math.sin(math.radians(min_incidence))
-    in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
-
-    test = np.flatnonzero(in_angle)
-    clear = np.zeros(len(p_idx), dtype=bool)
-    clear[test] = _clear_sight(points[p_idx[test]], ends[e_idx[test]], sight_blockers(scene))
+    sight = _sight(points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence)
+    p_idx, e_idx, in_range, in_angle, clear = sight
 
     n_ends = len(ends)
     seen = sp.csr_matrix(
@@ -204,7 +193,7 @@ def compute_visibility(
         "sample_points": len(points),
         "end_points": n_ends,
         "candidate_pairs": len(p_idx),
-        "sight_tests": len(test),
+        "sight_tests": int(in_angle.sum()),
         "seen_pairs": int(clear.sum()),
     }
     log.info(
@@ -213,6 +202,80 @@ def compute_visibility(
         counts,
     )
     return Visibility(observes=observes, reason=reason, counts=counts)
+
+
+def observed_from_points(
+    scene: Scene,
+    facades: Facades,
+    points: NDArray[np.float64],
+    *,
+    d_min: float,
+    d_max: float,
+    min_incidence: float,
+) -> sp.csr_matrix:
+    """Segments each point observes on its own: both end points seen from that point.
+
+    The definition of :func:`compute_visibility` for an edge shrunk to one sample point, for
+    points that lie on no navigation graph (a lattice, a route drawn by hand).
+
+    Parameters
+    ----------
+    scene, facades
+        The scene and its façade segments.
+    points
+        ``(k, 2)`` points in the local CRS.
+    d_min, d_max
+        Scanner range (m).
+    min_incidence
+        Minimal angle between beam and wall (degrees).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        Boolean ``(k, n_segments)``.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    ends, normals, end_of_segment = _unique_end_points(facades)
+    p_idx, e_idx, _, _, clear = _sight(
+        points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence
+    )
+    seen = sp.csc_matrix(
+        (np.ones(int(clear.sum()), dtype=np.int8), (p_idx[clear], e_idx[clear])),
+        shape=(len(points), len(ends)),
+    )
+    both = seen[:, end_of_segment[:, 0]].multiply(seen[:, end_of_segment[:, 1]])
+    return sp.csr_matrix(both, dtype=bool)
+
+
+def _sight(
+    points: NDArray[np.float64],
+    ends: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    blockers: NDArray[np.object_],
+    d_min: float,
+    d_max: float,
+    min_incidence: float,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray, NDArray, NDArray]:
+    """The scanner model on every (point, end point) pair closer than ``d_max``.
+
+    Returns the point and end indices of the pairs, and per pair whether it is in range,
+    in range and at an incidence of at least ``min_incidence`` on the outer side, and seen
+    (all that and a clear sight line).
+    """
+    pairs = cKDTree(points).sparse_distance_matrix(
+        cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
+    )
+    p_idx, e_idx = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    beam = points[p_idx] - ends[e_idx]
+    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
+    in_range = (dist >= d_min) & (dist <= d_max)
+    facing = np.einsum("ij,ij->i", beam, normals[e_idx])
+    sin_min = math.sin(math.radians(min_incidence))
+    in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
+    test = np.flatnonzero(in_angle)
+    clear = np.zeros(len(p_idx), dtype=bool)
+    clear[test] = _clear_sight(points[p_idx[test]], ends[e_idx[test]], blockers)
+    return p_idx, e_idx, in_range, in_angle, clear
 
 
 def _clear_sight(
