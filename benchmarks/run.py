@@ -1,7 +1,7 @@
 """``make bench``: the geometry core, the greedy warm start and the solvers, measured in one run.
 
 Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run
-[--part geometry|warmstart|solver|campaign|all] [--time-limit S] [--solvers cbc,highs,scip]``;
+[--part geometry|warmstart|solver|campaign|ring|all] [--time-limit S] [--solvers cbc,highs,scip]``;
 a run replaces the sections it measures and keeps the others.
 """
 
@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 import osm_kls
 from osm_kls.facades import segment_facades
@@ -24,6 +25,8 @@ from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, greedy_to
 from osm_kls.optimize.heuristic import _greedy_cover, _joined
 from osm_kls.visibility import compute_visibility, observability_reference
 from tests.scenes import grid_problem
+
+from .ring import RING_OFFSET, free_lattice, hand_ring, route_samples, segments_seen
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
 CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
@@ -363,6 +366,79 @@ def bench_campaign(time_limit: float) -> str:
     )
 
 
+#: The issue's target: our tour at most this fraction of the hand-drawn ring's length.
+RING_TARGET = 0.85
+
+
+def _ring_case(name: str, time_limit: float) -> list[object]:
+    """One scene's row: the ring, our tour, and what each observes by the dense check."""
+    scene = osm_kls.load_scene(AREAS[name], source=DATA)
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    observable = segments_seen(scene, facades, free_lattice(scene), VISIBILITY)
+    ring = hand_ring(scene)
+    ring_sees = segments_seen(scene, facades, route_samples(ring.lines), VISIBILITY)
+    plan = osm_kls.plan(scene, config=osm_kls.PlanConfig(time_limit=time_limit), progress=False)
+    walks = np.array([shapely.linestrings(s.walk_xy) for s in plan.sessions])
+    tour_sees = segments_seen(scene, facades, route_samples(walks), VISIBILITY)
+    ratio = plan.walked_m / ring.length
+    met = ratio <= RING_TARGET and tour_sees.sum() >= ring_sees.sum()
+    print(
+        f"ring {name}: ring {ring.length:.0f} m sees {ring_sees.sum()}, tour "
+        f"{plan.walked_m:.0f} m sees {tour_sees.sum()} of {observable.sum()}",
+        file=sys.stderr,
+        flush=True,
+    )
+    return [
+        name,
+        len(facades),
+        int(observable.sum()),
+        f"{ring.length:.0f}",
+        f"{ring.length_through(scene.buildings.geometry.to_numpy()):.0f}",
+        f"{ring.length_through(scene.obstacles.geometry.to_numpy()):.0f}",
+        int(ring_sees.sum()),
+        plan.result.status,
+        f"{plan.walked_m:.0f}",
+        int(tour_sees.sum()),
+        int((ring_sees & ~tour_sees).sum()),
+        f"{ratio:.2f}",
+        "yes" if met else "no",
+    ]
+
+
+def bench_ring(time_limit: float) -> str:
+    """Our tour against the hand-drawn ring on every bench scene, by one dense coverage check."""
+    rows = [_ring_case(name, time_limit) for name in AREAS]
+    header = [
+        "scene",
+        "segments",
+        "observable (1 m lattice)",
+        "ring m",
+        "ring through buildings m",
+        "ring through obstacles m",
+        "ring covers",
+        "tour solve",
+        "tour walked m",
+        "tour covers",
+        "ring covers, tour misses",
+        "tour / ring",
+        "target met",
+    ]
+    return (
+        f"## Tour vs the hand-drawn ring ({time_limit:g} s solve)\n\n"
+        + _table(header, rows)
+        + f"\n\nThe ring runs {RING_OFFSET:g} m outside every block of target buildings "
+        "(touching footprints merged), the blocks joined by a minimum spanning tree of shortest "
+        "connectors, each walked there and back; it is drawn as a surveyor would, through "
+        "whatever lies in its way (the metres inside buildings and obstacles). The tour is a "
+        "plan with the defaults (`PlanConfig()`, the time limit above), walked as smoothed. "
+        "Coverage, for all alike, by the planner's scanner model from single points "
+        "(`observed_from_points`: both ends of a segment seen from one point): observable = seen "
+        "from some point of a 1 m lattice over the free routable space; a route covers what it "
+        "sees from points every 1 m along it. The target: tour / ring ≤ "
+        f"{RING_TARGET:g} and the tour covers at least as many segments as the ring.\n"
+    )
+
+
 def _merged(path: Path, parts: list[str]) -> str:
     """The results file with the sections of this run replacing those of earlier runs."""
     old = path.read_text(encoding="utf-8") if path.exists() else ""
@@ -379,7 +455,9 @@ def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
-        "--part", choices=("geometry", "warmstart", "solver", "campaign", "all"), default="all"
+        "--part",
+        choices=("geometry", "warmstart", "solver", "campaign", "ring", "all"),
+        default="all",
     )
     parser.add_argument(
         "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
@@ -404,6 +482,8 @@ def main() -> None:
         parts.append(bench_solver(args.time_limit, tuple(args.solvers.split(","))))
     if args.part in ("campaign", "all"):
         parts.append(bench_campaign(args.time_limit))
+    if args.part in ("ring", "all"):
+        parts.append(bench_ring(args.time_limit))
     results = Path(__file__).resolve().parent / "results.md"
     text = _merged(results, parts)
     print(text)
