@@ -399,6 +399,7 @@ def _ring_case(name: str, time_limit: float) -> list[object]:
         plan.result.status,
         f"{plan.walked_m:.0f}",
         int(tour_sees.sum()),
+        int(np.count_nonzero(plan.segment_status == "covered")),
         int((ring_sees & ~tour_sees).sum()),
         f"{ratio:.2f}",
         "yes" if met else "no",
@@ -419,6 +420,7 @@ def bench_ring(time_limit: float) -> str:
         "tour solve",
         "tour walked m",
         "tour covers",
+        "plan's own count",
         "ring covers, tour misses",
         "tour / ring",
         "target met",
@@ -434,7 +436,11 @@ def bench_ring(time_limit: float) -> str:
         "Coverage, for all alike, by the planner's scanner model from single points "
         "(`observed_from_points`: both ends of a segment seen from one point): observable = seen "
         "from some point of a 1 m lattice over the free routable space; a route covers what it "
-        "sees from points every 1 m along it. The target: tour / ring ≤ "
+        "sees from points every 1 m along it. The plan's own count: the segments it reports "
+        "covered by its edge model on its navigation graph "
+        f"({osm_kls.PlanConfig().l_grid:g} m grid), for comparison; the rest of the "
+        "observable segments it leaves out as seen only from graph parts cut "
+        "off from its tour, or from no edge. The target: tour / ring ≤ "
         f"{RING_TARGET:g} and the tour covers at least as many segments as the ring.\n"
     )
 
