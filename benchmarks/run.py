@@ -457,12 +457,59 @@ def _merged(path: Path, parts: list[str]) -> str:
     return "\n".join([head, *(text.rstrip("\n") + "\n" for text in sections.values())])
 
 
+#: The candidate graphs of the defaults table: (label, PlanConfig fields).
+GRAPHS = (
+    ("uniform 10 m (the paper's)", {"grid": "uniform", "l_grid": 10.0}),
+    ("uniform 7.5 m", {"grid": "uniform", "l_grid": 7.5}),
+    ("uniform 5 m", {"grid": "uniform", "l_grid": 5.0}),
+    ("seeing 10 m, 5 m in the band", {"grid": "seeing", "l_grid": 10.0, "grid_refine": 2}),
+    ("seeing 15 m, 7.5 m in the band", {"grid": "seeing", "l_grid": 15.0, "grid_refine": 2}),
+    ("seeing 15 m, 5 m in the band", {"grid": "seeing", "l_grid": 15.0, "grid_refine": 3}),
+)
+
+
+def _graph_case(label: str, fields: dict[str, object], time_limit: float) -> list[object]:
+    """One row of the defaults table: a campus plan on one candidate graph."""
+    config = osm_kls.PlanConfig(time_limit=time_limit, **fields)  # type: ignore[arg-type]
+    began = time.perf_counter()
+    plan = osm_kls.plan(CAMPUS, source=DATA, config=config, progress=False)
+    seconds = time.perf_counter() - began
+    result = plan.result
+    print(f"graphs {label}: {result.status} {plan.walked_m:.0f} m walked", file=sys.stderr)
+    return [
+        label,
+        plan.graph.n_nodes,
+        len(plan.graph.edges),
+        int(plan.visibility.observable.sum()),
+        f"{result.objective:.1f}",
+        f"{plan.walked_m:.1f}",
+        f"{result.bound:.1f}",
+        f"{100 * result.gap:.1f} %",
+        int(np.count_nonzero(plan.segment_status == "covered")),
+        f"{seconds:.0f}",
+    ]
+
+
+def bench_graphs(time_limit: float) -> str:
+    """The campus plan (`make plan`) on every candidate graph of :data:`GRAPHS`."""
+    rows = [_graph_case(label, fields, time_limit) for label, fields in GRAPHS]
+    header = ["graph", "nodes", "edges", "segments seen by the graph", "tour on the graph m"]
+    header += ["walked m", "bound m", "gap", "segments covered", "plan s"]
+    return (
+        f"## Candidate graphs: the campus plan at {time_limit:g} s\n\n"
+        + _table(header, rows)
+        + "\n\nOne plan per graph with the `make plan` defaults otherwise (length objective, "
+        "smoothing on). *Tour on the graph* is what was optimised and bounded; *walked* is "
+        "the smoothed route users walk. Every row in one run, one plan at a time.\n"
+    )
+
+
 def main() -> None:
     """Run the benchmarks and write ``benchmarks/results.md``."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
         "--part",
-        choices=("geometry", "warmstart", "solver", "campaign", "ring", "all"),
+        choices=("geometry", "warmstart", "solver", "campaign", "ring", "graphs", "all"),
         default="all",
     )
     parser.add_argument(
@@ -490,6 +537,8 @@ def main() -> None:
         parts.append(bench_campaign(args.time_limit))
     if args.part in ("ring", "all"):
         parts.append(bench_ring(args.time_limit))
+    if args.part in ("graphs", "all"):
+        parts.append(bench_graphs(args.time_limit))
     results = Path(__file__).resolve().parent / "results.md"
     text = _merged(results, parts)
     print(text)

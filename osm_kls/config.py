@@ -197,6 +197,11 @@ class PlanConfig:
         }
 
     @property
+    def finest_grid_m(self) -> float:
+        """The finest spacing of the navigation graph (m): near façades, on a seeing grid."""
+        return self.l_grid / self.grid_refine if self.grid == "seeing" else self.l_grid
+
+    @property
     def session_limit_m(self) -> float | None:
         """The longest session in metres, or ``None`` for a single tour."""
         if self.max_session_minutes is not None:

@@ -37,6 +37,7 @@ import pyproj
 import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
+from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from . import tags
@@ -187,14 +188,15 @@ def build_navgraph(
     grid_ij, xy = _grid_points(scene, origin, angle, step)
     if band is None:
         edges = _candidate_edges(grid_ij)
+        edges = edges[passable_edges(scene, xy, edges, l_safe)]
     else:
-        edges = _seeing_candidates(grid_ij, xy, band, refine, l_grid)
+        edges = _seeing_edges(scene, grid_ij, xy, band, refine, l_safe)
     gates = _opening_points(scene)
     if len(gates):
-        edges = np.concatenate([edges, _opening_edges(xy, gates, l_grid)])
+        gate_edges = _opening_edges(xy, gates, l_grid)
         xy = np.concatenate([xy, gates])
         grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
-    edges = edges[passable_edges(scene, xy, edges, l_safe)]
+        edges = np.concatenate([edges, gate_edges[passable_edges(scene, xy, gate_edges, l_safe)]])
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
@@ -247,21 +249,77 @@ def seeing_band(facades: Facades, d_max: float, min_incidence: float) -> shapely
     return shapely.union_all(shapely.polygons(np.concatenate([apex, arc, apex], axis=1)))
 
 
-def _seeing_candidates(
+def _seeing_edges(
+    scene: Scene,
     grid_ij: NDArray[np.int64],
     xy: NDArray[np.float64],
     band: shapely.Geometry,
     refine: int,
-    l_grid: float,
+    l_safe: float,
 ) -> NDArray[np.int64]:
-    """Edges of a seeing graph on the fine grid points (see the module docstring)."""
+    """Passable edges of a seeing graph on the fine grid points (see the module docstring)."""
     fine = _candidate_edges(grid_ij)
+    fine = fine[passable_edges(scene, xy, fine, l_safe)]
     lines = shapely.linestrings(np.stack([xy[fine[:, 0]], xy[fine[:, 1]]], axis=1))
     shapely.prepare(band)
-    fine = fine[shapely.intersects(lines, band)]
+    in_band = shapely.intersects(lines, band)
     coarse_node = np.flatnonzero((grid_ij % refine == 0).all(axis=1))
     coarse = coarse_node[_candidate_edges(grid_ij[coarse_node] // refine)]
-    return np.concatenate([fine, coarse[~_pieces_kept(coarse, fine, grid_ij, refine)]])
+    coarse = coarse[passable_edges(scene, xy, coarse, l_safe)]
+    coarse = coarse[~_pieces_kept(coarse, fine[in_band], grid_ij, refine)]
+    chosen = np.concatenate([fine[in_band], coarse])
+    return np.concatenate([chosen, _bridges(xy, chosen, fine[~in_band])])
+
+
+def _bridges(
+    xy: NDArray[np.float64], chosen: NDArray[np.int64], spare: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """Spare edges that join the pieces of the chosen edges as the spare ones allow.
+
+    In every piece of the graph of both, the largest piece of the chosen edges is joined to
+    each of the others by the shortest path through both; only the spare edges on those paths
+    are returned. So the chosen and returned edges together have the pieces of all edges.
+    """
+    n = len(xy)
+    every = np.concatenate([chosen, spare])
+    length = np.hypot(*(xy[every[:, 1]] - xy[every[:, 0]]).T)
+    graph = sp.csr_matrix(
+        (np.r_[length, length], (np.r_[every[:, 0], every[:, 1]], np.r_[every[:, 1], every[:, 0]])),
+        shape=(n, n),
+    )
+    whole = csgraph.connected_components(graph, directed=False)[1]
+    piece = _pieces_of(n, chosen)
+    touched = np.unique(chosen)
+    sizes = np.bincount(piece[touched], minlength=n)
+    # the largest chosen piece within each whole piece is the main one
+    order = np.lexsort((-sizes[piece[touched]], whole[touched]))
+    first = np.unique(whole[touched][order], return_index=True)[1]
+    main = np.isin(piece, piece[touched][order][first])
+    sources = np.flatnonzero(main & np.isin(np.arange(n), touched))
+    others = np.setdiff1d(np.unique(piece[touched]), piece[sources])
+    if not len(others):
+        return np.zeros((0, 2), dtype=np.int64)
+    distance, before, _ = csgraph.dijkstra(
+        graph, indices=sources, min_only=True, return_predecessors=True
+    )
+    steps: list[tuple[int, int]] = []
+    for other in others:
+        members = touched[piece[touched] == other]
+        node = int(members[np.argmin(distance[members])])
+        while not main[node] and before[node] >= 0:
+            steps.append((int(before[node]), node))
+            node = int(before[node])
+    if not steps:
+        return np.zeros((0, 2), dtype=np.int64)
+    path = np.unique(np.sort(np.array(steps, dtype=np.int64), axis=1), axis=0)
+    spare_sorted = np.sort(spare, axis=1)
+    return spare_sorted[np.isin(spare_sorted @ np.array([n, 1]), path @ np.array([n, 1]))]
+
+
+def _pieces_of(n: int, edges: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Connected piece of every node of the graph of ``edges`` (an untouched node: its own)."""
+    graph = sp.csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    return csgraph.connected_components(graph, directed=False)[1]
 
 
 def _pieces_kept(

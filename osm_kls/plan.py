@@ -16,6 +16,7 @@ from typing import Any
 
 import geopandas as gpd
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from ._errors import InfeasiblePlanError, UnobservableFacadesError
@@ -383,8 +384,16 @@ def _solver_progress(bar: Any) -> Callable[[str], None]:
 
 
 def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str) -> int:
-    """The navigation node nearest a lon/lat point; it must lie within one grid step."""
+    """The navigation node nearest a lon/lat point, in open space within one grid step."""
     x, y = scene.frame.to_local(lonlat[0], lonlat[1])
+    footprints = np.concatenate(
+        [scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]
+    )
+    if shapely.contains_xy(footprints, float(x), float(y)).any():
+        raise InfeasiblePlanError(
+            f"the {what} ({lonlat[0]:.6f}, {lonlat[1]:.6f}) lies inside a building; "
+            "move it into open space"
+        )
     node = graph.nearest_node(float(x), float(y))
     distance = float(np.hypot(graph.xy[node, 0] - x, graph.xy[node, 1] - y))
     if distance > graph.spacing * 1.5:
@@ -406,7 +415,7 @@ def _warn_unreachable(facades: Facades, segments: NDArray[np.int64], config: Pla
         "to reach them, or pass --strict to fail instead",
         len(segments),
         metres,
-        config.l_grid,
+        config.finest_grid_m,
         config.l_safe,
     )
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +96,8 @@ def test_a_session_limit_below_what_a_facade_needs_names_it(capsys, tmp_path: Pa
     code, err = plan_cli(capsys, out, "--max-session-length", "300", "--depot", depot)
     assert code == 3
     assert "cannot be covered by a session of at most 300.0 m from the depot" in err
-    assert "segment 62 needs 384.9 m" in err
+    needs = [float(m) for m in re.findall(r"segment \d+ needs (\d+\.\d) m", err)]
+    assert needs and min(needs) > 300.0
     assert not out.exists()
 
 

@@ -145,7 +145,7 @@ def test_a_plan_stopped_at_its_mip_gap_says_within_gap_with_its_real_gap(capsys,
     # the root bound closes this scene within 5 % but not to 0.01: not "optimal"
     assert summary["status"] == "within_gap"
     assert objective - bound > 0.01
-    assert gap == pytest.approx((objective - bound) / objective, rel=1e-4)
+    assert gap == pytest.approx((objective - bound) / objective, abs=1e-6)  # 6 decimals
     assert 0 < gap <= 0.05
     assert printed.startswith("within gap tour of ")
     assert f"objective length/VRF {objective:.2f}, bound {bound:.2f}, gap {gap:.2%}" in printed

@@ -251,10 +251,14 @@ def saved_depot_campaign(tmp_path_factory) -> tuple[osm_kls.Plan, Path]:
     """The main building as a campaign from a depot (its tour's start): sessions tied."""
     from .test_plan import MAIN_BUILDING
 
+    # on the paper's uniform grid, where 0.7 of the tour splits it into tied sessions
     single = osm_kls.plan(
-        MAIN_BUILDING, source=PBF, config=osm_kls.PlanConfig(time_limit=20), progress=False
+        MAIN_BUILDING,
+        source=PBF,
+        config=osm_kls.PlanConfig(time_limit=20, grid="uniform"),
+        progress=False,
     )
-    config = osm_kls.PlanConfig(
+    config = single.config.replace(
         time_limit=20,
         depot=tuple(single.route.lonlat[0]),
         max_session_length=0.7 * single.length_m,

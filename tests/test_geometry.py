@@ -15,6 +15,7 @@ from shapely.geometry import LineString, box
 import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
 from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
+from osm_kls.optimize import build_problem
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
@@ -163,11 +164,14 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, ki
     assert shapely.covered_by(lines, campus_scene.boundary).all()
 
 
-def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> set[int]:
-    """Segments some edge of the graph observes, with the paper's scanner."""
+def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[set[int], set[int]]:
+    """Segments some edge of the graph observes, and those the tour's part of it observes."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     vis = compute_visibility(scene, facades, graph, **PAPER)
-    return set(np.flatnonzero(vis.observable).tolist())
+    problem, _ = build_problem(
+        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
+    )
+    return set(np.flatnonzero(vis.observable).tolist()), set(problem.required.tolist())
 
 
 @pytest.mark.parametrize(
@@ -177,7 +181,12 @@ def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_co
     scene = osm_kls.load_scene(area, source=PBF)
     seeing = seeing_graph(scene, 10.0)
     fine, coarse = build_navgraph(scene, 5.0, 1.0), build_navgraph(scene, 10.0, 1.0)
-    assert observed_segments(scene, seeing) >= observed_segments(scene, fine)
+    (seen, reached), (fine_seen, fine_reached) = (
+        observed_segments(scene, seeing),
+        observed_segments(scene, fine),
+    )
+    assert seen >= fine_seen
+    assert reached >= fine_reached  # the fine grid's passages outside the band are there too
     # every walk of the uniform 10 m grid exists: its node-to-node distances are no shorter
     at = {tuple(np.round(p, 3)): i for i, p in enumerate(seeing.xy)}
     same = np.array([at[tuple(np.round(p, 3))] for p in coarse.xy])
