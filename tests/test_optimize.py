@@ -534,3 +534,45 @@ def test_reduced_cost_fixing_never_closes_an_edge_of_a_brute_force_optimum(tiny,
         graph.arcs[kept], graph.arc_edge[kept], vis.observes, weight, root=4
     )
     assert remaining == pytest.approx(optimum, rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def campus_problem(campus_scene) -> SurveyProblem:
+    """The campus on the paper's 10 m grid, length weights."""
+    from osm_kls.navgraph import build_navgraph
+
+    facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
+    graph = build_navgraph(campus_scene, 10.0, 1.0)
+    vis = compute_visibility(campus_scene, facades, graph, **{**PARAMS, "d_max": 20.0})
+    problem, _ = build_problem(
+        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
+    )
+    return problem
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_greedy(
+    campus_problem, seed
+):
+    from osm_kls.optimize.heuristic import evened
+    from osm_kls.optimize.problem import oriented
+
+    problem = campus_problem
+    tour = greedy_tour(problem)
+    times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
+    times[problem.edge_of_arc[tour]] = 1
+    # extra edges at the tour's nodes: the walk stays connected, its odd nodes are many
+    nodes = np.unique(problem.tail[tour])
+    touching = np.flatnonzero(np.isin(problem.edge_ends, nodes).any(axis=1) & (times == 0))
+    times[np.random.default_rng(seed).choice(touching, 30, replace=False)] = 1
+    exact, greedy = evened(problem, times), evened(problem, times, exact=False)
+    edge_weight = problem.weight[problem.edge_arcs[:, 0]]
+    assert edge_weight @ exact <= edge_weight @ greedy + 1e-9
+    arcs = oriented(problem, exact)
+    assert np.array_equal(
+        np.bincount(problem.tail[arcs], minlength=problem.n_nodes),
+        np.bincount(problem.head[arcs], minlength=problem.n_nodes),
+    )
+    assert len(pieces(problem, arcs)) == 1
+    assert all(np.isin(row, arcs).any() for row in problem.cover)
+    assert (exact >= times).all()  # every edge of the walk is still walked

@@ -33,6 +33,9 @@ log = logging.getLogger(__name__)
 
 #: LP values from which :func:`rounded_tour` takes an arc as chosen.
 _ROUNDED = 0.99
+#: Odd nodes up to which :func:`evened` pairs them exactly (networkx's blossom matching, cubic
+#: in their number: about 0.5 s for 100 here).
+EXACT_T_JOIN = 120
 
 
 def greedy_tour(problem: SurveyProblem) -> ArcArray | None:
@@ -48,7 +51,7 @@ def tour_through(problem: SurveyProblem, chosen: ArcArray) -> ArcArray | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
     1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
-    2. Pair the odd nodes of the joint by shortest paths (:func:`_evened`), then orient each
+    2. Pair the odd nodes of the joint by shortest paths (:func:`evened`), then orient each
        edge walked twice there and back and the others along Euler circuits (:func:`oriented`).
     3. Tie points that must be passed m_t > 1 times get extra closed loops.
     4. Shortcut and reorder by :func:`.improve.improved_tour`.
@@ -243,20 +246,61 @@ def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> Edge
     return np.union1d(edges, np.array(added, dtype=np.int64))
 
 
-def _evened(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int64] | None:
-    """``times`` (walks per edge) plus paths that pair its odd nodes up (a T-join).
+def evened(
+    problem: SurveyProblem, times: NDArray[np.int64], *, exact: bool = True
+) -> NDArray[np.int64] | None:
+    """``times`` (walks per edge) plus shortest paths that pair its odd nodes up (a T-join).
 
-    Greedy pairing by rounds: one multi-source Dijkstra from the unpaired odd nodes, then the
-    cheapest paths across adjacent regions pair their sources, cheapest first, each source
-    once; the rest go to the next round. Walks above two drop by two (the parity stays).
-    ``None`` when odd nodes are left that no path pairs.
+    With ``exact`` and at most :data:`EXACT_T_JOIN` odd nodes, the pairs are a minimum-weight
+    perfect matching of the odd nodes by shortest-path distance (the cheapest T-join), and the
+    result is the cheaper of it and the greedy pairing; otherwise the greedy pairing
+    (:func:`_greedy_pairs`). Walks above two drop by two (the parity stays). ``None`` when odd
+    nodes are left that no path pairs.
+    """
+    degree = np.bincount(
+        problem.edge_ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
+    ).astype(np.int64)
+    odd = np.flatnonzero(degree % 2)
+    candidates = [_greedy_pairs(problem, times, odd)]
+    if exact and 0 < len(odd) <= EXACT_T_JOIN:
+        candidates.append(_matched_pairs(problem, times, odd))
+    found = [np.where(t > 2, 2 - t % 2, t) for t in candidates if t is not None]
+    edge_weight = problem.weight[problem.edge_arcs[:, 0]]
+    return min(found, key=lambda t: float(edge_weight @ t)) if found else None
+
+
+def _matched_pairs(
+    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
+) -> NDArray[np.int64] | None:
+    """``times`` plus the shortest paths of a minimum-weight perfect matching of ``odd``."""
+    distance, predecessor = dijkstra(problem.adjacency, indices=odd, return_predecessors=True)
+    between = distance[:, odd]
+    i, j = np.triu_indices(len(odd), 1)
+    finite = np.isfinite(between[i, j])
+    pairs = nx.Graph()
+    pairs.add_weighted_edges_from(
+        zip(i[finite].tolist(), j[finite].tolist(), between[i, j][finite].tolist(), strict=True)
+    )
+    matching = nx.min_weight_matching(pairs)
+    if 2 * len(matching) < len(odd):
+        return None
+    times = times.copy()
+    for a, b in matching:
+        np.add.at(times, _path_edges(problem, predecessor[a], NodeId(int(odd[b]))), 1)
+    return times
+
+
+def _greedy_pairs(
+    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
+) -> NDArray[np.int64] | None:
+    """``times`` plus paths that pair the ``odd`` nodes greedily (near-linear in the graph).
+
+    By rounds: one multi-source Dijkstra from the unpaired odd nodes, then the cheapest paths
+    across adjacent regions pair their sources, cheapest first, each source once; the rest go
+    to the next round.
     """
     times = times.copy()
     ends = problem.edge_ends
-    degree = np.bincount(
-        ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
-    ).astype(np.int64)
-    odd = np.flatnonzero(degree % 2)
     while len(odd):
         distance, predecessor, source = _nearest(problem.adjacency, odd)
         crossing, _ = _crossings(problem, distance, source.astype(np.int64))
@@ -272,18 +316,18 @@ def _evened(problem: SurveyProblem, times: NDArray[np.int64]) -> NDArray[np.int6
         if not paired.any():
             return None  # the odd nodes left lie in different pieces of the graph
         odd = odd[~paired[odd]]
-    return np.where(times > 2, 2 - times % 2, times)
+    return times
 
 
 def _balanced_arcs(problem: SurveyProblem, edges: EdgeArray) -> ArcArray | None:
-    """Arcs of a closed walk through the edges, evened by a T-join (:func:`_evened`)."""
+    """Arcs of a closed walk through the edges, evened by a T-join (:func:`evened`)."""
     times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
     times[edges] = 1
-    evened = _evened(problem, times)
-    if evened is None:
+    even = evened(problem, times)
+    if even is None:
         log.warning("greedy tour: could not pair the odd nodes of the joined edges")
         return None
-    return oriented(problem, evened)
+    return oriented(problem, even)
 
 
 def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> ArcArray | None:
