@@ -21,7 +21,14 @@ import shapely
 import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import MilpResult, SurveyProblem, build_problem, greedy_tour, solve
+from osm_kls.optimize import (
+    Levers,
+    MilpResult,
+    SurveyProblem,
+    build_problem,
+    greedy_tour,
+    solve,
+)
 from osm_kls.optimize.heuristic import _greedy_cover, _joined
 from osm_kls.visibility import compute_visibility, observability_reference
 from tests.scenes import grid_problem
@@ -457,6 +464,53 @@ def _merged(path: Path, parts: list[str]) -> str:
     return "\n".join([head, *(text.rstrip("\n") + "\n" for text in sections.values())])
 
 
+#: The bench instances open at 30 s before the levers (``benchmarks/results.md``, solvers).
+LEVER_CASES = (
+    "campus 10 m length",
+    "campus 7.5 m length",
+    "trees 7.5 m length",
+    "hedges 7.5 m length",
+    "dense 10 m length",
+    "dense 7.5 m vrf",
+)
+#: Each lever alone, none and all (the fields of :class:`osm_kls.optimize.Levers`).
+LEVER_VARIANTS = {
+    "none": Levers(exact_parity=False, reduced_cost_fixing=False, lns=False),
+    "exact parity": Levers(exact_parity=True, reduced_cost_fixing=False, lns=False),
+    "reduced-cost fixing": Levers(exact_parity=False, reduced_cost_fixing=True, lns=False),
+    "LNS": Levers(exact_parity=False, reduced_cost_fixing=False, lns=True),
+    "all": Levers(exact_parity=True, reduced_cost_fixing=True, lns=True),
+}
+
+
+def bench_levers(time_limit: float) -> str:
+    """Every lever of the cuts search alone, none and all, on the open bench instances."""
+    problems = {label: problem for label, *_, problem in bench_problems()}
+    rows = []
+    for label in LEVER_CASES:
+        for variant, levers in LEVER_VARIANTS.items():
+            result, _ = solve(problems[label], time_limit=time_limit, levers=levers)
+            print(f"levers {label}, {variant}: {result.status}", file=sys.stderr, flush=True)
+            rows.append(
+                [
+                    label,
+                    variant,
+                    result.status,
+                    f"{result.objective:.2f}",
+                    f"{result.bound:.2f}",
+                    f"{100 * result.gap:.1f} %",
+                    f"{result.seconds:.1f}",
+                ]
+            )
+    header = ["instance", "levers", "status", "objective", "bound", "gap", "seconds"]
+    return (
+        f"## Levers of the cuts search ({time_limit:g} s per solve, CBC)\n\n"
+        + _table(header, rows)
+        + "\n\nEach lever alone, none and all, on the instances the solver bench left open; "
+        "one run, one solve at a time. The defaults of `Levers` are the levers that won here.\n"
+    )
+
+
 #: The candidate graphs of the defaults table: (label, PlanConfig fields).
 GRAPHS = (
     ("uniform 10 m (the paper's)", {"grid": "uniform", "l_grid": 10.0}),
@@ -509,7 +563,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
         "--part",
-        choices=("geometry", "warmstart", "solver", "campaign", "ring", "graphs", "all"),
+        choices=("geometry", "warmstart", "solver", "campaign", "ring", "graphs", "levers", "all"),
         default="all",
     )
     parser.add_argument(
@@ -539,6 +593,8 @@ def main() -> None:
         parts.append(bench_ring(args.time_limit))
     if args.part in ("graphs", "all"):
         parts.append(bench_graphs(args.time_limit))
+    if args.part in ("levers", "all"):
+        parts.append(bench_levers(args.time_limit))
     results = Path(__file__).resolve().parent / "results.md"
     text = _merged(results, parts)
     print(text)
