@@ -1,8 +1,10 @@
-"""Minimum cuts between the anchors and a node set in an undirected capacitated graph.
+"""Minimum cuts in an undirected capacitated graph: from the anchors, and between all pairs.
 
-Each query builds a small graph for PyMaxflow's Boykov-Kolmogorov max-flow (C++) from arrays
-and reads the minimum cut off its search trees: 0.05 to 0.3 ms per query on the bench scenes,
-where scipy's ``maximum_flow`` spent about 1 ms building matrices before it even began.
+:class:`FlowNetwork` finds cuts between the anchors and a node set, :func:`gomory_hu_tree` the
+minimum cuts between every pair of nodes. Each query builds a small graph for PyMaxflow's
+Boykov-Kolmogorov max-flow (C++) from arrays and reads the minimum cut off its search trees:
+0.05 to 0.3 ms per query on the bench scenes, where scipy's ``maximum_flow`` spent about 1 ms
+building matrices before it even began.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import maxflow
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FlowNetwork"]
+__all__ = ["FlowNetwork", "gomory_hu_tree"]
 
 #: Capacity of the terminal arcs no minimum cut may cross (far above any cut of edge capacities;
 #: doubles hold these integers exactly).
@@ -88,3 +90,58 @@ class FlowNetwork:
         graph.add_grid_tedges(self.nodes, from_source, to_sink)
         value = graph.maxflow()
         return value, graph.get_grid_segments(self.nodes)
+
+
+def gomory_hu_tree(
+    n_nodes: int, ends: NDArray[np.int64], capacity: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """A Gomory-Hu cut tree by Gusfield's method (n - 1 max-flows, no contraction).
+
+    Removing the tree link between a node and its parent splits the nodes into a minimum cut
+    between the two, of the link's value (D. Gusfield, "Very simple methods for all pairs
+    network flow analysis", SIAM J. Comput. 19, 1990; the cut-tree variant, as networkx's
+    ``gomory_hu_tree``).
+
+    Parameters
+    ----------
+    n_nodes
+        Number of nodes.
+    ends
+        End nodes of the undirected edges, ``(n_edges, 2)``.
+    capacity
+        Capacity of every edge (integer values keep the max-flows exact).
+
+    Returns
+    -------
+    parent
+        The parent of every node in the tree rooted at node 0 (-1 for the root).
+    value
+        The capacity of the minimum cut between each node and its parent (0 for the root).
+    """
+    parent = np.zeros(n_nodes, dtype=np.int64)
+    parent[0] = -1
+    value = np.zeros(n_nodes)
+    for s in range(1, n_nodes):
+        t = parent[s]
+        cut, side = _min_cut(n_nodes, ends, capacity, s, int(t))
+        moved = side & (parent == t)
+        moved[s] = False
+        parent[moved] = s
+        value[s] = cut
+        if parent[t] >= 0 and side[parent[t]]:  # s takes t's place under t's parent
+            parent[s], parent[t] = parent[t], s
+            value[s], value[t] = value[t], cut
+    return parent, value
+
+
+def _min_cut(
+    n_nodes: int, ends: NDArray[np.int64], capacity: NDArray[np.float64], s: int, t: int
+) -> tuple[float, NDArray[np.bool_]]:
+    """The minimum cut between nodes s and t: its capacity and the side of s."""
+    graph = maxflow.Graph[float](n_nodes, len(ends))
+    graph.add_nodes(n_nodes)
+    graph.add_edges(ends[:, 0], ends[:, 1], capacity, capacity)
+    graph.add_tedge(s, _UNBOUNDED, 0.0)
+    graph.add_tedge(t, 0.0, _UNBOUNDED)
+    value = graph.maxflow()
+    return value, ~graph.get_grid_segments(np.arange(n_nodes))

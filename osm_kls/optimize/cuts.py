@@ -151,7 +151,7 @@ def solve_cuts(
     )
     say = progress or (lambda message: None)
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
-    lp_cuts = Separator(lp)
+    lp_cuts = Separator(lp, exact_parity=levers.exact_parity)
     search.raise_bound(_root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
     values, rounded = None, None
     if lp.cuts:
@@ -167,7 +167,7 @@ def solve_cuts(
         say(f"the bound {search.bound:.2f} proves the tour optimal: no MILP needed")
         return search.result(lp.model, 0, "no_solution")
     milp = EdgeModel(problem, seed=seed, threads=threads, solver=solver)
-    milp_cuts = Separator(milp)
+    milp_cuts = Separator(milp, exact_parity=levers.exact_parity)
     milp.model.max_mip_gap = mip_gap
     milp.add(lp.cut_rows)
     if values is not None:

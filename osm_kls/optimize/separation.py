@@ -14,7 +14,8 @@ Cutsets are separated
    max-flow from A, and from the nodes of two more covering rows disjoint from A and each
    other, to every visited node and every covering row (smallest or largest minimum cuts,
    nested; among cuts of equal LP value those through dear edges), with parity cuts on every
-   node and every separated set;
+   node and every separated set, and optionally exactly: on the T-odd fundamental cuts of a
+   Gomory-Hu tree (:mod:`._oddcut`), among which is the most violated one;
 2. on integer solutions, by the connected pieces of the chosen edges (with the two-node form
    where a piece touches the anchor set and every covering row, as may happen without a start
    point).
@@ -30,6 +31,7 @@ from scipy.sparse import csr_matrix
 
 from ._mincut import FlowNetwork
 from ._model import VIOLATION, Row
+from ._oddcut import odd_cut_sets
 from .edge_model import EdgeModel
 from .problem import EdgeArray, NodeArray, NodeId, SurveyProblem, pieces
 
@@ -87,10 +89,13 @@ class Separator:
     """The separation of the cuts of one edge model, with the pool of the cuts it found.
 
     Every method that returns new rows records their keys in the pool, so no cut is returned
-    twice; :meth:`forget` empties it (after the model dropped some of its cuts).
+    twice; :meth:`forget` empties it (after the model dropped some of its cuts). With
+    ``exact_parity``, :meth:`separate` seeks parity cuts on every node set, not only on the
+    nodes and the sets of the cutsets it found.
     """
 
-    def __init__(self, model: EdgeModel) -> None:
+    def __init__(self, model: EdgeModel, *, exact_parity: bool = False) -> None:
+        self.exact_parity = exact_parity
         problem = self.problem = model.problem
         self.ends = model.ends
         self.incident = model.incident
@@ -188,7 +193,8 @@ class Separator:
         they form more than one (:meth:`pair_cutset` where :meth:`cutset` is not valid).
         Fractional ones: cutsets around the connected pieces of the LP's support (cheap), and
         by max-flow from the anchors to every covering row and every visited node (smallest or,
-        with ``smallest=False``, largest minimum cuts; not with ``flows=False``); then parity.
+        with ``smallest=False``, largest minimum cuts; not with ``flows=False``); then parity
+        (on the odd cuts of :func:`.odd_cut_sets` too with ``exact_parity``).
         """
         z = values[self.u_index] + values[self.d_index]
         if integer:
@@ -204,7 +210,17 @@ class Separator:
         found = self._support_cuts(values, z, y) + (
             self._flow_cuts(z, y, smallest) if flows else []
         )
-        crossing = [self.crossing(inside) for inside, _ in found]
+        sets = [inside for inside, _ in found]
+        if self.exact_parity:
+            sets += odd_cut_sets(
+                self.problem.n_nodes,
+                self.ends,
+                values[self.u_index],
+                values[self.d_index],
+                scale=_FLOW_SCALE,
+                limit=1 - VIOLATION,
+            )
+        crossing = [self.crossing(inside) for inside in sets]
         singles = list(self.incident.values())
         return [row for _, row in found] + self._parity_cuts(values, singles + crossing)
 
