@@ -94,9 +94,10 @@ def _split_graph(
     odd_cost = 1 - np.abs(u - d)
     i, j = ends[:, 0], ends[:, 1]
     k = n_nodes + np.arange(len(ends))
-    flips = np.concatenate([i, k])
-    odd = np.bincount(flips, minlength=n_nodes + len(k)) % 2 == 1
-    return flips, np.concatenate([k, j]), np.concatenate([odd_cost, even_cost]), odd
+    tail, head = np.concatenate([i, k]), np.concatenate([k, j])  # {i, k} of odd cost, {k, j}
+    # the tail of every link changes its label: i once per edge, k once (odd)
+    odd = np.bincount(tail, minlength=n_nodes + len(k)) % 2 == 1
+    return tail, head, np.concatenate([odd_cost, even_cost]), odd
 
 
 def _adjacency(n: int, tail: NDArray[np.int64], head: NDArray[np.int64]) -> sp.csr_matrix:

@@ -19,7 +19,10 @@ class Levers:
     ----------
     exact_parity
         Separate parity cuts exactly (Padberg-Rao odd cuts on a Gomory-Hu tree), not only on the
-        sets the connectivity separation finds.
+        nodes and the sets the connectivity separation finds. On by default: on the 16 bench
+        instances at 30 s (one run each) SCIP proved 9 with it and 7 without (trees 7.5 m
+        length and dense 10 m vrf besides), CBC 7 both ways; it costs 6 to 20 ms per round on
+        campus 5 to 10 m.
     reduced_cost_fixing
         Close the edges whose root-LP reduced cost proves them absent from every tour cheaper
         than the incumbent.
@@ -28,7 +31,7 @@ class Levers:
         exactly with the rest fixed.
     """
 
-    exact_parity: bool = False
+    exact_parity: bool = True
     reduced_cost_fixing: bool = False
     lns: bool = False
 
