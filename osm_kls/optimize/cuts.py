@@ -29,10 +29,10 @@ from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
 from ._model import ABSOLUTE_GAP, STATUS_NAMES
-from ._scip import ScipOutcome, solve_scip
+from ._restricted import on_scip, restricted_tour
 from ._solverlog import quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
-from .heuristic import cheapest, repaired_tour, rounded_tour
+from .heuristic import repaired_tour, rounded_tour
 from .improve import improved_tour
 from .levers import DEFAULT_LEVERS, Levers
 from .problem import ArcArray, SurveyProblem, pieces
@@ -233,26 +233,6 @@ def _lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> ArcArray | None:
     return rounded_tour(lp.problem, arc_value)
 
 
-def _on_scip(
-    milp: EdgeModel,
-    separator: Separator,
-    seconds: float,
-    arcs: ArcArray | None,
-    progress: Progress | None = None,
-) -> ScipOutcome:
-    """Solve on SCIP, connectivity enforced in its tree; ``arcs`` is the start tour."""
-    return solve_scip(
-        milp.model,
-        time_limit=seconds,
-        mip_gap=milp.model.max_mip_gap,
-        seed=milp.model.seed,
-        start=milp.start_values(arcs) if arcs is not None and len(arcs) else (),
-        lazy=lambda values: separator.separate(values, integer=True),
-        separate=lambda values: separator.separate(values, integer=False, flows=False),
-        progress=progress,
-    )
-
-
 def _support_tour(
     milp: EdgeModel,
     separator: Separator,
@@ -267,31 +247,12 @@ def _support_tour(
     """
     if seconds <= 0:
         return tour
-    problem = milp.problem
     in_tour = np.isin(milp.arcs, tour if tour is not None else []).any(axis=1)
     reopen = milp.close_edges(~((values[milp.u_index] > 1e-6) | in_tour))
-    began = time.perf_counter()
     try:
-        if milp.solver == "scip":
-            solution = _on_scip(milp, separator, seconds, tour).values
-            if solution is None:
-                return tour
-            return cheapest(problem, improved_tour(problem, milp.walk(solution)), tour)
-        while (left := seconds - (time.perf_counter() - began)) > 0:
-            milp.set_start(tour)
-            with quiet_stdout():
-                status = STATUS_NAMES.get(milp.model.optimize(max_seconds=left), "no_solution")
-            if status not in ("optimal", "feasible"):
-                break
-            chosen = milp.selected()
-            if len(pieces(problem, chosen)) == 1:
-                return cheapest(problem, improved_tour(problem, chosen), tour)
-            tour = cheapest(problem, repaired_tour(problem, chosen), tour)
-            if not milp.add(separator.separate(milp.values(), integer=True)):
-                break
+        return restricted_tour(milp, separator, seconds, tour)
     finally:
         reopen()
-    return tour
 
 
 def _scip_phase(
@@ -300,7 +261,7 @@ def _scip_phase(
     """One SCIP solve with the time left, connectivity enforced inside its search."""
     if search.proven():
         return search.result(milp.model, 0, "no_solution")
-    outcome = _on_scip(milp, separator, search.remaining(), search.best, progress)
+    outcome = on_scip(milp, separator, search.remaining(), search.best, progress)
     search.raise_bound(true_bound(outcome.bound))
     if outcome.values is not None:
         search.offer(improved_tour(search.problem, milp.walk(outcome.values)))

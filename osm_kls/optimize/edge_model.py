@@ -136,6 +136,10 @@ class EdgeModel:
         """How often a solution walks every edge."""
         return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
 
+    def tour_times(self, arcs: ArcArray) -> NDArray[np.int64]:
+        """How often a tour (directed arcs) walks every edge: 0, 1 or 2."""
+        return np.isin(self.arcs, arcs).sum(axis=1)
+
     def walk(self, values: NDArray[np.float64]) -> ArcArray:
         """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
         return oriented(self.problem, self.times(values))
@@ -146,7 +150,7 @@ class EdgeModel:
 
     def start_values(self, arcs: ArcArray) -> list[tuple[int, float]]:
         """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
-        times = np.isin(self.arcs, arcs).sum(axis=1)
+        times = self.tour_times(arcs)
         start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
         start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
         for node, edges in self.incident.items():
@@ -162,14 +166,35 @@ class EdgeModel:
         if arcs is not None and len(arcs):
             self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]
 
+    def fix_edges(self, times: NDArray[np.int64], fixed: NDArray[np.bool_]) -> Callable[[], None]:
+        """Fix how often the tour walks some edges; return the function that undoes it.
+
+        Parameters
+        ----------
+        times
+            Passes over every edge (0, 1 or 2; by :data:`EdgePos`): ``u_e`` is fixed to
+            ``times >= 1`` and ``d_e`` to ``times == 2`` on the fixed edges.
+        fixed
+            Which edges to fix (a mask over the edges).
+
+        Returns
+        -------
+        Callable[[], None]
+            Restores the bounds those variables had before the call.
+        """
+        edges = np.flatnonzero(fixed)
+        variables = [self.u[e] for e in edges] + [self.d[e] for e in edges]
+        values = np.concatenate([times[edges] >= 1, times[edges] == 2]).astype(float).tolist()
+        before = [(var.lb, var.ub) for var in variables]
+        for var, value in zip(variables, values, strict=True):
+            var.lb = var.ub = value
+
+        def restore() -> None:
+            for var, (lb, ub) in zip(variables, before, strict=True):
+                var.lb, var.ub = lb, ub
+
+        return restore
+
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
-        """Forbid some edges; return the function that opens them again."""
-        variables = [v for e in np.flatnonzero(closed) for v in (self.u[e], self.d[e])]
-        for var in variables:
-            var.ub = 0.0
-
-        def reopen() -> None:
-            for var in variables:
-                var.ub = 1.0
-
-        return reopen
+        """Forbid some edges (:meth:`fix_edges` to 0 passes); return the function that undoes it."""
+        return self.fix_edges(np.zeros(len(self.arcs), dtype=np.int64), closed)
