@@ -14,6 +14,10 @@ cuts (:mod:`.separation`), added in two phases:
    SCIP a constraint handler (:mod:`._scip`) adds them inside the search, for every integer LP
    solution and heuristic candidate, and separates the cheap cutsets (LP support pieces) and
    parity cuts at the nodes of its tree.
+
+Between the two, the MILP restricted to the root LP's support gives a tour, and with
+``Levers.lns`` the window search (:mod:`.lns`) improves the best tour on the same MILP, all but
+a window of edges fixed, for :data:`_LNS_SHARE` of the time limit.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from .edge_model import EdgeModel, true_bound
 from .heuristic import repaired_tour, rounded_tour
 from .improve import improved_tour
 from .levers import DEFAULT_LEVERS, Levers
+from .lns import window_search
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .separation import Separator
@@ -50,6 +55,8 @@ _MAX_LP_ROUNDS = 200
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
 _SUPPORT_SHARE = 0.1
+#: Share of the time limit for the window search (:mod:`.lns`; with ``Levers.lns``).
+_LNS_SHARE = 0.3
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
@@ -174,6 +181,8 @@ def solve_cuts(
         seconds = min(search.remaining(), time_limit * _SUPPORT_SHARE)
         if search.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
             say(f"tour on the root LP support: objective {search.best_value:.2f}")
+    if levers.lns:
+        _lns_phase(search, milp, milp_cuts, say)
     if solver == "scip":
         return _scip_phase(search, milp, milp_cuts, progress)
     return _resolve_phase(search, milp, milp_cuts, progress)
@@ -253,6 +262,23 @@ def _support_tour(
         return restricted_tour(milp, separator, seconds, tour)
     finally:
         reopen()
+
+
+def _lns_phase(search: _Search, milp: EdgeModel, separator: Separator, say: Progress) -> None:
+    """Improve the best tour by the window search for :data:`_LNS_SHARE` of the time limit."""
+    if search.best is None or search.proven():
+        return
+    seconds = min(search.remaining(), search.time_limit * _LNS_SHARE)
+    window_search(
+        milp,
+        separator,
+        search.best,
+        until=time.perf_counter() + seconds,
+        offer=search.offer,
+        say=say,
+        done=search.proven,
+    )
+    say(f"LNS: done, objective {search.best_value:.2f}")
 
 
 def _scip_phase(

@@ -1,0 +1,178 @@
+"""Large-neighbourhood search: windows of the tour re-optimised exactly, the rest held fixed.
+
+On fine graphs the MILP over the whole graph barely moves its warm start within minutes,
+while the same MILP with all but a few hundred edges fixed solves in a second. A *window* is
+the set of nodes within graph distance R (metres) of a centre node; every edge with both ends
+in it is free, every other edge is fixed to how often the incumbent walks it (0, 1 or 2). The
+edge model (:class:`.EdgeModel`, with the cuts already in it) is solved with those bounds by
+:func:`._restricted.restricted_tour`, which adds the cutsets of disconnected solutions as it
+goes (they are valid for the whole model, and stay in it); a cheaper tour becomes the
+incumbent.
+
+The centres follow the tour (its nodes in circuit order, about R apart). A sweep along the
+whole tour that finds nothing cheaper makes the windows :data:`_GROWTH` times wider; the
+search ends when a window holds the whole graph, when its time is up, or when ``done`` says
+so. Every step is a function of the tour alone (the circuit, the centres, the windows, the
+solver's seed), so two runs give the same tour as long as no time limit cuts a window short.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra
+
+from ._graph import euler_circuit
+from ._restricted import restricted_tour
+from .edge_model import EdgeModel
+from .problem import ArcArray, NodeArray, NodeId, SurveyProblem
+from .separation import Separator
+
+__all__ = ["WINDOW_SECONDS", "first_radius", "window_search"]
+
+#: Seconds one window's MILP may take at most.
+WINDOW_SECONDS = 5.0
+#: The radius of the first windows, in median edge lengths of the graph (campus at 5 m, 120 s:
+#: 1398 m with 4, 1414 m with 6; one run each; 4 holds about 50 nodes and 100 edges).
+_FIRST_RADIUS_EDGES = 4.0
+#: How much wider the windows get after a sweep that found nothing cheaper.
+_GROWTH = 1.5
+
+
+def first_radius(problem: SurveyProblem) -> float:
+    """The radius (metres) of the first windows: :data:`_FIRST_RADIUS_EDGES` median edges."""
+    return _FIRST_RADIUS_EDGES * float(np.median(problem.length))
+
+
+def window_search(
+    milp: EdgeModel,
+    separator: Separator,
+    tour: ArcArray,
+    *,
+    until: float,
+    radius: float | None = None,
+    offer: Callable[[ArcArray], object] | None = None,
+    say: Callable[[str], None] | None = None,
+    done: Callable[[], bool] | None = None,
+) -> ArcArray:
+    """Improve a tour window by window (see the module docstring); return the best tour.
+
+    Parameters
+    ----------
+    milp
+        The edge model (integer), its variables at their full bounds; they are restored on
+        return. Cuts found on the way stay in it.
+    separator
+        The separation of ``milp``, for the cutsets of disconnected solutions.
+    tour
+        Arcs of a closed, connected, covering tour: the start.
+    until
+        ``time.perf_counter()`` value at which the search stops; each window gets at most
+        :data:`WINDOW_SECONDS` of it.
+    radius
+        Radius (metres, along the graph's edge lengths) of the first windows; default
+        :func:`first_radius`.
+    offer
+        Called with every tour cheaper than those before.
+    say
+        Called with a progress line after every window.
+    done
+        Checked before every window: the search stops once it returns true (the incumbent
+        meets the bound).
+    """
+    threads = milp.model.threads
+    # the windows are small: CBC's threads cost more than they gain there (0.5 s instead of
+    # 1 s per window at 5 m on the campus), and one thread searches the same way every run
+    milp.model.threads = 1
+    try:
+        return _sweeps(milp, separator, tour, until, radius, offer, say, done)
+    finally:
+        milp.model.threads = threads
+
+
+def _sweeps(
+    milp: EdgeModel,
+    separator: Separator,
+    tour: ArcArray,
+    until: float,
+    radius: float | None,
+    offer: Callable[[ArcArray], object] | None,
+    say: Callable[[str], None] | None,
+    done: Callable[[], bool] | None,
+) -> ArcArray:
+    """The sweeps of :func:`window_search`, wider after each that found nothing cheaper."""
+    problem = milp.problem
+    adjacency = _length_adjacency(problem)
+    radius = first_radius(problem) if radius is None else radius
+    value = float(problem.weight[tour].sum())
+    window = 0
+    while True:
+        improved = False
+        for centre in _centres(problem, tour, radius):
+            seconds = min(WINDOW_SECONDS, until - time.perf_counter())
+            if seconds <= 0 or (done is not None and done()):
+                return tour
+            free = _free_edges(milp.ends, adjacency, centre, radius)
+            better = _window_tour(milp, separator, tour, free, seconds)
+            window += 1
+            if (better_value := float(problem.weight[better].sum())) < value - 1e-9:
+                tour, value, improved = better, better_value, True
+                if offer is not None:
+                    offer(tour)
+            if say is not None:
+                say(
+                    f"LNS: window {window}, radius {radius:.0f} m, {int(free.sum())} free "
+                    f"edges, objective {value:.2f}"
+                )
+            if free.all():
+                return tour
+        if not improved:
+            radius *= _GROWTH
+
+
+def _length_adjacency(problem: SurveyProblem) -> sp.csr_matrix:
+    """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their lengths (metres)."""
+    return sp.csr_matrix(
+        (problem.length, (problem.tail, problem.head)), shape=(problem.n_nodes,) * 2
+    )
+
+
+def _centres(problem: SurveyProblem, tour: ArcArray, radius: float) -> NodeArray:
+    """Nodes of the tour in the order of its circuit, about ``radius`` metres apart along it.
+
+    The first node of every stretch of ``radius`` metres, each node once.
+    """
+    order = tour[[i for i, _ in euler_circuit(problem.tail[tour], problem.head[tour])]]
+    along = np.concatenate([[0.0], np.cumsum(problem.length[order])[:-1]])
+    stretch = np.floor(along / radius).astype(np.int64)
+    nodes = problem.tail[order[np.flatnonzero(np.diff(stretch, prepend=-1) > 0)]]
+    _, first = np.unique(nodes, return_index=True)
+    return nodes[np.sort(first)]
+
+
+def _free_edges(
+    ends: NDArray[np.int64], adjacency: sp.csr_matrix, centre: NodeId, radius: float
+) -> NDArray[np.bool_]:
+    """The edges with both ends within graph distance ``radius`` of ``centre`` (a mask)."""
+    inside = np.isfinite(dijkstra(adjacency, indices=int(centre), limit=radius))
+    return inside[ends].all(axis=1)
+
+
+def _window_tour(
+    milp: EdgeModel,
+    separator: Separator,
+    tour: ArcArray,
+    free: NDArray[np.bool_],
+    seconds: float,
+) -> ArcArray:
+    """The best tour that walks the edges outside ``free`` as often as ``tour`` does."""
+    restore = milp.fix_edges(milp.tour_times(tour), ~free)
+    try:
+        better = restricted_tour(milp, separator, seconds, tour)
+    finally:
+        restore()
+    return tour if better is None else better
