@@ -25,12 +25,15 @@ class Levers:
         than the incumbent.
     lns
         Improve the incumbent by large-neighbourhood search: re-optimise windows of the tour
-        exactly with the rest fixed.
+        exactly with the rest fixed (:mod:`.lns`). On by default: at 120 s it shortened the
+        campus tour at 10, 7.5 and 5 m by 2.2, 5.1 and 1.5 %, and at 30 s it was better or
+        equal on every bench instance left unproven; instances proven in the final MILP take
+        up to 30 % of the time limit longer.
     """
 
     exact_parity: bool = False
     reduced_cost_fixing: bool = False
-    lns: bool = False
+    lns: bool = True
 
 
 #: The levers of a plain :func:`osm_kls.optimize.solve` call.
