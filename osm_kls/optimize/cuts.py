@@ -14,6 +14,10 @@ cuts (:mod:`.separation`), added in two phases:
    SCIP a constraint handler (:mod:`._scip`) adds them inside the search, for every integer LP
    solution and heuristic candidate, and separates the cheap cutsets (LP support pieces) and
    parity cuts at the nodes of its tree.
+
+Between the two, the MILP restricted to the root LP's support gives a tour, and with
+``Levers.lns`` the window search (:mod:`.lns`) improves the best tour on the same MILP, all but
+a window of edges fixed, for :data:`_LNS_SHARE` of the time limit.
 """
 
 from __future__ import annotations
@@ -29,13 +33,14 @@ from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
 from ._model import ABSOLUTE_GAP, STATUS_NAMES
-from ._scip import ScipOutcome, solve_scip
+from ._restricted import on_scip, restricted_tour
 from ._solverlog import quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
-from .heuristic import cheapest, repaired_tour, rounded_tour
+from .heuristic import repaired_tour, rounded_tour
 from .improve import improved_tour
 from .levers import DEFAULT_LEVERS, Levers
+from .lns import window_search
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .separation import Separator
@@ -51,6 +56,8 @@ _MAX_LP_ROUNDS = 200
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
 _SUPPORT_SHARE = 0.1
+#: Share of the time limit for the window search (:mod:`.lns`; with ``Levers.lns``).
+_LNS_SHARE = 0.3
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
@@ -177,6 +184,8 @@ def solve_cuts(
         seconds = min(search.remaining(), time_limit * _SUPPORT_SHARE)
         if search.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
             say(f"tour on the root LP support: objective {search.best_value:.2f}")
+    if levers.lns:
+        _lns_phase(search, milp, milp_cuts, say)
     if levers.reduced_cost_fixing and fixing is not None and search.best is not None:
         first, second = closable_passes(lp, *fixing, search.best, search.best_value)
         milp.close_passes(first, second)
@@ -243,26 +252,6 @@ def _lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> ArcArray | None:
     return rounded_tour(lp.problem, arc_value)
 
 
-def _on_scip(
-    milp: EdgeModel,
-    separator: Separator,
-    seconds: float,
-    arcs: ArcArray | None,
-    progress: Progress | None = None,
-) -> ScipOutcome:
-    """Solve on SCIP, connectivity enforced in its tree; ``arcs`` is the start tour."""
-    return solve_scip(
-        milp.model,
-        time_limit=seconds,
-        mip_gap=milp.model.max_mip_gap,
-        seed=milp.model.seed,
-        start=milp.start_values(arcs) if arcs is not None and len(arcs) else (),
-        lazy=lambda values: separator.separate(values, integer=True),
-        separate=lambda values: separator.separate(values, integer=False, flows=False),
-        progress=progress,
-    )
-
-
 def _support_tour(
     milp: EdgeModel,
     separator: Separator,
@@ -277,31 +266,29 @@ def _support_tour(
     """
     if seconds <= 0:
         return tour
-    problem = milp.problem
     in_tour = np.isin(milp.arcs, tour if tour is not None else []).any(axis=1)
     reopen = milp.close_edges(~((values[milp.u_index] > 1e-6) | in_tour))
-    began = time.perf_counter()
     try:
-        if milp.solver == "scip":
-            solution = _on_scip(milp, separator, seconds, tour).values
-            if solution is None:
-                return tour
-            return cheapest(problem, improved_tour(problem, milp.walk(solution)), tour)
-        while (left := seconds - (time.perf_counter() - began)) > 0:
-            milp.set_start(tour)
-            with quiet_stdout():
-                status = STATUS_NAMES.get(milp.model.optimize(max_seconds=left), "no_solution")
-            if status not in ("optimal", "feasible"):
-                break
-            chosen = milp.selected()
-            if len(pieces(problem, chosen)) == 1:
-                return cheapest(problem, improved_tour(problem, chosen), tour)
-            tour = cheapest(problem, repaired_tour(problem, chosen), tour)
-            if not milp.add(separator.separate(milp.values(), integer=True)):
-                break
+        return restricted_tour(milp, separator, seconds, tour)
     finally:
         reopen()
-    return tour
+
+
+def _lns_phase(search: _Search, milp: EdgeModel, separator: Separator, say: Progress) -> None:
+    """Improve the best tour by the window search for :data:`_LNS_SHARE` of the time limit."""
+    if search.best is None or search.proven():
+        return
+    seconds = min(search.remaining(), search.time_limit * _LNS_SHARE)
+    window_search(
+        milp,
+        separator,
+        search.best,
+        until=time.perf_counter() + seconds,
+        offer=search.offer,
+        say=say,
+        done=search.proven,
+    )
+    say(f"LNS: done, objective {search.best_value:.2f}")
 
 
 def _scip_phase(
@@ -310,7 +297,7 @@ def _scip_phase(
     """One SCIP solve with the time left, connectivity enforced inside its search."""
     if search.proven():
         return search.result(milp.model, 0, "no_solution")
-    outcome = _on_scip(milp, separator, search.remaining(), search.best, progress)
+    outcome = on_scip(milp, separator, search.remaining(), search.best, progress)
     search.raise_bound(true_bound(outcome.bound))
     if outcome.values is not None:
         search.offer(improved_tour(search.problem, milp.walk(outcome.values)))

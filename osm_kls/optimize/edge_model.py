@@ -136,6 +136,10 @@ class EdgeModel:
         """How often a solution walks every edge."""
         return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
 
+    def tour_times(self, arcs: ArcArray) -> NDArray[np.int64]:
+        """How often a tour (directed arcs) walks every edge: 0, 1 or 2."""
+        return np.isin(self.arcs, arcs).sum(axis=1)
+
     def walk(self, values: NDArray[np.float64]) -> ArcArray:
         """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
         return oriented(self.problem, self.times(values))
@@ -144,17 +148,13 @@ class EdgeModel:
         """Arcs of a closed walk through the chosen edges of the model's current solution."""
         return self.walk(self.values())
 
-    def walked(self, arcs: ArcArray) -> NDArray[np.int64]:
-        """How often a tour (directed arcs) walks every edge."""
-        return np.isin(self.arcs, arcs).sum(axis=1)
-
     def reduced_costs(self) -> NDArray[np.float64]:
         """Reduced cost of every variable (by index) in the last LP solve of a relaxed model."""
         return np.array([v.rc or 0.0 for v in self.model.vars])
 
     def start_values(self, arcs: ArcArray) -> list[tuple[int, float]]:
         """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
-        times = self.walked(arcs)
+        times = self.tour_times(arcs)
         start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
         start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
         for node, edges in self.incident.items():
@@ -170,8 +170,37 @@ class EdgeModel:
         if arcs is not None and len(arcs):
             self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]
 
+    def fix_edges(self, times: NDArray[np.int64], fixed: NDArray[np.bool_]) -> Callable[[], None]:
+        """Fix how often the tour walks some edges; return the function that undoes it.
+
+        Parameters
+        ----------
+        times
+            Passes over every edge (0, 1 or 2; by :data:`EdgePos`): ``u_e`` is fixed to
+            ``times >= 1`` and ``d_e`` to ``times == 2`` on the fixed edges.
+        fixed
+            Which edges to fix (a mask over the edges).
+
+        Returns
+        -------
+        Callable[[], None]
+            Restores the bounds those variables had before the call.
+        """
+        edges = np.flatnonzero(fixed)
+        variables = [self.u[e] for e in edges] + [self.d[e] for e in edges]
+        values = np.concatenate([times[edges] >= 1, times[edges] == 2]).astype(float).tolist()
+        before = [(var.lb, var.ub) for var in variables]
+        for var, value in zip(variables, values, strict=True):
+            var.lb = var.ub = value
+
+        def restore() -> None:
+            for var, (lb, ub) in zip(variables, before, strict=True):
+                var.lb, var.ub = lb, ub
+
+        return restore
+
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
-        """Forbid some edges; return the function that opens them again."""
+        """Forbid some edges; return the function that undoes it."""
         return self.close_passes(closed, closed)
 
     def close_passes(
@@ -180,11 +209,12 @@ class EdgeModel:
         """Forbid walking some edges at all, others twice; return the function that undoes it."""
         variables = [self.u[e] for e in np.flatnonzero(first)]
         variables += [self.d[e] for e in np.flatnonzero(second)]
+        before = [var.ub for var in variables]
         for var in variables:
             var.ub = 0.0
 
         def reopen() -> None:
-            for var in variables:
-                var.ub = 1.0
+            for var, ub in zip(variables, before, strict=True):
+                var.ub = ub
 
         return reopen

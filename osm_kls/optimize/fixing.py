@@ -55,7 +55,7 @@ def closable_passes(
     first, second
         Per edge: its first pass can be closed; its second pass can be closed.
     """
-    times = lp.walked(tour)
+    times = lp.tour_times(tour)
     excess = lp_value - TIE_BREAK - _MARGIN - tour_value
 
     def closable(index: NDArray[np.int64]) -> NDArray[np.bool_]:
