@@ -185,11 +185,11 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
 
 
 def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
-    hedges_problem, monkeypatch, caplog
+    campus_problem, monkeypatch, caplog
 ):
     from osm_kls.optimize import _isolated
 
-    problem = hedges_problem
+    problem = campus_problem  # its root bound proves no tour: the first incumbent is unproven
     monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
     result, heuristic = solve(problem, formulation="cuts", time_limit=5)
     assert result.status == "feasible"

@@ -80,6 +80,22 @@ class ArcModel:
 SOLVERS = {"cbc": mip.CBC, "highs": mip.HIGHS, "scip": mip.CBC}
 
 
+#: The thread count of every HiGHS model in this process (and its forked children).
+_HIGHS_THREADS: list[int] = []
+
+
+def _highs_threads(requested: int) -> int:
+    """The first thread count HiGHS was given in this process, for every later model too.
+
+    HiGHS runs one scheduler per process, made for the first count it is given; a model with
+    another count then fails with "Unknown error" (seen with 2 threads for a covering tour and
+    1 for its sessions, and in forked solver processes of a parent that ran HiGHS itself).
+    """
+    if not _HIGHS_THREADS:
+        _HIGHS_THREADS.append(requested)
+    return _HIGHS_THREADS[0]
+
+
 def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.Model:
     """An empty minimisation model, quiet, seeded, on ``threads`` cores (0: all).
 
@@ -92,6 +108,8 @@ def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.
     # 0 means all cores: CBC takes -1 for that, HiGHS a count
     if threads is not None:
         model.threads = threads if threads > 0 else (-1 if solver == "cbc" else os.cpu_count() or 1)
+    if solver == "highs":
+        model.threads = _highs_threads(model.threads)
     model.max_mip_gap_abs = SOLVER_ABSOLUTE_GAP
     return model
 
