@@ -286,8 +286,8 @@ def _campaign_case(area: tuple[float, ...], workers: int, time_limit: float) -> 
     import resource
 
     began = time.perf_counter()
-    config = osm_kls.PlanConfig(
-        time_limit=time_limit, max_session_length=SESSION_M, workers=workers
+    config = osm_kls.PlanConfig(  # the paper's 10 m grid, the sweep's scale of reference
+        time_limit=time_limit, max_session_length=SESSION_M, workers=workers, grid="uniform"
     )
     plan = osm_kls.plan(area, source=DATA, config=config, progress=False)
     seconds = time.perf_counter() - began
