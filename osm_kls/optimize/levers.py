@@ -1,7 +1,7 @@
 """Optional parts of the ``cuts`` search, switched one by one so the bench measures each alone.
 
-``make bench ARGS="--part levers"`` solves the bench instances with every lever on, and with
-each lever off in turn; the defaults are the levers that won there (``benchmarks/results.md``).
+``make bench ARGS="--part levers"`` solves the open bench instances with no lever, each lever
+alone and all; the defaults are the levers that won there (``benchmarks/results.md``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ class Levers:
         campus 5 to 10 m.
     reduced_cost_fixing
         Close the edges whose root-LP reduced cost proves them absent from every tour cheaper
-        than the incumbent.
+        than the incumbent (:mod:`.fixing`). Off by default: an edge closes only when its
+        reduced cost exceeds the gap, and on the bench's open instances (gaps of 1 to 25 %, a
+        few metres to 300 m, against reduced costs below an edge's length) it closed none.
     lns
         Improve the incumbent by large-neighbourhood search: re-optimise windows of the tour
         exactly with the rest fixed (:mod:`.lns`). On by default: at 120 s it shortened the
