@@ -26,8 +26,10 @@ class Levers:
     reduced_cost_fixing
         Close the edges whose root-LP reduced cost proves them absent from every tour cheaper
         than the incumbent (:mod:`.fixing`). Off by default: an edge closes only when its
-        reduced cost exceeds the gap, and on the bench's open instances (gaps of 1 to 25 %, a
-        few metres to 300 m, against reduced costs below an edge's length) it closed none.
+        reduced cost exceeds the gap; on the bench's open instances at 30 s it closed no edge
+        under the length weighting (gaps of metres to hundreds of metres, reduced costs below
+        an edge's length) and 104 of 1264 on dense 7.5 m vrf (blind edges), where neither the
+        tour nor the bound changed.
     lns
         Improve the incumbent by large-neighbourhood search: re-optimise windows of the tour
         exactly with the rest fixed (:mod:`.lns`). On by default: at 120 s it shortened the
