@@ -112,20 +112,23 @@ def test_the_window_search_gives_the_same_tour_every_run(hedges):
     assert hedges.weight[first].sum() <= hedges.weight[start].sum()
 
 
-def test_the_windows_grow_after_each_sweep_without_improvement_up_to_the_whole_graph(hedges):
+def test_the_windows_grow_after_each_sweep_without_improvement_up_to_a_quarter_of_the_graph(hedges):
+    from osm_kls.optimize.lns import LARGEST_WINDOW
+
     start = greedy_tour(hedges)
     optimum, _, _ = searched(hedges, start, radius=30.0, windows=25)
     # from the optimum no window improves: every sweep is wider than the one before, until a
-    # window holds the whole graph, which ends the search
-    tour, lines, offered = searched(hedges, optimum, radius=60.0, windows=1000)
+    # window frees a quarter of the edges, which ends the search (the MILP over all of them is next)
+    tour, lines, offered = searched(hedges, optimum, radius=30.0, windows=1000)
     assert offered == []
     assert np.array_equal(tour, optimum)
     radii = [float(line.split("radius ")[1].split(" m")[0]) for line in lines]
     assert radii == sorted(radii)
-    assert sorted(set(radii)) == [round(60.0 * 1.5**k) for k in range(len(set(radii)))]
+    assert sorted(set(radii)) == [round(30.0 * 1.5**k) for k in range(len(set(radii)))]
     assert len(set(radii)) >= 3
-    assert f"{len(hedges.edge_arcs)} free edges" in lines[-1]
-    assert all(f"{len(hedges.edge_arcs)} free edges" not in line for line in lines[:-1])
+    free = [int(line.split(", ")[2].split(" free")[0]) for line in lines]
+    assert free[-1] >= LARGEST_WINDOW * len(hedges.edge_arcs)
+    assert all(n < LARGEST_WINDOW * len(hedges.edge_arcs) for n in free[:-1])
 
 
 def test_a_window_over_the_whole_graph_gives_the_brute_force_optimum(tiny):

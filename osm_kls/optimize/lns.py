@@ -10,10 +10,11 @@ goes (they are valid for the whole model, and stay in it); a cheaper tour become
 incumbent.
 
 The centres follow the tour (its nodes in circuit order, about R apart). A sweep along the
-whole tour that finds nothing cheaper makes the windows :data:`_GROWTH` times wider; the
-search ends when a window holds the whole graph, when its time is up, or when ``done`` says
-so. Every step is a function of the tour alone (the circuit, the centres, the windows, the
-solver's seed), so two runs give the same tour as long as no time limit cuts a window short.
+whole tour that finds nothing cheaper makes the windows :data:`_GROWTH` times wider; the search
+ends after a window that frees :data:`LARGEST_WINDOW` of the edges (the whole graph is the
+final MILP's), when its time is up, or when ``done`` says so. Every step is a function of the
+tour alone (the circuit, the centres, the windows, the solver's seed), so two runs give the
+same tour as long as no time limit cuts a window short.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from .edge_model import EdgeModel
 from .problem import ArcArray, NodeArray, NodeId, SurveyProblem
 from .separation import Separator
 
-__all__ = ["WINDOW_SECONDS", "first_radius", "window_search"]
+__all__ = ["LARGEST_WINDOW", "WINDOW_SECONDS", "first_radius", "window_search"]
 
 #: Seconds one window's MILP may take at most.
 WINDOW_SECONDS = 5.0
@@ -41,6 +42,10 @@ WINDOW_SECONDS = 5.0
 _FIRST_RADIUS_EDGES = 4.0
 #: How much wider the windows get after a sweep that found nothing cheaper.
 _GROWTH = 1.5
+#: The search ends after a window that frees this share of the edges: wider ones cost about
+#: what the MILP over the whole graph does, which runs next (on a 400-edge graph the windows
+#: past a quarter of it took 1 to 5 s each and found nothing, where that MILP proved it in 5 s).
+LARGEST_WINDOW = 0.25
 
 
 def first_radius(problem: SurveyProblem) -> float:
@@ -130,7 +135,7 @@ def _sweeps(
                     f"LNS: window {window}, radius {radius:.0f} m, {int(free.sum())} free "
                     f"edges, objective {value:.2f}"
                 )
-            if free.all():
+            if free.mean() >= LARGEST_WINDOW:
                 return tour
         if not improved:
             radius *= _GROWTH
