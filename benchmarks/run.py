@@ -445,7 +445,7 @@ def bench_ring(time_limit: float) -> str:
         "from some point of a 1 m lattice over the free routable space; a route covers what it "
         "sees from points every 1 m along it. The plan's own count: the segments it reports "
         "covered by its edge model on its navigation graph "
-        f"({osm_kls.PlanConfig().l_grid:g} m grid), for comparison; the rest of the "
+        f"(the default {osm_kls.PlanConfig().grid} grid), for comparison; the rest of the "
         "observable segments it leaves out as seen only from graph parts cut "
         "off from its tour, or from no edge. The target: tour / ring ≤ "
         f"{RING_TARGET:g} and the tour covers at least as many segments as the ring.\n"
