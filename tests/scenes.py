@@ -12,8 +12,10 @@ from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
 import osm_kls
-from osm_kls.navgraph import NavGraph
-from osm_kls.optimize import SurveyProblem
+from osm_kls.facades import segment_facades
+from osm_kls.navgraph import NavGraph, build_navgraph
+from osm_kls.optimize import SurveyProblem, build_problem
+from osm_kls.visibility import compute_visibility
 
 CRS = pyproj.CRS.from_epsg(32635)
 ORIGIN = np.array([386000.0, 6672700.0])
@@ -112,3 +114,19 @@ def grid_problem(size: int, *, spacing: int = 2, seed: int = 0) -> SurveyProblem
         tie_nodes=(),
         root=None,
     )
+
+
+def real_problem(scene: osm_kls.Scene, l_grid: float, weighting: str = "length") -> SurveyProblem:
+    """The survey problem of a real scene on the uniform ``l_grid`` grid, the paper's scanner."""
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    graph = build_navgraph(scene, l_grid, 1.0)
+    vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
+    problem, _ = build_problem(
+        graph.arcs,
+        graph.arc_edge,
+        graph.n_nodes,
+        vis.observes,
+        vis.weights(graph.length, weighting),
+        graph.length,
+    )
+    return problem

@@ -8,38 +8,20 @@ import numpy as np
 import pytest
 
 import osm_kls
-from osm_kls.facades import segment_facades
-from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import Levers, build_problem, greedy_tour, lns, solve
+from osm_kls.optimize import Levers, greedy_tour, lns, solve
 from osm_kls.optimize.cuts import _root_loop
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.problem import ArcArray, SurveyProblem, oriented
 from osm_kls.optimize.separation import Separator
-from osm_kls.visibility import compute_visibility
 
 from .conftest import HEDGES, PBF
+from .scenes import real_problem
 from .test_optimize import assert_closed_covering_tour, raw_optimum, tiny, tiny_problem
 
 __all__ = ["tiny"]  # the ring scenes of test_optimize, used here as a fixture
 
 #: The optimum of the hedges scene at 10 m (length), proven in test_optimize.
 HEDGES_OPTIMUM = 420.4163
-
-
-def real_problem(scene: osm_kls.Scene, l_grid: float) -> SurveyProblem:
-    """The survey problem of a scene on an ``l_grid`` graph, weighted by length."""
-    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    graph = build_navgraph(scene, l_grid, 1.0)
-    vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
-    problem, _ = build_problem(
-        graph.arcs,
-        graph.arc_edge,
-        graph.n_nodes,
-        vis.observes,
-        vis.weights(graph.length, "length"),
-        graph.length,
-    )
-    return problem
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ from osm_kls.optimize.result import tour_status
 from osm_kls.visibility import compute_visibility
 
 from .brute_force import brute_force_optimum
-from .scenes import ORIGIN, grid_problem, make_scene
+from .scenes import ORIGIN, grid_problem, make_scene, real_problem
 
 PARAMS = {"l_eval": 1.0, "d_min": 2.0, "d_max": 12.0, "min_incidence": 30.0}
 
@@ -364,23 +364,9 @@ def test_solver_progress_is_reported_while_solving(tiny):
 
 
 def _hedges(l_grid: float, weighting: str) -> SurveyProblem:
-    from osm_kls.navgraph import build_navgraph
+    from .conftest import HEDGES, PBF
 
-    from .conftest import PBF
-
-    scene = osm_kls.load_scene((24.94054, 60.17635, 24.94316, 60.17774), source=PBF)
-    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    graph = build_navgraph(scene, l_grid, 1.0)
-    vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
-    problem, _ = build_problem(
-        graph.arcs,
-        graph.arc_edge,
-        graph.n_nodes,
-        vis.observes,
-        vis.weights(graph.length, weighting),
-        graph.length,
-    )
-    return problem
+    return real_problem(osm_kls.load_scene(HEDGES, source=PBF), l_grid, weighting)
 
 
 @pytest.fixture(scope="module")
@@ -539,15 +525,7 @@ def test_reduced_cost_fixing_never_closes_an_edge_of_a_brute_force_optimum(tiny,
 @pytest.fixture(scope="module")
 def campus_problem(campus_scene) -> SurveyProblem:
     """The campus on the paper's 10 m grid, length weights."""
-    from osm_kls.navgraph import build_navgraph
-
-    facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
-    graph = build_navgraph(campus_scene, 10.0, 1.0)
-    vis = compute_visibility(campus_scene, facades, graph, **{**PARAMS, "d_max": 20.0})
-    problem, _ = build_problem(
-        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
-    )
-    return problem
+    return real_problem(campus_scene, 10.0)
 
 
 @pytest.mark.parametrize("seed", range(4))
