@@ -178,10 +178,9 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     assert result.bound == -np.inf
     assert "the plan is the best tour found so far" in caplog.text
 
-    # a tie point left more often than it has edges: no covering tour, not even the greedy one
-    hopeless = tiny_problem(graph, vis, "length", tie_nodes=((0, 3),))
-    with pytest.raises(osm_kls.SolverError, match="no covering tour was found"):
-        solve(hopeless, formulation="cuts", time_limit=30)
+    # a tie point left more often than it has edges: refused when the problem is built
+    with pytest.raises(osm_kls.InfeasiblePlanError, match="left 3 times but has 2 edges"):
+        tiny_problem(graph, vis, "length", tie_nodes=((0, 3),))
 
 
 def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(

@@ -78,9 +78,10 @@ def solve(
     InfeasiblePlanError
         When no tour satisfies coverage, tie points and the start together.
     SolverError
-        When the solver fails in every formulation (the requested one is tried first, then the
-        others with the time left and the best tour so far as their start, each failure
-        logged) and no covering tour is known, not even the greedy one. Every solve runs in a
+        When no covering tour is known at the end, not even the greedy one: the solver failed
+        in every formulation (the requested one is tried first, then the others with the time
+        left and the best tour so far as their start, each failure logged), or found no tour
+        within the time limit. Every solve runs in a
         child process (:mod:`._isolated`), so a solver crash or hang ends there, not in the
         caller.
     """
@@ -158,7 +159,11 @@ def solve(
         )
     if not result.has_tour:
         if best is None:
-            return result, greedy
+            raise SolverError(
+                f"no covering tour was found within the time limit ({time_limit:g} s) and the "
+                "greedy tour failed too (often: a tie point at a node with few edges); raise "
+                "the time limit, lower the tie point's M or move it into more open space"
+            )
         log.warning("the solver found no tour in time; returning the best tour found so far")
         result = dataclasses.replace(
             result, arcs=best.arcs, objective=best.objective, formulation=found_by

@@ -247,6 +247,7 @@ def build_problem(
     label = components(n_nodes, edges[:, 0], edges[:, 1])
     edge_label = label[edges[:, 0]]
     component = _chosen_component(label, edge_label, observes, tie_nodes, root)
+    _check_tie_degrees(n_nodes, edges, tie_nodes)
 
     observable = np.asarray(observes.sum(axis=0)).ravel() > 0
     in_part = sp.diags_array((edge_label == component).astype(np.float64)) @ observes
@@ -317,6 +318,23 @@ def _chosen_component(
             segment_ids=(),
         )
     return component
+
+
+def _check_tie_degrees(
+    n_nodes: int, edges: NDArray[np.int64], tie_nodes: tuple[tuple[int, int], ...]
+) -> None:
+    """A tour leaves a node at most once per edge there (it walks an edge once each way)."""
+    edges_at = np.bincount(edges.ravel(), minlength=n_nodes)
+    short = [(int(n), m_t, int(edges_at[n])) for n, m_t in tie_nodes if edges_at[n] < m_t]
+    if short:
+        described = "; ".join(
+            f"node {n} must be left {m} times but has {k} edges" for n, m, k in short
+        )
+        raise InfeasiblePlanError(
+            f"tie points that no tour can pass often enough ({described}); lower M or move "
+            "the tie point into more open space",
+            segment_ids=(),
+        )
 
 
 def _undominated(csc: sp.csc_matrix, segments: SegmentArray) -> SegmentArray:
