@@ -10,12 +10,12 @@ both directions. Two kinds:
     *seeing band* (:func:`seeing_band`, the places from which the scanner model can see some
     façade end point at all) and the ``l_grid`` grid elsewhere, as connectors. The fine grid
     has the same origin and axes, so every ``l_grid`` node is a fine node. A fine edge is kept
-    within ``l_grid / √2`` of the band, so every coarse edge that touches the band is there as
-    its fine halves, and a coarse edge is kept where its halves are not both kept. Hence
-    (both by construction, and tested): every segment that the uniform grid of the fine
-    spacing observes is observed by the seeing graph (an edge that sees something touches the
-    band), and every walk of the uniform ``l_grid`` grid is a walk of the seeing graph, so its
-    optimum is no longer.
+    where it touches the band, a coarse edge where its fine pieces are not all kept, and the
+    fine edges outside the band that join pieces of the graph the others leave apart (narrow
+    passages, :func:`_bridges`). Hence (both by construction, and tested): every segment that
+    the uniform grid of the fine spacing observes, and reaches from the tour's part, the seeing
+    graph observes and reaches (an edge that sees something touches the band), and every walk
+    of the uniform ``l_grid`` grid is a walk of the seeing graph, so its optimum is no longer.
 
 An edge exists only when it stays inside the boundary, crosses no building or obstacle and
 keeps ``l_safe`` from all of them. Gates and entrances open a gap of
