@@ -189,15 +189,7 @@ class EdgeModel:
         edges = np.flatnonzero(fixed)
         variables = [self.u[e] for e in edges] + [self.d[e] for e in edges]
         values = np.concatenate([times[edges] >= 1, times[edges] == 2]).astype(float).tolist()
-        before = [(var.lb, var.ub) for var in variables]
-        for var, value in zip(variables, values, strict=True):
-            var.lb = var.ub = value
-
-        def restore() -> None:
-            for var, (lb, ub) in zip(variables, before, strict=True):
-                var.lb, var.ub = lb, ub
-
-        return restore
+        return _bounded(variables, [(value, value) for value in values])
 
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:
         """Forbid some edges; return the function that undoes it."""
@@ -209,12 +201,17 @@ class EdgeModel:
         """Forbid walking some edges at all, others twice; return the function that undoes it."""
         variables = [self.u[e] for e in np.flatnonzero(first)]
         variables += [self.d[e] for e in np.flatnonzero(second)]
-        before = [var.ub for var in variables]
-        for var in variables:
-            var.ub = 0.0
+        return _bounded(variables, [(var.lb, 0.0) for var in variables])
 
-        def reopen() -> None:
-            for var, ub in zip(variables, before, strict=True):
-                var.ub = ub
 
-        return reopen
+def _bounded(variables: list[mip.Var], bounds: list[tuple[float, float]]) -> Callable[[], None]:
+    """Give each variable its ``(lb, ub)``; return the function that restores the old ones."""
+    before = [(var.lb, var.ub) for var in variables]
+    for var, (lb, ub) in zip(variables, bounds, strict=True):
+        var.lb, var.ub = lb, ub
+
+    def restore() -> None:
+        for var, (lb, ub) in zip(variables, before, strict=True):
+            var.lb, var.ub = lb, ub
+
+    return restore
