@@ -19,6 +19,7 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 
 import osm_kls
 from osm_kls.facades import Facades
+from osm_kls.scanner import Scanner
 from osm_kls.visibility import observed_from_points
 
 #: How far (m) outside every block the surveyor's ring runs.
@@ -135,19 +136,11 @@ def segments_seen(
     scene: osm_kls.Scene,
     facades: Facades,
     points: NDArray[np.float64],
-    scanner: dict[str, float],
+    scanner: Scanner,
 ) -> NDArray[np.bool_]:
     """Per segment, whether some point sees both its ends (the planner's scanner model).
 
-    ``scanner`` holds ``d_min``, ``d_max`` and ``min_incidence`` (as
-    :attr:`osm_kls.PlanConfig.scanner`; its ``l_eval`` is not used: the points are given).
+    Of the ``scanner`` only the range and incidence count: the points are the samples.
     """
-    observes = observed_from_points(
-        scene,
-        facades,
-        points,
-        d_min=scanner["d_min"],
-        d_max=scanner["d_max"],
-        min_incidence=scanner["min_incidence"],
-    )
+    observes = observed_from_points(scene, facades, points, scanner)
     return np.asarray(observes.sum(axis=0)).ravel() > 0

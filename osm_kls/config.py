@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ._errors import InvalidConfigError
+from .scanner import Scanner
 
 __all__ = ["PlanConfig"]
 
@@ -137,18 +138,11 @@ class PlanConfig:
             point = getattr(self, name)
             if point is not None:
                 object.__setattr__(self, name, (float(point[0]), float(point[1])))
-        for name in ("l_seg", "l_grid", "l_eval", "d_max", "time_limit", "max_area_km2"):
+        _ = self.scanner  # validates d_min, d_max, min_incidence and l_eval
+        for name in ("l_seg", "l_grid", "time_limit", "max_area_km2"):
             _require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("l_safe", "d_min", "mip_gap"):
+        for name in ("l_safe", "mip_gap"):
             _require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
-        _require(
-            self.d_min < self.d_max,
-            f"d_min ({self.d_min}) must be smaller than d_max ({self.d_max})",
-        )
-        _require(
-            0 <= self.min_incidence < 90,
-            f"min_incidence must be in [0, 90) degrees, got {self.min_incidence}",
-        )
         _require(self.grid in ("seeing", "uniform"), f"unknown grid {self.grid!r}")
         _require(
             isinstance(self.grid_refine, int) and self.grid_refine >= 1,
@@ -187,14 +181,14 @@ class PlanConfig:
         _require(self.workers >= 0, f"workers must be >= 0, got {self.workers}")
 
     @property
-    def scanner(self) -> dict[str, float]:
-        """The visibility parameters, as keyword arguments of ``compute_visibility``."""
-        return {
-            "l_eval": self.l_eval,
-            "d_min": self.d_min,
-            "d_max": self.d_max,
-            "min_incidence": self.min_incidence,
-        }
+    def scanner(self) -> Scanner:
+        """The plan's scanner model: its range, incidence and sampling as one object."""
+        return Scanner(
+            d_min=self.d_min,
+            d_max=self.d_max,
+            min_incidence=self.min_incidence,
+            l_eval=self.l_eval,
+        )
 
     @property
     def finest_grid_m(self) -> float:

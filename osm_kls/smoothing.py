@@ -36,6 +36,7 @@ from .campaign import Session
 from .facades import Facades
 from .navgraph import NavGraph, passable_edges
 from .route import Route
+from .scanner import Scanner
 from .scene import Scene
 from .visibility import compute_visibility
 
@@ -61,10 +62,7 @@ def smooth_route(
     *,
     fixed: Collection[int] = (),
     l_safe: float,
-    l_eval: float,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
     window: int = WINDOW,
 ) -> NDArray[np.int64]:
     """String-pull a route: the positions of its nodes that the shortest valid walk keeps.
@@ -81,8 +79,8 @@ def smooth_route(
         Nodes the walk keeps at every pass (besides the start and end, always kept).
     l_safe
         Clearance from buildings and obstacles (m).
-    l_eval, d_min, d_max, min_incidence
-        The visibility parameters of the plan (m, m, m, degrees).
+    scanner
+        The plan's scanner model.
     window
         Longest chain of legs (count) that one straight leg may replace.
 
@@ -119,15 +117,7 @@ def smooth_route(
         spacing=graph.spacing,
         crs=graph.crs,
     )
-    seen = compute_visibility(
-        scene,
-        facades,
-        candidates,
-        l_eval=l_eval,
-        d_min=d_min,
-        d_max=d_max,
-        min_incidence=min_incidence,
-    ).observes
+    seen = compute_visibility(scene, facades, candidates, scanner).observes
     row = np.full(len(pairs), -1)
     row[clear] = np.arange(int(clear.sum()))
     keep = row[pair_of] >= 0
@@ -219,7 +209,7 @@ def smooth_sessions(
     *,
     tie_nodes: Collection[int],
     l_safe: float,
-    scanner: dict[str, float],
+    scanner: Scanner,
     speed: float,
 ) -> tuple[Session, ...]:
     """Every session with its smoothed walk (:attr:`Session.walk`) and the minutes it takes.
@@ -235,7 +225,7 @@ def smooth_sessions(
     l_safe
         Clearance from buildings and obstacles (m).
     scanner
-        The visibility parameters (:attr:`osm_kls.PlanConfig.scanner`).
+        The plan's scanner model (:attr:`osm_kls.PlanConfig.scanner`).
     speed
         Walking speed (m/s), for the minutes of the walk.
     """
@@ -249,10 +239,7 @@ def smooth_sessions(
             observes,
             fixed={*tie_nodes, *session.ties},
             l_safe=l_safe,
-            l_eval=scanner["l_eval"],
-            d_min=scanner["d_min"],
-            d_max=scanner["d_max"],
-            min_incidence=scanner["min_incidence"],
+            scanner=scanner,
         )
         walked = replace(session, walk=walk)
         smoothed.append(replace(walked, minutes=walked.walked_m / speed / 60.0))

@@ -175,7 +175,7 @@ def verify_route(
         spacing=config.l_grid,
         crs=crs,
     )
-    vis = compute_visibility(scene, facades, graph, **config.scanner)
+    vis = compute_visibility(scene, facades, graph, config.scanner)
     seen = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
     ok_legs = passable_edges(scene, xy, edges, config.l_safe)
     limit = _session_limit(layers.get("sessions"))

@@ -3,9 +3,10 @@
 A segment end point ``e`` with outward normal ``n`` is *seen* from a sample point ``p`` when
 ``d_min <= |p - e| <= d_max``, the beam meets the wall on its outer side at an angle of at least
 ``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
-from ``p`` to ``e`` crosses no building or blocker. A segment is *observed* by an edge when both
-its end points are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie
-at most ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
+from ``p`` to ``e`` crosses no building or blocker (``d_min``, ``d_max``, ``min_incidence``: the
+:class:`~osm_kls.scanner.Scanner`). A segment is *observed* by an edge when both its end points
+are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie at most the
+scanner's ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
 applies the same rules to single points that lie on no graph.
 """
 
@@ -23,6 +24,7 @@ from scipy.spatial import cKDTree
 
 from .facades import Facades
 from .navgraph import NavGraph
+from .scanner import Scanner
 from .scene import Scene
 
 __all__ = [
@@ -148,11 +150,7 @@ def compute_visibility(
     scene: Scene,
     facades: Facades,
     graph: NavGraph,
-    *,
-    l_eval: float,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
 ) -> Visibility:
     """Compute the observability matrix O (paper eq. 1), vectorised.
 
@@ -160,16 +158,12 @@ def compute_visibility(
     ----------
     scene, facades, graph
         The scene, its façade segments and its navigation graph.
-    l_eval
-        Maximal spacing of sample points on an edge (m).
-    d_min, d_max
-        Scanner range (m).
-    min_incidence
-        Minimal angle between beam and wall (degrees).
+    scanner
+        The scanner model: range, incidence and the spacing of sample points on an edge.
     """
-    points, incidence = sample_points(graph, l_eval)
+    points, incidence = sample_points(graph, scanner.l_eval)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    sight = _sight(points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence)
+    sight = _sight(points, ends, normals, sight_blockers(scene), scanner)
     p_idx, e_idx, in_range, in_angle, clear = sight
 
     n_ends = len(ends)
@@ -208,10 +202,7 @@ def observed_from_points(
     scene: Scene,
     facades: Facades,
     points: NDArray[np.float64],
-    *,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
 ) -> sp.csr_matrix:
     """Segments each point observes on its own: both end points seen from that point.
 
@@ -224,10 +215,8 @@ def observed_from_points(
         The scene and its façade segments.
     points
         ``(k, 2)`` points in the local CRS.
-    d_min, d_max
-        Scanner range (m).
-    min_incidence
-        Minimal angle between beam and wall (degrees).
+    scanner
+        The scanner model (its range and incidence; the points are the samples).
 
     Returns
     -------
@@ -236,9 +225,7 @@ def observed_from_points(
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    p_idx, e_idx, _, _, clear = _sight(
-        points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence
-    )
+    p_idx, e_idx, _, _, clear = _sight(points, ends, normals, sight_blockers(scene), scanner)
     seen = sp.csc_matrix(
         (np.ones(int(clear.sum()), dtype=np.int8), (p_idx[clear], e_idx[clear])),
         shape=(len(points), len(ends)),
@@ -252,9 +239,7 @@ def _sight(
     ends: NDArray[np.float64],
     normals: NDArray[np.float64],
     blockers: NDArray[np.object_],
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray, NDArray, NDArray]:
     """The scanner model on every (point, end point) pair closer than ``d_max``.
 
@@ -262,6 +247,7 @@ def _sight(
     in range and at an incidence of at least ``min_incidence`` on the outer side, and seen
     (all that and a clear sight line).
     """
+    d_min, d_max = scanner.d_min, scanner.d_max
     pairs = cKDTree(points).sparse_distance_matrix(
         cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
     )
@@ -270,7 +256,7 @@ def _sight(
     dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
     in_range = (dist >= d_min) & (dist <= d_max)
     facing = np.einsum("ij,ij->i", beam, normals[e_idx])
-    sin_min = math.sin(math.radians(min_incidence))
+    sin_min = math.sin(math.radians(scanner.min_incidence))
     in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
     test = np.flatnonzero(in_angle)
     clear = np.zeros(len(p_idx), dtype=bool)
@@ -326,11 +312,7 @@ def observability_reference(
     scene: Scene,
     facades: Facades,
     graph: NavGraph,
-    *,
-    l_eval: float,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
 ) -> NDArray[np.bool_]:
     """The same definition as :func:`compute_visibility`, one pair at a time in plain Python.
 
@@ -338,11 +320,10 @@ def observability_reference(
     Returns a dense boolean ``(n_edges, n_segments)`` matrix.
     """
     blockers = list(sight_blockers(scene))
-    sin_min = math.sin(math.radians(min_incidence))
     observes = np.zeros((len(graph.edges), len(facades)), dtype=bool)
     for i, (u, v) in enumerate(graph.edges):
         (x0, y0), (x1, y1) = graph.xy[u], graph.xy[v]
-        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / l_eval - 1e-9), 1)
+        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / scanner.l_eval - 1e-9), 1)
         samples = [(x0, y0), (x1, y1)] + [
             (x0 * (1 - k / pieces) + x1 * (k / pieces), y0 * (1 - k / pieces) + y1 * (k / pieces))
             for k in range(1, pieces)
@@ -350,10 +331,7 @@ def observability_reference(
         for j in range(len(facades)):
             normal = facades.normal[j]
             ends_seen = [
-                any(
-                    _seen_reference(p, end, normal, blockers, d_min, d_max, sin_min)
-                    for p in samples
-                )
+                any(_seen_reference(p, end, normal, blockers, scanner) for p in samples)
                 for end in (facades.start[j], facades.end[j])
             ]
             observes[i, j] = all(ends_seen)
@@ -365,14 +343,14 @@ def _seen_reference(
     end: NDArray[np.float64],
     normal: NDArray[np.float64],
     blockers: list[shapely.Geometry],
-    d_min: float,
-    d_max: float,
-    sin_min: float,
+    scanner: Scanner,
 ) -> bool:
+    sin_min = math.sin(math.radians(scanner.min_incidence))
     bx, by = p[0] - float(end[0]), p[1] - float(end[1])
     dist = math.sqrt(bx * bx + by * by)
     facing = bx * float(normal[0]) + by * float(normal[1])
-    if not (d_min <= dist <= d_max and facing > 0 and facing >= dist * sin_min):
+    in_range = scanner.d_min <= dist <= scanner.d_max
+    if not (in_range and facing > 0 and facing >= dist * sin_min):
         return False
     stop = (float(end[0]) + bx / dist * SIGHT_STANDOFF, float(end[1]) + by / dist * SIGHT_STANDOFF)
     line = shapely.LineString([p, stop])

@@ -120,7 +120,7 @@ def real_problem(scene: osm_kls.Scene, l_grid: float, weighting: str = "length")
     """The survey problem of a real scene on the uniform ``l_grid`` grid, the paper's scanner."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     graph = build_navgraph(scene, l_grid, 1.0)
-    vis = compute_visibility(scene, facades, graph, **osm_kls.PlanConfig().scanner)
+    vis = compute_visibility(scene, facades, graph, osm_kls.PlanConfig().scanner)
     problem, _ = build_problem(
         graph.arcs,
         graph.arc_edge,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,19 +17,19 @@ import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
 from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
 from osm_kls.optimize import build_problem
+from osm_kls.scanner import Scanner
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
 from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
 
-PAPER = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
+PAPER = Scanner(l_eval=1.0, d_min=2.0, d_max=20.0, min_incidence=30.0)
 
 
 def seen_walls(scene, facades, point, **options) -> set[str]:
     """Which walls of the square ('south', 'east', ...) a point observes whole segments of."""
-    params = {**PAPER, **options}
     graph = graph_through(scene, [point])
-    vis = compute_visibility(scene, facades, graph, **params)
+    vis = compute_visibility(scene, facades, graph, dataclasses.replace(PAPER, **options))
     observed = vis.observes.toarray()[0]
     mid = (facades.start + facades.end) / 2 - ORIGIN
     names = np.where(
@@ -107,7 +108,7 @@ def test_l_shaped_recess_is_seen_only_from_the_front():
         ((30, 5), False),
     ):
         graph = graph_through(scene, [point])
-        observed = compute_visibility(scene, facades, graph, **PAPER).observes.toarray()[0]
+        observed = compute_visibility(scene, facades, graph, PAPER).observes.toarray()[0]
         assert observed[recess].any() == sees_recess, point
 
 
@@ -143,7 +144,7 @@ def test_grid_follows_the_longest_facade(campus_scene):
 def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
     """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    band = seeing_band(facades, PAPER["d_max"], PAPER["min_incidence"])
+    band = seeing_band(facades, PAPER.d_max, PAPER.min_incidence)
     return build_navgraph(scene, l_grid, 1.0, band=band, refine=2)
 
 
@@ -167,7 +168,7 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, ki
 def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[set[int], set[int]]:
     """Segments some edge of the graph observes, and those the tour's part of it observes."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    vis = compute_visibility(scene, facades, graph, **PAPER)
+    vis = compute_visibility(scene, facades, graph, PAPER)
     problem, _ = build_problem(
         graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
     )
@@ -199,7 +200,7 @@ def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_co
 def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
     graph = build_navgraph(campus_scene, 5.0, 1.0)
-    vis = compute_visibility(campus_scene, facades, graph, **PAPER)
+    vis = compute_visibility(campus_scene, facades, graph, PAPER)
     blocked = shapely.union_all(
         np.concatenate(
             [campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()]
@@ -225,26 +226,26 @@ def small_scenes(draw):
     if draw(st.booleans()):
         y = draw(st.floats(-12, -3))
         fences.append(LineString([(draw(st.floats(-15, 0)), y), (draw(st.floats(5, 20)), y)]))
-    params = {
-        "l_eval": draw(st.sampled_from([1.0, 2.5])),
-        "d_min": draw(st.floats(0.5, 3)),
-        "d_max": draw(st.floats(8, 16)),
-        "min_incidence": draw(st.floats(0, 60)),
-    }
+    scanner = Scanner(
+        l_eval=draw(st.sampled_from([1.0, 2.5])),
+        d_min=draw(st.floats(0.5, 3)),
+        d_max=draw(st.floats(8, 16)),
+        min_incidence=draw(st.floats(0, 60)),
+    )
     l_seg = draw(st.sampled_from([3.0, 5.0]))
     l_grid = draw(st.sampled_from([4.0, 6.0]))
-    return building, fences, params, l_seg, l_grid
+    return building, fences, scanner, l_seg, l_grid
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(small_scenes())
 def test_vectorised_observability_equals_the_per_pair_reference(case):
-    building, fences, params, l_seg, l_grid = case
+    building, fences, scanner, l_seg, l_grid = case
     scene = make_scene([building], fences=fences, d_max=8.0)
     facades = segment_facades(scene.targets, l_seg)
     graph = build_navgraph(scene, l_grid, 0.5)
-    fast = compute_visibility(scene, facades, graph, **params).observes.toarray()
-    slow = observability_reference(scene, facades, graph, **params)
+    fast = compute_visibility(scene, facades, graph, scanner).observes.toarray()
+    slow = observability_reference(scene, facades, graph, scanner)
     assert fast.shape == slow.shape
     assert np.array_equal(fast, slow)
 
@@ -255,7 +256,7 @@ def test_unobservable_reasons_name_the_cause():
     scene = make_scene([block], fences=[LineString([(-2, -1), (32, -1)])])
     facades = segment_facades(scene.targets, 5.0)
     graph = build_navgraph(scene, 5.0, 0.5)
-    vis = compute_visibility(scene, facades, graph, **PAPER)
+    vis = compute_visibility(scene, facades, graph, PAPER)
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
     assert set(vis.reason[south]) == {"occluded"}

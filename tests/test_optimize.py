@@ -17,12 +17,13 @@ from osm_kls.navgraph import NavGraph
 from osm_kls.optimize import build_problem, greedy_tour, solve
 from osm_kls.optimize.problem import SurveyProblem, pieces
 from osm_kls.optimize.result import tour_status
+from osm_kls.scanner import Scanner
 from osm_kls.visibility import compute_visibility
 
 from .brute_force import brute_force_optimum
 from .scenes import ORIGIN, grid_problem, make_scene, real_problem
 
-PARAMS = {"l_eval": 1.0, "d_min": 2.0, "d_max": 12.0, "min_incidence": 30.0}
+SCANNER = Scanner(l_eval=1.0, d_min=2.0, d_max=12.0, min_incidence=30.0)
 
 
 def ring_graph(scene: osm_kls.Scene, extra: list[tuple[int, int]]) -> NavGraph:
@@ -49,7 +50,7 @@ def tiny(request):
     scene = make_scene([box(6, 6, 10, 10)], d_max=12.0)
     facades = segment_facades(scene.targets, 4.0)
     graph = ring_graph(scene, request.param)
-    vis = compute_visibility(scene, facades, graph, **PARAMS)
+    vis = compute_visibility(scene, facades, graph, SCANNER)
     return graph, vis
 
 

@@ -56,7 +56,7 @@ def check_walks(plan: osm_kls.Plan) -> None:
         assert session.minutes == pytest.approx(session.walked_m / config.walking_speed / 60)
         legs = walk_graph(plan, session)
         assert passable_edges(plan.scene, legs.xy, legs.edges, config.l_safe).all()
-        seen = compute_visibility(plan.scene, plan.facades, legs, **config.scanner).observes
+        seen = compute_visibility(plan.scene, plan.facades, legs, config.scanner).observes
         # each straight leg observes all that the grid legs it replaces observe
         grid = plan.visibility.observes[plan.graph.arc_edge[route.arcs]]
         for k, (i, j) in enumerate(itertools.pairwise(walk)):
@@ -116,7 +116,7 @@ def test_smoothing_keeps_coverage_clearance_start_and_ties_and_never_lengthens(
         plan.visibility.observes,
         fixed=set(route.nodes.tolist()),
         l_safe=config.l_safe,
-        **config.scanner,
+        scanner=config.scanner,
     )
     assert np.array_equal(kept, every)  # nothing may be skipped when every node is fixed
 
