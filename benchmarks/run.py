@@ -59,7 +59,7 @@ def geometry_core(scene: osm_kls.Scene, l_grid: float) -> dict[str, float]:
     t1 = time.perf_counter()
     graph = build_navgraph(scene, l_grid, 1.0)
     t2 = time.perf_counter()
-    vis = compute_visibility(scene, facades, graph, VISIBILITY)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, VISIBILITY)
     t3 = time.perf_counter()
     return {
         "nodes": graph.n_nodes,
@@ -114,9 +114,9 @@ def bench_geometry() -> str:
     facades = segment_facades(small.targets, 5.0, small.neighbour_walls)
     graph = build_navgraph(small, 10.0, 1.0)
     t0 = time.perf_counter()
-    fast = compute_visibility(small, facades, graph, VISIBILITY).observes.toarray()
+    fast = compute_visibility(small, facades, graph.xy, graph.edges, VISIBILITY).observes.toarray()
     t1 = time.perf_counter()
-    slow = observability_reference(small, facades, graph, VISIBILITY)
+    slow = observability_reference(small, facades, graph.xy, graph.edges, VISIBILITY)
     t2 = time.perf_counter()
     same = bool((fast == slow).all())
     text += (
@@ -158,7 +158,7 @@ def bench_problems() -> list[tuple[str, int, int, int, SurveyProblem]]:
         facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
         for l_grid in (10.0, 7.5):
             graph = build_navgraph(scene, l_grid, 1.0)
-            vis = compute_visibility(scene, facades, graph, VISIBILITY)
+            vis = compute_visibility(scene, facades, graph.xy, graph.edges, VISIBILITY)
             for weighting in ("length", "vrf"):
                 weight = vis.weights(graph.length, weighting)
                 problem, _ = build_problem(

@@ -264,7 +264,9 @@ def plan(
             with _timed(timings, "navgraph", bar):
                 graph = navigation_graph(scene, facades, config)
             with _timed(timings, "visibility", bar):
-                visibility = compute_visibility(scene, facades, graph, config.scanner)
+                visibility = compute_visibility(
+                    scene, facades, graph.xy, graph.edges, config.scanner
+                )
             with _timed(timings, "solve", bar):
                 start = config.depot if config.depot is not None else config.start
                 what = "depot" if config.depot is not None else "start"

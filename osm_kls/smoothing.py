@@ -18,8 +18,7 @@ or to a later one by a shortcut) chooses the walk, so it is never longer than th
 each of their passes.
 
 All candidate legs of a route are tested in one vectorised batch: one clearance query and one
-visibility computation on a small :class:`~osm_kls.navgraph.NavGraph` whose edges are the
-candidates.
+visibility computation whose edges are the candidates.
 """
 
 from __future__ import annotations
@@ -95,7 +94,7 @@ def smooth_route(
     everything = np.arange(n + 1, dtype=np.int64)
     if len(begin) == 0:
         return everything
-    # distinct undirected node pairs, on a small graph of the nodes they join
+    # distinct undirected node pairs, as edges between the nodes they join
     pairs, pair_of = np.unique(
         np.sort(np.column_stack([route.nodes[begin], route.nodes[end]]), axis=1),
         axis=0,
@@ -108,16 +107,7 @@ def smooth_route(
     clear = passable_edges(scene, xy, edges, l_safe + CLEARANCE_MARGIN)
     if not clear.any():
         return everything
-    candidates = NavGraph(
-        xy=xy,
-        lonlat=graph.lonlat[used],
-        grid_ij=np.zeros((len(used), 2), dtype=np.int64),
-        edges=edges[clear],
-        angle_deg=graph.angle_deg,
-        spacing=graph.spacing,
-        crs=graph.crs,
-    )
-    seen = compute_visibility(scene, facades, candidates, scanner).observes
+    seen = compute_visibility(scene, facades, xy, edges[clear], scanner).observes
     row = np.full(len(pairs), -1)
     row[clear] = np.arange(int(clear.sum()))
     keep = row[pair_of] >= 0

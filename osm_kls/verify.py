@@ -25,7 +25,7 @@ from pyogrio.errors import DataLayerError, DataSourceError
 from ._errors import SourceError
 from .config import PlanConfig
 from .export.layers import facades_from_layers, scene_from_layers
-from .navgraph import NavGraph, passable_edges
+from .navgraph import passable_edges
 from .visibility import compute_visibility
 
 __all__ = ["SessionCheck", "Verification", "verify_route"]
@@ -165,17 +165,7 @@ def verify_route(
     legs = np.concatenate([legs for _, legs in sessions])
     xy = legs.reshape(-1, 2)
     edges = np.arange(len(xy)).reshape(-1, 2)
-    lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
-    graph = NavGraph(
-        xy=xy,
-        lonlat=np.column_stack([lon, lat]),
-        grid_ij=np.zeros((len(xy), 2), dtype=np.int64),
-        edges=edges,
-        angle_deg=0.0,
-        spacing=config.l_grid,
-        crs=crs,
-    )
-    vis = compute_visibility(scene, facades, graph, config.scanner)
+    vis = compute_visibility(scene, facades, xy, edges, config.scanner)
     seen = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
     ok_legs = passable_edges(scene, xy, edges, config.l_safe)
     limit = _session_limit(layers.get("sessions"))
@@ -229,7 +219,7 @@ def _saved_config(plan_gpkg: Path) -> PlanConfig:
     if not summary.is_file():
         return PlanConfig()
     saved = json.loads(summary.read_text(encoding="utf-8")).get("config", {})
-    keys = ("l_grid", "l_eval", "l_safe", "d_min", "d_max", "min_incidence")
+    keys = ("l_eval", "l_safe", "d_min", "d_max", "min_incidence")
     return PlanConfig(**{k: saved[k] for k in keys if k in saved})
 
 

@@ -8,6 +8,10 @@ from ``p`` to ``e`` crosses no building or blocker (``d_min``, ``d_max``, ``min_
 are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie at most the
 scanner's ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
 applies the same rules to single points that lie on no graph.
+
+The edges are given as node positions ``xy`` ``(n, 2)`` in the local CRS and node index pairs
+``edges`` ``(m, 2)``: those of a :class:`~osm_kls.navgraph.NavGraph`, or any straight legs
+(shortcuts of a walk, the legs of a route drawn by hand).
 """
 
 from __future__ import annotations
@@ -23,7 +27,6 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from .facades import Facades
-from .navgraph import NavGraph
 from .scanner import Scanner
 from .scene import Scene
 
@@ -60,7 +63,7 @@ class Visibility:
     Attributes
     ----------
     observes
-        Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges of the graph
+        Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges given
         (both directions of an edge observe the same segments).
     reason
         Per segment, ``""`` when some edge observes it, else why none does (see
@@ -109,26 +112,29 @@ def sight_blockers(scene: Scene) -> NDArray[np.object_]:
     return np.concatenate([scene.targets.geometry.to_numpy(), others, blockers])
 
 
-def sample_points(graph: NavGraph, l_eval: float) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+def sample_points(
+    xy: NDArray[np.float64], edges: NDArray[np.int64], l_eval: float
+) -> tuple[NDArray[np.float64], sp.csr_matrix]:
     """Sample points of every edge, at most ``l_eval`` apart, the edge's nodes included.
 
     Returns
     -------
     points
-        ``(k, 2)``: the graph nodes first, then the interior points of every edge.
+        ``(k, 2)``: the nodes ``xy`` first, then the interior points of every edge.
     incidence
         Sparse ``(n_edges, k)`` matrix, 1 where a point lies on an edge.
     """
-    u, v = graph.edges.T
-    pieces = np.maximum(np.ceil(graph.length / l_eval - 1e-9), 1).astype(np.int64)
+    u, v = edges.T
+    length = np.hypot(*(xy[v] - xy[u]).T)
+    pieces = np.maximum(np.ceil(length / l_eval - 1e-9), 1).astype(np.int64)
     n_inner = pieces - 1
     edge = np.repeat(np.arange(len(pieces)), n_inner)
     step = np.arange(len(edge)) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1
     t = (step / pieces[edge])[:, None]
-    inner = graph.xy[u[edge]] * (1 - t) + graph.xy[v[edge]] * t
-    points = np.concatenate([graph.xy, inner])
+    inner = xy[u[edge]] * (1 - t) + xy[v[edge]] * t
+    points = np.concatenate([xy, inner])
     rows = np.concatenate([np.arange(len(u)), np.arange(len(v)), edge])
-    cols = np.concatenate([u, v, graph.n_nodes + np.arange(len(edge))])
+    cols = np.concatenate([u, v, len(xy) + np.arange(len(edge))])
     incidence = sp.csr_matrix(
         (np.ones(len(rows), dtype=np.int32), (rows, cols)), shape=(len(u), len(points))
     )
@@ -149,19 +155,24 @@ def _unique_end_points(facades: Facades) -> tuple[NDArray, NDArray, NDArray]:
 def compute_visibility(
     scene: Scene,
     facades: Facades,
-    graph: NavGraph,
+    xy: NDArray[np.float64],
+    edges: NDArray[np.int64],
     scanner: Scanner,
 ) -> Visibility:
     """Compute the observability matrix O (paper eq. 1), vectorised.
 
     Parameters
     ----------
-    scene, facades, graph
-        The scene, its façade segments and its navigation graph.
+    scene, facades
+        The scene and its façade segments.
+    xy, edges
+        Node positions ``(n, 2)`` in the local CRS and the straight edges ``(m, 2)`` between
+        them (node index pairs), e.g. ``graph.xy, graph.edges`` of the navigation graph. The
+        nodes also tell which courtyards hold none (reason ``enclosed courtyard``).
     scanner
         The scanner model: range, incidence and the spacing of sample points on an edge.
     """
-    points, incidence = sample_points(graph, scanner.l_eval)
+    points, incidence = sample_points(xy, edges, scanner.l_eval)
     ends, normals, end_of_segment = _unique_end_points(facades)
     sight = _sight(points, ends, normals, sight_blockers(scene), scanner)
     p_idx, e_idx, in_range, in_angle, clear = sight
@@ -176,12 +187,10 @@ def compute_visibility(
     observes = sp.csr_matrix(observes, dtype=bool)
 
     reason = _reasons(
-        scene,
-        graph,
-        facades,
         end_of_segment,
         [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_angle, clear)],
         np.asarray(observes.sum(axis=0)).ravel() > 0,
+        _enclosed_courtyard(scene, facades, xy),
     )
     counts = {
         "sample_points": len(points),
@@ -279,31 +288,35 @@ def _clear_sight(
 
 
 def _reasons(
-    scene: Scene,
-    graph: NavGraph,
-    facades: Facades,
     end_of_segment: NDArray[np.int64],
     end_flags: list[NDArray[np.bool_]],
     observed: NDArray[np.bool_],
+    enclosed: NDArray[np.bool_],
 ) -> NDArray[np.str_]:
-    """Why each unobserved segment is unobserved: the first failed test of its worse end."""
-    reason = np.full(len(facades), "", dtype=object)
+    """Why each unobserved segment is unobserved: the first failed test of its worse end.
+
+    ``end_flags`` holds per end point whether some sample point has it in range, in range and
+    view, and seen; ``enclosed`` marks the segments in a courtyard without a node.
+    """
+    reason = np.full(len(observed), "", dtype=object)
     in_range, in_angle, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
     reason[~observed] = REASONS[4]
     reason[~observed & ~clear] = REASONS[3]
     reason[~observed & ~in_angle] = REASONS[2]
     reason[~observed & ~in_range] = REASONS[1]
-    reason[~observed & _enclosed_courtyard(scene, graph, facades)] = REASONS[0]
+    reason[~observed & enclosed] = REASONS[0]
     return reason.astype(str)
 
 
-def _enclosed_courtyard(scene: Scene, graph: NavGraph, facades: Facades) -> NDArray[np.bool_]:
-    """Segments on a courtyard ring whose courtyard holds no navigation node."""
+def _enclosed_courtyard(
+    scene: Scene, facades: Facades, nodes: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Segments on a courtyard ring whose courtyard holds none of the ``nodes`` ``(n, 2)``."""
     enclosed = np.zeros(len(facades), dtype=bool)
     for building_id, polygon in zip(scene.targets.building_id, scene.targets.geometry, strict=True):
         for k, hole in enumerate(polygon.interiors, start=1):
             courtyard = shapely.Polygon(hole)
-            if not shapely.contains_xy(courtyard, graph.xy[:, 0], graph.xy[:, 1]).any():
+            if not shapely.contains_xy(courtyard, nodes[:, 0], nodes[:, 1]).any():
                 enclosed |= (facades.building_id == building_id) & (facades.ring == k)
     return enclosed
 
@@ -311,7 +324,8 @@ def _enclosed_courtyard(scene: Scene, graph: NavGraph, facades: Facades) -> NDAr
 def observability_reference(
     scene: Scene,
     facades: Facades,
-    graph: NavGraph,
+    xy: NDArray[np.float64],
+    edges: NDArray[np.int64],
     scanner: Scanner,
 ) -> NDArray[np.bool_]:
     """The same definition as :func:`compute_visibility`, one pair at a time in plain Python.
@@ -320,9 +334,9 @@ def observability_reference(
     Returns a dense boolean ``(n_edges, n_segments)`` matrix.
     """
     blockers = list(sight_blockers(scene))
-    observes = np.zeros((len(graph.edges), len(facades)), dtype=bool)
-    for i, (u, v) in enumerate(graph.edges):
-        (x0, y0), (x1, y1) = graph.xy[u], graph.xy[v]
+    observes = np.zeros((len(edges), len(facades)), dtype=bool)
+    for i, (u, v) in enumerate(edges):
+        (x0, y0), (x1, y1) = xy[u], xy[v]
         pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / scanner.l_eval - 1e-9), 1)
         samples = [(x0, y0), (x1, y1)] + [
             (x0 * (1 - k / pieces) + x1 * (k / pieces), y0 * (1 - k / pieces) + y1 * (k / pieces))

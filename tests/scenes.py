@@ -13,7 +13,7 @@ from shapely.geometry.base import BaseGeometry
 
 import osm_kls
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import NavGraph, build_navgraph
+from osm_kls.navgraph import build_navgraph
 from osm_kls.optimize import SurveyProblem, build_problem
 from osm_kls.visibility import compute_visibility
 
@@ -51,23 +51,13 @@ def make_scene(
     return osm_kls.build_scene(features, area_lonlat, crs=CRS, d_max=d_max, source="test")
 
 
-def graph_through(scene: osm_kls.Scene, points: Sequence[tuple[float, float]]) -> NavGraph:
-    """A navigation graph of short edges, one at each local point (sample points ≈ the point)."""
+def edges_at(points: Sequence[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Node positions and edges: a 1 mm edge at each local point (its samples ≈ the point)."""
     xy = []
     for x, y in points:
         xy += [(x, y), (x + 1e-3, y)]
-    xy_arr = np.array(xy) + ORIGIN
-    n = len(points)
-    lon, lat = scene.frame.to_lonlat(xy_arr[:, 0], xy_arr[:, 1])
-    return NavGraph(
-        xy=xy_arr,
-        lonlat=np.column_stack([lon, lat]),
-        grid_ij=np.zeros((2 * n, 2), dtype=np.int64),
-        edges=np.array([(2 * i, 2 * i + 1) for i in range(n)], dtype=np.int64),
-        angle_deg=0.0,
-        spacing=1.0,
-        crs=scene.crs,
-    )
+    edges = np.arange(2 * len(points), dtype=np.int64).reshape(-1, 2)
+    return np.array(xy) + ORIGIN, edges
 
 
 SQUARE = box(0, 0, 10, 10)
@@ -120,7 +110,7 @@ def real_problem(scene: osm_kls.Scene, l_grid: float, weighting: str = "length")
     """The survey problem of a real scene on the uniform ``l_grid`` grid, the paper's scanner."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     graph = build_navgraph(scene, l_grid, 1.0)
-    vis = compute_visibility(scene, facades, graph, osm_kls.PlanConfig().scanner)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, osm_kls.PlanConfig().scanner)
     problem, _ = build_problem(
         graph.arcs,
         graph.arc_edge,

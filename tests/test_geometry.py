@@ -21,15 +21,15 @@ from osm_kls.scanner import Scanner
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
-from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
+from .scenes import L_SHAPE, ORIGIN, SQUARE, edges_at, make_scene
 
 PAPER = Scanner(l_eval=1.0, d_min=2.0, d_max=20.0, min_incidence=30.0)
 
 
 def seen_walls(scene, facades, point, **options) -> set[str]:
     """Which walls of the square ('south', 'east', ...) a point observes whole segments of."""
-    graph = graph_through(scene, [point])
-    vis = compute_visibility(scene, facades, graph, dataclasses.replace(PAPER, **options))
+    scanner = dataclasses.replace(PAPER, **options)
+    vis = compute_visibility(scene, facades, *edges_at([point]), scanner)
     observed = vis.observes.toarray()[0]
     mid = (facades.start + facades.end) / 2 - ORIGIN
     names = np.where(
@@ -107,8 +107,8 @@ def test_l_shaped_recess_is_seen_only_from_the_front():
         ((5, -8), False),
         ((30, 5), False),
     ):
-        graph = graph_through(scene, [point])
-        observed = compute_visibility(scene, facades, graph, PAPER).observes.toarray()[0]
+        vis = compute_visibility(scene, facades, *edges_at([point]), PAPER)
+        observed = vis.observes.toarray()[0]
         assert observed[recess].any() == sees_recess, point
 
 
@@ -168,7 +168,7 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, ki
 def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[set[int], set[int]]:
     """Segments some edge of the graph observes, and those the tour's part of it observes."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    vis = compute_visibility(scene, facades, graph, PAPER)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     problem, _ = build_problem(
         graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
     )
@@ -200,7 +200,7 @@ def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_co
 def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
     graph = build_navgraph(campus_scene, 5.0, 1.0)
-    vis = compute_visibility(campus_scene, facades, graph, PAPER)
+    vis = compute_visibility(campus_scene, facades, graph.xy, graph.edges, PAPER)
     blocked = shapely.union_all(
         np.concatenate(
             [campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()]
@@ -244,8 +244,8 @@ def test_vectorised_observability_equals_the_per_pair_reference(case):
     scene = make_scene([building], fences=fences, d_max=8.0)
     facades = segment_facades(scene.targets, l_seg)
     graph = build_navgraph(scene, l_grid, 0.5)
-    fast = compute_visibility(scene, facades, graph, scanner).observes.toarray()
-    slow = observability_reference(scene, facades, graph, scanner)
+    fast = compute_visibility(scene, facades, graph.xy, graph.edges, scanner).observes.toarray()
+    slow = observability_reference(scene, facades, graph.xy, graph.edges, scanner)
     assert fast.shape == slow.shape
     assert np.array_equal(fast, slow)
 
@@ -256,7 +256,7 @@ def test_unobservable_reasons_name_the_cause():
     scene = make_scene([block], fences=[LineString([(-2, -1), (32, -1)])])
     facades = segment_facades(scene.targets, 5.0)
     graph = build_navgraph(scene, 5.0, 0.5)
-    vis = compute_visibility(scene, facades, graph, PAPER)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
     assert set(vis.reason[south]) == {"occluded"}

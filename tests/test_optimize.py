@@ -50,7 +50,7 @@ def tiny(request):
     scene = make_scene([box(6, 6, 10, 10)], d_max=12.0)
     facades = segment_facades(scene.targets, 4.0)
     graph = ring_graph(scene, request.param)
-    vis = compute_visibility(scene, facades, graph, SCANNER)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, SCANNER)
     return graph, vis
 
 

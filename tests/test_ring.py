@@ -14,7 +14,7 @@ from osm_kls.facades import segment_facades
 from osm_kls.scanner import Scanner
 from osm_kls.visibility import compute_visibility, observed_from_points
 
-from .scenes import ORIGIN, SQUARE, at, graph_through, make_scene
+from .scenes import ORIGIN, SQUARE, at, edges_at, make_scene
 
 SCANNER = Scanner(l_eval=1.0, d_min=2.0, d_max=20.0, min_incidence=30.0)
 #: Length lost by buffer's polygonal quarter circles (8 chords each) against 2π·6.
@@ -105,7 +105,7 @@ def test_points_observe_what_a_graph_of_those_points_observes():
     scene = make_scene([SQUARE], fences=[LineString([(-10, -5), (20, -5)])])
     facades = segment_facades(scene.targets, 5.0)
     points = [(5, -10), (5, -3), (22, -3), (17, 17), (-8, 5), (5, 1)]
-    on_graph = compute_visibility(scene, facades, graph_through(scene, points), SCANNER)
+    on_graph = compute_visibility(scene, facades, *edges_at(points), SCANNER)
     alone = observed_from_points(scene, facades, np.array(points) + ORIGIN, SCANNER)
     assert on_graph.observes.toarray().any(axis=1).tolist() == [
         False,

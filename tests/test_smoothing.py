@@ -16,7 +16,7 @@ from shapely.geometry import LineString, box
 import osm_kls
 from osm_kls.campaign import Session
 from osm_kls.cli import main
-from osm_kls.navgraph import NavGraph, passable_edges
+from osm_kls.navgraph import passable_edges
 from osm_kls.smoothing import smooth_route
 from osm_kls.verify import verify_route
 from osm_kls.visibility import compute_visibility
@@ -25,18 +25,10 @@ from .conftest import CAMPUS, PBF, SMALL_BUILDING
 from .scenes import ORIGIN, make_scene
 
 
-def walk_graph(plan: osm_kls.Plan, session: Session) -> NavGraph:
-    """The legs of a session's walk as the edges of a graph of their own."""
+def walk_legs(session: Session) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of a session's walk and its legs between them, as node index pairs."""
     xy = session.walk_xy
-    return NavGraph(
-        xy=xy,
-        lonlat=session.route.lonlat[session.walk_positions],
-        grid_ij=np.zeros((len(xy), 2), dtype=np.int64),
-        edges=np.column_stack([np.arange(len(xy) - 1), np.arange(1, len(xy))]),
-        angle_deg=0.0,
-        spacing=plan.config.l_grid,
-        crs=plan.scene.crs,
-    )
+    return xy, np.column_stack([np.arange(len(xy) - 1), np.arange(1, len(xy))])
 
 
 def check_walks(plan: osm_kls.Plan) -> None:
@@ -54,9 +46,9 @@ def check_walks(plan: osm_kls.Plan) -> None:
             assert set(np.flatnonzero(route.nodes == node)) <= set(walk.tolist())
         assert session.walked_m <= session.length_m + 1e-9
         assert session.minutes == pytest.approx(session.walked_m / config.walking_speed / 60)
-        legs = walk_graph(plan, session)
-        assert passable_edges(plan.scene, legs.xy, legs.edges, config.l_safe).all()
-        seen = compute_visibility(plan.scene, plan.facades, legs, config.scanner).observes
+        xy, legs = walk_legs(session)
+        assert passable_edges(plan.scene, xy, legs, config.l_safe).all()
+        seen = compute_visibility(plan.scene, plan.facades, xy, legs, config.scanner).observes
         # each straight leg observes all that the grid legs it replaces observe
         grid = plan.visibility.observes[plan.graph.arc_edge[route.arcs]]
         for k, (i, j) in enumerate(itertools.pairwise(walk)):
