@@ -44,6 +44,7 @@ from . import tags
 from .config import PlanConfig
 from .facades import Facades, ring_edges
 from .scene import Scene
+from .sight import seeing_band
 
 __all__ = [
     "NavGraph",
@@ -51,7 +52,6 @@ __all__ = [
     "grid_angle",
     "navigation_graph",
     "passable_edges",
-    "seeing_band",
 ]
 
 log = logging.getLogger(__name__)
@@ -59,8 +59,6 @@ log = logging.getLogger(__name__)
 _NEIGHBOURS = np.array([(1, 0), (0, 1), (1, 1), (1, -1)])
 #: ``grid_ij`` of the extra nodes placed at gates and entrances.
 OPENING_INDEX = -(10**9)
-#: Vertices per quarter circle of the polygons that bound a seeing sector.
-_ARC_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -218,7 +216,7 @@ def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavG
     """The navigation graph a plan with ``config`` uses (its ``grid`` kind, see the module)."""
     band = None
     if config.grid == "seeing":
-        band = seeing_band(facades, config.d_max, config.min_incidence)
+        band = seeing_band(facades, config.scanner)
     return build_navgraph(
         scene,
         config.l_grid,
@@ -227,26 +225,6 @@ def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavG
         band=band,
         refine=config.grid_refine,
     )
-
-
-def seeing_band(facades: Facades, d_max: float, min_incidence: float) -> shapely.Geometry:
-    """The places from which the scanner could see some façade end point, sight lines aside.
-
-    The union over every segment end point ``e`` (outward normal ``n``) of the sector of
-    radius ``d_max`` around ``n`` with half-angle ``90° - min_incidence``: the points ``p``
-    with ``|p - e| <= d_max`` and ``(p - e) · n >= |p - e| sin(min_incidence)`` (the range and
-    incidence tests of :mod:`osm_kls.visibility`). Each sector's polygon circumscribes its arc,
-    so the band contains every point from which an end point can be seen.
-    """
-    ends = np.concatenate([facades.start, facades.end])
-    normals = np.concatenate([facades.normal, facades.normal])
-    half = math.radians(90.0 - min_incidence)
-    steps = max(2, math.ceil(_ARC_STEPS * half / (math.pi / 2)))
-    theta = np.arctan2(normals[:, 1], normals[:, 0])[:, None] + np.linspace(-half, half, steps + 1)
-    radius = d_max / math.cos(half / steps)
-    arc = ends[:, None, :] + radius * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    apex = ends[:, None, :]
-    return shapely.union_all(shapely.polygons(np.concatenate([apex, arc, apex], axis=1)))
 
 
 def _seeing_edges(

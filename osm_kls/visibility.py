@@ -3,9 +3,10 @@
 A segment end point ``e`` with outward normal ``n`` is *seen* from a sample point ``p`` when
 ``d_min <= |p - e| <= d_max``, the beam meets the wall on its outer side at an angle of at least
 ``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
-from ``p`` to ``e`` crosses no building or blocker (``d_min``, ``d_max``, ``min_incidence``: the
-:class:`~osm_kls.scanner.Scanner`). A segment is *observed* by an edge when both its end points
-are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie at most the
+from ``p`` to ``e`` crosses no building or blocker: the sight model of :mod:`osm_kls.sight`,
+with the :class:`~osm_kls.scanner.Scanner`'s ``d_min``, ``d_max`` and ``min_incidence``. A
+segment is *observed* by an edge when both its end points are seen from some sample point(s) of
+that edge (paper eq. 1). Sample points lie at most the
 scanner's ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
 applies the same rules to single points that lie on no graph.
 
@@ -24,11 +25,11 @@ import numpy as np
 import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from .facades import Facades
 from .scanner import Scanner
 from .scene import Scene
+from .sight import SIGHT_STANDOFF, sight, sight_blockers
 
 __all__ = [
     "BLIND_PENALTY",
@@ -36,13 +37,10 @@ __all__ = [
     "compute_visibility",
     "observability_reference",
     "observed_from_points",
-    "sight_blockers",
 ]
 
 log = logging.getLogger(__name__)
 
-#: The sight line stops this far (m) in front of the wall, so the wall itself does not block it.
-SIGHT_STANDOFF = 0.01
 #: In the VRF weighting, a metre of an edge that sees nothing costs this many times the dearest
 #: metre of an edge that sees something (:meth:`Visibility.weights`).
 BLIND_PENALTY = 100.0
@@ -103,13 +101,6 @@ class Visibility:
         seeing = vrf > 0
         blind_vrf = vrf[seeing].min() / BLIND_PENALTY if seeing.any() else 1.0
         return length / np.where(seeing, vrf, blind_vrf)
-
-
-def sight_blockers(scene: Scene) -> NDArray[np.object_]:
-    """Polygons that block sight: the target blocks, every other building and every blocker."""
-    others = scene.buildings.geometry[~scene.buildings.is_target].to_numpy()
-    blockers = scene.obstacles.geometry[scene.obstacles.role == "blocker"].to_numpy()
-    return np.concatenate([scene.targets.geometry.to_numpy(), others, blockers])
 
 
 def sample_points(
@@ -174,8 +165,9 @@ def compute_visibility(
     """
     points, incidence = sample_points(xy, edges, scanner.l_eval)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    sight = _sight(points, ends, normals, sight_blockers(scene), scanner)
-    p_idx, e_idx, in_range, in_angle, clear = sight
+    p_idx, e_idx, in_range, in_view, clear = sight(
+        points, ends, normals, sight_blockers(scene), scanner
+    )
 
     n_ends = len(ends)
     seen = sp.csr_matrix(
@@ -188,7 +180,7 @@ def compute_visibility(
 
     reason = _reasons(
         end_of_segment,
-        [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_angle, clear)],
+        [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_view, clear)],
         np.asarray(observes.sum(axis=0)).ravel() > 0,
         _enclosed_courtyard(scene, facades, xy),
     )
@@ -196,7 +188,7 @@ def compute_visibility(
         "sample_points": len(points),
         "end_points": n_ends,
         "candidate_pairs": len(p_idx),
-        "sight_tests": int(in_angle.sum()),
+        "sight_tests": int(in_view.sum()),
         "seen_pairs": int(clear.sum()),
     }
     log.info(
@@ -234,57 +226,13 @@ def observed_from_points(
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    p_idx, e_idx, _, _, clear = _sight(points, ends, normals, sight_blockers(scene), scanner)
+    p_idx, e_idx, _, _, clear = sight(points, ends, normals, sight_blockers(scene), scanner)
     seen = sp.csc_matrix(
         (np.ones(int(clear.sum()), dtype=np.int8), (p_idx[clear], e_idx[clear])),
         shape=(len(points), len(ends)),
     )
     both = seen[:, end_of_segment[:, 0]].multiply(seen[:, end_of_segment[:, 1]])
     return sp.csr_matrix(both, dtype=bool)
-
-
-def _sight(
-    points: NDArray[np.float64],
-    ends: NDArray[np.float64],
-    normals: NDArray[np.float64],
-    blockers: NDArray[np.object_],
-    scanner: Scanner,
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray, NDArray, NDArray]:
-    """The scanner model on every (point, end point) pair closer than ``d_max``.
-
-    Returns the point and end indices of the pairs, and per pair whether it is in range,
-    in range and at an incidence of at least ``min_incidence`` on the outer side, and seen
-    (all that and a clear sight line).
-    """
-    d_min, d_max = scanner.d_min, scanner.d_max
-    pairs = cKDTree(points).sparse_distance_matrix(
-        cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
-    )
-    p_idx, e_idx = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
-    beam = points[p_idx] - ends[e_idx]
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
-    in_range = (dist >= d_min) & (dist <= d_max)
-    facing = np.einsum("ij,ij->i", beam, normals[e_idx])
-    sin_min = math.sin(math.radians(scanner.min_incidence))
-    in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
-    test = np.flatnonzero(in_angle)
-    clear = np.zeros(len(p_idx), dtype=bool)
-    clear[test] = _clear_sight(points[p_idx[test]], ends[e_idx[test]], blockers)
-    return p_idx, e_idx, in_range, in_angle, clear
-
-
-def _clear_sight(
-    origins: NDArray[np.float64], targets: NDArray[np.float64], blockers: NDArray[np.object_]
-) -> NDArray[np.bool_]:
-    """True where the sight line from origin to (just before) target crosses no blocker."""
-    beam = origins - targets
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])[:, None]
-    stop = targets + beam / dist * SIGHT_STANDOFF
-    lines = shapely.linestrings(np.stack([origins, stop], axis=1))
-    blocked = shapely.STRtree(blockers).query(lines, predicate="intersects")[0]
-    clear = np.ones(len(lines), dtype=bool)
-    clear[blocked] = False
-    return clear
 
 
 def _reasons(

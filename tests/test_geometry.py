@@ -15,9 +15,10 @@ from shapely.geometry import LineString, box
 
 import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
-from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
+from osm_kls.navgraph import OPENING_INDEX, build_navgraph
 from osm_kls.optimize import build_problem
 from osm_kls.scanner import Scanner
+from osm_kls.sight import seeing_band
 from osm_kls.visibility import REASONS, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
@@ -144,7 +145,7 @@ def test_grid_follows_the_longest_facade(campus_scene):
 def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
     """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    band = seeing_band(facades, PAPER.d_max, PAPER.min_incidence)
+    band = seeing_band(facades, PAPER)
     return build_navgraph(scene, l_grid, 1.0, band=band, refine=2)
 
 
