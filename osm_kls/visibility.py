@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 import scipy.sparse as sp
@@ -33,6 +34,7 @@ from .sight import SIGHT_STANDOFF, sight, sight_blockers
 
 __all__ = [
     "BLIND_PENALTY",
+    "Unobservable",
     "Visibility",
     "compute_visibility",
     "observability_reference",
@@ -45,13 +47,23 @@ log = logging.getLogger(__name__)
 #: metre of an edge that sees something (:meth:`Visibility.weights`).
 BLIND_PENALTY = 100.0
 
-REASONS = (
-    "enclosed courtyard",
-    "out of range",
-    "grazing angle",
-    "occluded",
-    "ends not seen from one edge",
-)
+
+class Unobservable(StrEnum):
+    """Why no edge observes a façade segment: the first test its worse end fails.
+
+    The values are the strings of :attr:`Visibility.reason` and of the outputs.
+    """
+
+    #: On a courtyard ring whose courtyard holds no node.
+    ENCLOSED_COURTYARD = "enclosed courtyard"
+    #: An end point is within ``d_min .. d_max`` of no sample point.
+    OUT_OF_RANGE = "out of range"
+    #: An end point in range is in view (incidence, outer side) of no sample point.
+    GRAZING_ANGLE = "grazing angle"
+    #: An end point in view is seen by no sample point: every sight line is blocked.
+    OCCLUDED = "occluded"
+    #: Both end points are seen, but never both from one edge.
+    ENDS_APART = "ends not seen from one edge"
 
 
 @dataclass(frozen=True)
@@ -64,8 +76,8 @@ class Visibility:
         Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges given
         (both directions of an edge observe the same segments).
     reason
-        Per segment, ``""`` when some edge observes it, else why none does (see
-        :data:`REASONS`).
+        Per segment, ``""`` when some edge observes it, else why none does (the value of an
+        :class:`Unobservable`).
     counts
         ``sample_points``, ``end_points``, ``candidate_pairs``, ``sight_tests``, ``seen_pairs``.
     """
@@ -247,12 +259,12 @@ def _reasons(
     view, and seen; ``enclosed`` marks the segments in a courtyard without a node.
     """
     reason = np.full(len(observed), "", dtype=object)
-    in_range, in_angle, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
-    reason[~observed] = REASONS[4]
-    reason[~observed & ~clear] = REASONS[3]
-    reason[~observed & ~in_angle] = REASONS[2]
-    reason[~observed & ~in_range] = REASONS[1]
-    reason[~observed & enclosed] = REASONS[0]
+    in_range, in_view, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
+    reason[~observed] = Unobservable.ENDS_APART.value
+    reason[~observed & ~clear] = Unobservable.OCCLUDED.value
+    reason[~observed & ~in_view] = Unobservable.GRAZING_ANGLE.value
+    reason[~observed & ~in_range] = Unobservable.OUT_OF_RANGE.value
+    reason[~observed & enclosed] = Unobservable.ENCLOSED_COURTYARD.value
     return reason.astype(str)
 
 

@@ -19,7 +19,7 @@ from osm_kls.navgraph import OPENING_INDEX, build_navgraph
 from osm_kls.optimize import build_problem
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band
-from osm_kls.visibility import REASONS, compute_visibility, observability_reference
+from osm_kls.visibility import Unobservable, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
 from .scenes import L_SHAPE, ORIGIN, SQUARE, edges_at, make_scene
@@ -214,7 +214,11 @@ def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     open_front = ~shapely.intersects(front, blocked)
     assert open_front.sum() > len(facades) // 2
     assert vis.observable[open_front].all()
-    assert set(vis.reason[~vis.observable]) <= set(REASONS)
+    # a segment has a reason exactly when no edge observes it, and every reason is a known one
+    observed = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
+    assert np.array_equal(vis.reason == "", observed)
+    assert (~observed).any()
+    assert set(vis.reason[~observed]) <= set(Unobservable)
 
 
 @st.composite
@@ -260,5 +264,49 @@ def test_unobservable_reasons_name_the_cause():
     vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
-    assert set(vis.reason[south]) == {"occluded"}
+    assert set(vis.reason[south]) == {Unobservable.OCCLUDED}
+
+
+@pytest.mark.parametrize(
+    ("points", "expected"),
+    [
+        # from 10 m south of the square: its south wall, the near halves of the sides grazed,
+        # the far halves and the north wall beyond 20 m (their far corners 20.6 m away)
+        (
+            [(5, -10)],
+            {
+                (0, 7.5): Unobservable.OUT_OF_RANGE,
+                (0, 2.5): Unobservable.GRAZING_ANGLE,
+                (2.5, 0): "",
+                (7.5, 0): "",
+                (10, 2.5): Unobservable.GRAZING_ANGLE,
+                (10, 7.5): Unobservable.OUT_OF_RANGE,
+                (7.5, 10): Unobservable.OUT_OF_RANGE,
+                (2.5, 10): Unobservable.OUT_OF_RANGE,
+            },
+        ),
+        # two points south-west and south-east: each sees one corner of the south-west half
+        # within 60° of its normal, neither both
+        (
+            [(-6, -4), (11, -4)],
+            {
+                (0, 7.5): Unobservable.GRAZING_ANGLE,
+                (0, 2.5): "",
+                (2.5, 0): Unobservable.ENDS_APART,
+                (7.5, 0): "",
+                (10, 2.5): Unobservable.GRAZING_ANGLE,
+                (10, 7.5): Unobservable.GRAZING_ANGLE,
+                (7.5, 10): Unobservable.GRAZING_ANGLE,
+                (2.5, 10): Unobservable.GRAZING_ANGLE,
+            },
+        ),
+    ],
+    ids=["one point south", "two points apart"],
+)
+def test_each_reason_names_the_first_test_the_worse_end_fails(square, points, expected):
+    scene, facades = square
+    vis = compute_visibility(scene, facades, *edges_at(points), PAPER)
+    mid = np.round((facades.start + facades.end) / 2 - ORIGIN, 3)
+    assert dict(zip(map(tuple, mid.tolist()), vis.reason.tolist(), strict=True)) == expected
+    assert vis.reason.dtype.kind == "U"  # plain strings, as the outputs write them
     assert isinstance(osm_kls.PlanConfig().l_seg, float)
