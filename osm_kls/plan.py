@@ -29,7 +29,7 @@ from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult, build_problem, solve
 from .route import Route, euler_route
 from .scene import Scene, load_scene
-from .smoothing import smooth_sessions
+from .smoothing import WalkRules, smooth_sessions
 from .visibility import Visibility, compute_visibility
 
 __all__ = ["Plan", "plan"]
@@ -337,13 +337,10 @@ def plan(
                 with _timed(timings, "smoothing", bar):
                     sessions = smooth_sessions(
                         sessions,
-                        scene,
-                        facades,
                         graph,
                         visibility.observes,
+                        WalkRules(scene, facades, config.scanner, config.l_safe),
                         tie_nodes=[node for node, _ in tie_nodes],
-                        l_safe=config.l_safe,
-                        scanner=config.scanner,
                         speed=config.walking_speed,
                     )
     finally:

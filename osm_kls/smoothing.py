@@ -2,13 +2,14 @@
 
 The tour is an Euler circuit on the 8-connected grid, so it zigzags. :func:`smooth_route`
 replaces a chain of grid legs ``i .. j`` (at most ``window`` legs) by one straight leg from the
-chain's first node to its last where that leg
+chain's first node to its last where that leg keeps the two :class:`WalkRules`:
 
-1. keeps the clearance every graph edge keeps: it stays inside the boundary, crosses no building
-   or obstacle and comes no closer than ``l_safe`` (plus :data:`CLEARANCE_MARGIN`) to any of them
+1. the clearance every graph edge keeps: it stays inside the boundary, crosses no building or
+   obstacle and comes no closer than ``l_safe`` (plus :data:`CLEARANCE_MARGIN`) to any of them
    (:func:`osm_kls.navgraph.passable_edges`, the test of the graph's own edges), and
-2. observes, by the plan's visibility model (:func:`osm_kls.visibility.compute_visibility`),
-   every façade segment that the legs it replaces observe.
+2. the coverage of its legs: it observes, by the plan's visibility model
+   (:func:`osm_kls.visibility.compute_visibility`), every façade segment that the legs it
+   replaces observe.
 
 Rule 2 is conservative on purpose: every shortcut sees all that its legs saw, so whichever
 shortcuts are taken together the walk observes every segment the tour observes. Among the valid
@@ -25,7 +26,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Collection
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,7 +40,7 @@ from .scanner import Scanner
 from .scene import Scene
 from .visibility import compute_visibility
 
-__all__ = ["CLEARANCE_MARGIN", "WINDOW", "smooth_route", "smooth_sessions"]
+__all__ = ["CLEARANCE_MARGIN", "WINDOW", "WalkRules", "smooth_route", "smooth_sessions"]
 
 log = logging.getLogger(__name__)
 
@@ -52,16 +53,42 @@ WINDOW = 12
 MIN_GAIN = 1e-3
 
 
+@dataclass(frozen=True)
+class WalkRules:
+    """What every straight leg of a walk keeps: the plan's clearance and its scanner model.
+
+    Attributes
+    ----------
+    scene, facades
+        The plan's scene and façade segments.
+    scanner
+        The plan's scanner model.
+    l_safe
+        Clearance from buildings and obstacles (m); a straight leg keeps
+        :data:`CLEARANCE_MARGIN` more.
+    """
+
+    scene: Scene
+    facades: Facades
+    scanner: Scanner
+    l_safe: float
+
+    def clear(self, xy: NDArray[np.float64], legs: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Which straight legs (node index pairs into ``xy``) keep the clearance."""
+        return passable_edges(self.scene, xy, legs, self.l_safe + CLEARANCE_MARGIN)
+
+    def observed(self, xy: NDArray[np.float64], legs: NDArray[np.int64]) -> sp.csr_matrix:
+        """The segments each straight leg observes: boolean ``(n_legs, n_segments)``."""
+        return compute_visibility(self.scene, self.facades, xy, legs, self.scanner).observes
+
+
 def smooth_route(
     route: Route,
-    scene: Scene,
-    facades: Facades,
     graph: NavGraph,
     observes: sp.csr_matrix,
+    rules: WalkRules,
     *,
     fixed: Collection[int] = (),
-    l_safe: float,
-    scanner: Scanner,
     window: int = WINDOW,
 ) -> NDArray[np.int64]:
     """String-pull a route: the positions of its nodes that the shortest valid walk keeps.
@@ -70,16 +97,12 @@ def smooth_route(
     ----------
     route
         The tour on the navigation graph.
-    scene, facades, graph
-        The plan's scene, façade segments and navigation graph.
-    observes
-        The plan's observability matrix ``(n_edges, n_segments)``.
+    graph, observes
+        The plan's navigation graph and observability matrix ``(n_edges, n_segments)``.
+    rules
+        What a straight leg keeps: clearance and the scanner model.
     fixed
         Nodes the walk keeps at every pass (besides the start and end, always kept).
-    l_safe
-        Clearance from buildings and obstacles (m).
-    scanner
-        The plan's scanner model.
     window
         Longest chain of legs (count) that one straight leg may replace.
 
@@ -104,10 +127,10 @@ def smooth_route(
     used, local = np.unique(pairs, return_inverse=True)
     xy = graph.xy[used]
     edges = local.reshape(-1, 2).astype(np.int64)
-    clear = passable_edges(scene, xy, edges, l_safe + CLEARANCE_MARGIN)
+    clear = rules.clear(xy, edges)
     if not clear.any():
         return everything
-    seen = compute_visibility(scene, facades, xy, edges[clear], scanner).observes
+    seen = rules.observed(xy, edges[clear])
     row = np.full(len(pairs), -1)
     row[clear] = np.arange(int(clear.sum()))
     keep = row[pair_of] >= 0
@@ -192,14 +215,11 @@ def _shortest_walk(
 
 def smooth_sessions(
     sessions: tuple[Session, ...],
-    scene: Scene,
-    facades: Facades,
     graph: NavGraph,
     observes: sp.csr_matrix,
+    rules: WalkRules,
     *,
     tie_nodes: Collection[int],
-    l_safe: float,
-    scanner: Scanner,
     speed: float,
 ) -> tuple[Session, ...]:
     """Every session with its smoothed walk (:attr:`Session.walk`) and the minutes it takes.
@@ -208,28 +228,17 @@ def smooth_sessions(
     ----------
     sessions
         The plan's sessions.
-    scene, facades, graph, observes
+    graph, observes, rules
         As for :func:`smooth_route`.
     tie_nodes
         The user's tie nodes; each session also keeps its own :attr:`Session.ties`.
-    l_safe
-        Clearance from buildings and obstacles (m).
-    scanner
-        The plan's scanner model (:attr:`osm_kls.PlanConfig.scanner`).
     speed
         Walking speed (m/s), for the minutes of the walk.
     """
     smoothed = []
     for session in sessions:
         walk = smooth_route(
-            session.route,
-            scene,
-            facades,
-            graph,
-            observes,
-            fixed={*tie_nodes, *session.ties},
-            l_safe=l_safe,
-            scanner=scanner,
+            session.route, graph, observes, rules, fixed={*tie_nodes, *session.ties}
         )
         walked = replace(session, walk=walk)
         smoothed.append(replace(walked, minutes=walked.walked_m / speed / 60.0))

@@ -17,7 +17,7 @@ import osm_kls
 from osm_kls.campaign import Session
 from osm_kls.cli import main
 from osm_kls.navgraph import passable_edges
-from osm_kls.smoothing import smooth_route
+from osm_kls.smoothing import WalkRules, smooth_route
 from osm_kls.verify import verify_route
 from osm_kls.visibility import compute_visibility
 
@@ -100,15 +100,9 @@ def test_smoothing_keeps_coverage_clearance_start_and_ties_and_never_lengthens(
     check_walks(plan)
     route = plan.route
     every = np.arange(len(route.nodes))
+    rules = WalkRules(plan.scene, plan.facades, config.scanner, config.l_safe)
     kept = smooth_route(
-        route,
-        plan.scene,
-        plan.facades,
-        plan.graph,
-        plan.visibility.observes,
-        fixed=set(route.nodes.tolist()),
-        l_safe=config.l_safe,
-        scanner=config.scanner,
+        route, plan.graph, plan.visibility.observes, rules, fixed=set(route.nodes.tolist())
     )
     assert np.array_equal(kept, every)  # nothing may be skipped when every node is fixed
 
