@@ -14,10 +14,12 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString
 
 import osm_kls
+from osm_kls.cli import main
 from osm_kls.facades import segment_facades
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band, sight, sight_blockers
 
+from .conftest import CAMPUS, PBF
 from .scenes import ORIGIN, SQUARE, make_scene
 
 PAPER = Scanner(d_min=2.0, d_max=20.0, min_incidence=30.0, l_eval=1.0)
@@ -113,3 +115,14 @@ def test_the_seeing_band_holds_every_position_that_sees_a_facade_end_point():
     far = nearest > CHORD_REACH * PAPER.d_max
     assert far.sum() > 1000
     assert not shapely.intersects_xy(band, *positions[far].T).any()
+
+
+def test_the_cli_refuses_a_scanner_range_in_one_line_with_exit_2(capsys, tmp_path):
+    out = tmp_path / "plan"
+    area = ",".join(map(str, CAMPUS))
+    argv = ["plan", "--area", area, "--osm", str(PBF), "--out", str(out), "--d-min", "25"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "d_min (25.0) must be smaller than d_max (20.0)" in err[0]
+    assert not out.exists()
