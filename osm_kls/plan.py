@@ -29,7 +29,7 @@ from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult, build_problem, solve
 from .route import Route, euler_route
 from .scene import Scene, load_scene
-from .smoothing import smooth_sessions
+from .smoothing import WalkRules, smooth_sessions
 from .visibility import Visibility, compute_visibility
 
 __all__ = ["Plan", "plan"]
@@ -264,7 +264,9 @@ def plan(
             with _timed(timings, "navgraph", bar):
                 graph = navigation_graph(scene, facades, config)
             with _timed(timings, "visibility", bar):
-                visibility = compute_visibility(scene, facades, graph, **config.scanner)
+                visibility = compute_visibility(
+                    scene, facades, graph.xy, graph.edges, config.scanner
+                )
             with _timed(timings, "solve", bar):
                 start = config.depot if config.depot is not None else config.start
                 what = "depot" if config.depot is not None else "start"
@@ -335,13 +337,10 @@ def plan(
                 with _timed(timings, "smoothing", bar):
                     sessions = smooth_sessions(
                         sessions,
-                        scene,
-                        facades,
                         graph,
                         visibility.observes,
+                        WalkRules(scene, facades, config.scanner, config.l_safe),
                         tie_nodes=[node for node, _ in tie_nodes],
-                        l_safe=config.l_safe,
-                        scanner=config.scanner,
                         speed=config.walking_speed,
                     )
     finally:

@@ -3,10 +3,16 @@
 A segment end point ``e`` with outward normal ``n`` is *seen* from a sample point ``p`` when
 ``d_min <= |p - e| <= d_max``, the beam meets the wall on its outer side at an angle of at least
 ``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
-from ``p`` to ``e`` crosses no building or blocker. A segment is *observed* by an edge when both
-its end points are seen from some sample point(s) of that edge (paper eq. 1). Sample points lie
-at most ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
+from ``p`` to ``e`` crosses no building or blocker: the sight model of :mod:`osm_kls.sight`,
+with the :class:`~osm_kls.scanner.Scanner`'s ``d_min``, ``d_max`` and ``min_incidence``. A
+segment is *observed* by an edge when both its end points are seen from some sample point(s) of
+that edge (paper eq. 1). Sample points lie at most the
+scanner's ``l_eval`` apart on every edge, its end nodes included. :func:`observed_from_points`
 applies the same rules to single points that lie on no graph.
+
+The edges are given as node positions ``xy`` ``(n, 2)`` in the local CRS and node index pairs
+``edges`` ``(m, 2)``: those of a :class:`~osm_kls.navgraph.NavGraph`, or any straight legs
+(shortcuts of a walk, the legs of a route drawn by hand).
 """
 
 from __future__ import annotations
@@ -14,41 +20,50 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from .facades import Facades
-from .navgraph import NavGraph
+from .scanner import Scanner
 from .scene import Scene
+from .sight import SIGHT_STANDOFF, sight, sight_blockers
 
 __all__ = [
     "BLIND_PENALTY",
+    "Unobservable",
     "Visibility",
     "compute_visibility",
     "observability_reference",
     "observed_from_points",
-    "sight_blockers",
 ]
 
 log = logging.getLogger(__name__)
 
-#: The sight line stops this far (m) in front of the wall, so the wall itself does not block it.
-SIGHT_STANDOFF = 0.01
 #: In the VRF weighting, a metre of an edge that sees nothing costs this many times the dearest
 #: metre of an edge that sees something (:meth:`Visibility.weights`).
 BLIND_PENALTY = 100.0
 
-REASONS = (
-    "enclosed courtyard",
-    "out of range",
-    "grazing angle",
-    "occluded",
-    "ends not seen from one edge",
-)
+
+class Unobservable(StrEnum):
+    """Why no edge observes a façade segment: the first test its worse end fails.
+
+    The values are the strings of :attr:`Visibility.reason` and of the outputs.
+    """
+
+    #: On a courtyard ring whose courtyard holds no node.
+    ENCLOSED_COURTYARD = "enclosed courtyard"
+    #: An end point is within ``d_min .. d_max`` of no sample point.
+    OUT_OF_RANGE = "out of range"
+    #: An end point in range is in view (incidence, outer side) of no sample point.
+    GRAZING_ANGLE = "grazing angle"
+    #: An end point in view is seen by no sample point: every sight line is blocked.
+    OCCLUDED = "occluded"
+    #: Both end points are seen, but never both from one edge.
+    ENDS_APART = "ends not seen from one edge"
 
 
 @dataclass(frozen=True)
@@ -58,11 +73,11 @@ class Visibility:
     Attributes
     ----------
     observes
-        Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges of the graph
+        Sparse boolean matrix ``(n_edges, n_segments)`` over the undirected edges given
         (both directions of an edge observe the same segments).
     reason
-        Per segment, ``""`` when some edge observes it, else why none does (see
-        :data:`REASONS`).
+        Per segment, ``""`` when some edge observes it, else why none does (the value of an
+        :class:`Unobservable`).
     counts
         ``sample_points``, ``end_points``, ``candidate_pairs``, ``sight_tests``, ``seen_pairs``.
     """
@@ -100,33 +115,29 @@ class Visibility:
         return length / np.where(seeing, vrf, blind_vrf)
 
 
-def sight_blockers(scene: Scene) -> NDArray[np.object_]:
-    """Polygons that block sight: the target blocks, every other building and every blocker."""
-    others = scene.buildings.geometry[~scene.buildings.is_target].to_numpy()
-    blockers = scene.obstacles.geometry[scene.obstacles.role == "blocker"].to_numpy()
-    return np.concatenate([scene.targets.geometry.to_numpy(), others, blockers])
-
-
-def sample_points(graph: NavGraph, l_eval: float) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+def sample_points(
+    xy: NDArray[np.float64], edges: NDArray[np.int64], l_eval: float
+) -> tuple[NDArray[np.float64], sp.csr_matrix]:
     """Sample points of every edge, at most ``l_eval`` apart, the edge's nodes included.
 
     Returns
     -------
     points
-        ``(k, 2)``: the graph nodes first, then the interior points of every edge.
+        ``(k, 2)``: the nodes ``xy`` first, then the interior points of every edge.
     incidence
         Sparse ``(n_edges, k)`` matrix, 1 where a point lies on an edge.
     """
-    u, v = graph.edges.T
-    pieces = np.maximum(np.ceil(graph.length / l_eval - 1e-9), 1).astype(np.int64)
+    u, v = edges.T
+    length = np.hypot(*(xy[v] - xy[u]).T)
+    pieces = np.maximum(np.ceil(length / l_eval - 1e-9), 1).astype(np.int64)
     n_inner = pieces - 1
     edge = np.repeat(np.arange(len(pieces)), n_inner)
     step = np.arange(len(edge)) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1
     t = (step / pieces[edge])[:, None]
-    inner = graph.xy[u[edge]] * (1 - t) + graph.xy[v[edge]] * t
-    points = np.concatenate([graph.xy, inner])
+    inner = xy[u[edge]] * (1 - t) + xy[v[edge]] * t
+    points = np.concatenate([xy, inner])
     rows = np.concatenate([np.arange(len(u)), np.arange(len(v)), edge])
-    cols = np.concatenate([u, v, graph.n_nodes + np.arange(len(edge))])
+    cols = np.concatenate([u, v, len(xy) + np.arange(len(edge))])
     incidence = sp.csr_matrix(
         (np.ones(len(rows), dtype=np.int32), (rows, cols)), shape=(len(u), len(points))
     )
@@ -147,30 +158,28 @@ def _unique_end_points(facades: Facades) -> tuple[NDArray, NDArray, NDArray]:
 def compute_visibility(
     scene: Scene,
     facades: Facades,
-    graph: NavGraph,
-    *,
-    l_eval: float,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    xy: NDArray[np.float64],
+    edges: NDArray[np.int64],
+    scanner: Scanner,
 ) -> Visibility:
     """Compute the observability matrix O (paper eq. 1), vectorised.
 
     Parameters
     ----------
-    scene, facades, graph
-        The scene, its façade segments and its navigation graph.
-    l_eval
-        Maximal spacing of sample points on an edge (m).
-    d_min, d_max
-        Scanner range (m).
-    min_incidence
-        Minimal angle between beam and wall (degrees).
+    scene, facades
+        The scene and its façade segments.
+    xy, edges
+        Node positions ``(n, 2)`` in the local CRS and the straight edges ``(m, 2)`` between
+        them (node index pairs), e.g. ``graph.xy, graph.edges`` of the navigation graph. The
+        nodes also tell which courtyards hold none (reason ``enclosed courtyard``).
+    scanner
+        The scanner model: range, incidence and the spacing of sample points on an edge.
     """
-    points, incidence = sample_points(graph, l_eval)
+    points, incidence = sample_points(xy, edges, scanner.l_eval)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    sight = _sight(points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence)
-    p_idx, e_idx, in_range, in_angle, clear = sight
+    p_idx, e_idx, in_range, in_view, clear = sight(
+        points, ends, normals, sight_blockers(scene), scanner
+    )
 
     n_ends = len(ends)
     seen = sp.csr_matrix(
@@ -182,18 +191,16 @@ def compute_visibility(
     observes = sp.csr_matrix(observes, dtype=bool)
 
     reason = _reasons(
-        scene,
-        graph,
-        facades,
         end_of_segment,
-        [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_angle, clear)],
+        [np.bincount(e_idx[m], minlength=n_ends) > 0 for m in (in_range, in_view, clear)],
         np.asarray(observes.sum(axis=0)).ravel() > 0,
+        _enclosed_courtyard(scene, facades, xy),
     )
     counts = {
         "sample_points": len(points),
         "end_points": n_ends,
         "candidate_pairs": len(p_idx),
-        "sight_tests": int(in_angle.sum()),
+        "sight_tests": int(in_view.sum()),
         "seen_pairs": int(clear.sum()),
     }
     log.info(
@@ -208,10 +215,7 @@ def observed_from_points(
     scene: Scene,
     facades: Facades,
     points: NDArray[np.float64],
-    *,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    scanner: Scanner,
 ) -> sp.csr_matrix:
     """Segments each point observes on its own: both end points seen from that point.
 
@@ -224,10 +228,8 @@ def observed_from_points(
         The scene and its façade segments.
     points
         ``(k, 2)`` points in the local CRS.
-    d_min, d_max
-        Scanner range (m).
-    min_incidence
-        Minimal angle between beam and wall (degrees).
+    scanner
+        The scanner model (its range and incidence; the points are the samples).
 
     Returns
     -------
@@ -236,9 +238,7 @@ def observed_from_points(
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     ends, normals, end_of_segment = _unique_end_points(facades)
-    p_idx, e_idx, _, _, clear = _sight(
-        points, ends, normals, sight_blockers(scene), d_min, d_max, min_incidence
-    )
+    p_idx, e_idx, _, _, clear = sight(points, ends, normals, sight_blockers(scene), scanner)
     seen = sp.csc_matrix(
         (np.ones(int(clear.sum()), dtype=np.int8), (p_idx[clear], e_idx[clear])),
         shape=(len(points), len(ends)),
@@ -247,77 +247,36 @@ def observed_from_points(
     return sp.csr_matrix(both, dtype=bool)
 
 
-def _sight(
-    points: NDArray[np.float64],
-    ends: NDArray[np.float64],
-    normals: NDArray[np.float64],
-    blockers: NDArray[np.object_],
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray, NDArray, NDArray]:
-    """The scanner model on every (point, end point) pair closer than ``d_max``.
-
-    Returns the point and end indices of the pairs, and per pair whether it is in range,
-    in range and at an incidence of at least ``min_incidence`` on the outer side, and seen
-    (all that and a clear sight line).
-    """
-    pairs = cKDTree(points).sparse_distance_matrix(
-        cKDTree(ends), d_max * (1 + 1e-9) + 1e-9, output_type="ndarray"
-    )
-    p_idx, e_idx = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
-    beam = points[p_idx] - ends[e_idx]
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
-    in_range = (dist >= d_min) & (dist <= d_max)
-    facing = np.einsum("ij,ij->i", beam, normals[e_idx])
-    sin_min = math.sin(math.radians(min_incidence))
-    in_angle = in_range & (facing > 0) & (facing >= dist * sin_min)
-    test = np.flatnonzero(in_angle)
-    clear = np.zeros(len(p_idx), dtype=bool)
-    clear[test] = _clear_sight(points[p_idx[test]], ends[e_idx[test]], blockers)
-    return p_idx, e_idx, in_range, in_angle, clear
-
-
-def _clear_sight(
-    origins: NDArray[np.float64], targets: NDArray[np.float64], blockers: NDArray[np.object_]
-) -> NDArray[np.bool_]:
-    """True where the sight line from origin to (just before) target crosses no blocker."""
-    beam = origins - targets
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])[:, None]
-    stop = targets + beam / dist * SIGHT_STANDOFF
-    lines = shapely.linestrings(np.stack([origins, stop], axis=1))
-    blocked = shapely.STRtree(blockers).query(lines, predicate="intersects")[0]
-    clear = np.ones(len(lines), dtype=bool)
-    clear[blocked] = False
-    return clear
-
-
 def _reasons(
-    scene: Scene,
-    graph: NavGraph,
-    facades: Facades,
     end_of_segment: NDArray[np.int64],
     end_flags: list[NDArray[np.bool_]],
     observed: NDArray[np.bool_],
+    enclosed: NDArray[np.bool_],
 ) -> NDArray[np.str_]:
-    """Why each unobserved segment is unobserved: the first failed test of its worse end."""
-    reason = np.full(len(facades), "", dtype=object)
-    in_range, in_angle, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
-    reason[~observed] = REASONS[4]
-    reason[~observed & ~clear] = REASONS[3]
-    reason[~observed & ~in_angle] = REASONS[2]
-    reason[~observed & ~in_range] = REASONS[1]
-    reason[~observed & _enclosed_courtyard(scene, graph, facades)] = REASONS[0]
+    """Why each unobserved segment is unobserved: the first failed test of its worse end.
+
+    ``end_flags`` holds per end point whether some sample point has it in range, in range and
+    view, and seen; ``enclosed`` marks the segments in a courtyard without a node.
+    """
+    reason = np.full(len(observed), "", dtype=object)
+    in_range, in_view, clear = (flags[end_of_segment].all(axis=1) for flags in end_flags)
+    reason[~observed] = Unobservable.ENDS_APART.value
+    reason[~observed & ~clear] = Unobservable.OCCLUDED.value
+    reason[~observed & ~in_view] = Unobservable.GRAZING_ANGLE.value
+    reason[~observed & ~in_range] = Unobservable.OUT_OF_RANGE.value
+    reason[~observed & enclosed] = Unobservable.ENCLOSED_COURTYARD.value
     return reason.astype(str)
 
 
-def _enclosed_courtyard(scene: Scene, graph: NavGraph, facades: Facades) -> NDArray[np.bool_]:
-    """Segments on a courtyard ring whose courtyard holds no navigation node."""
+def _enclosed_courtyard(
+    scene: Scene, facades: Facades, nodes: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Segments on a courtyard ring whose courtyard holds none of the ``nodes`` ``(n, 2)``."""
     enclosed = np.zeros(len(facades), dtype=bool)
     for building_id, polygon in zip(scene.targets.building_id, scene.targets.geometry, strict=True):
         for k, hole in enumerate(polygon.interiors, start=1):
             courtyard = shapely.Polygon(hole)
-            if not shapely.contains_xy(courtyard, graph.xy[:, 0], graph.xy[:, 1]).any():
+            if not shapely.contains_xy(courtyard, nodes[:, 0], nodes[:, 1]).any():
                 enclosed |= (facades.building_id == building_id) & (facades.ring == k)
     return enclosed
 
@@ -325,12 +284,9 @@ def _enclosed_courtyard(scene: Scene, graph: NavGraph, facades: Facades) -> NDAr
 def observability_reference(
     scene: Scene,
     facades: Facades,
-    graph: NavGraph,
-    *,
-    l_eval: float,
-    d_min: float,
-    d_max: float,
-    min_incidence: float,
+    xy: NDArray[np.float64],
+    edges: NDArray[np.int64],
+    scanner: Scanner,
 ) -> NDArray[np.bool_]:
     """The same definition as :func:`compute_visibility`, one pair at a time in plain Python.
 
@@ -338,11 +294,10 @@ def observability_reference(
     Returns a dense boolean ``(n_edges, n_segments)`` matrix.
     """
     blockers = list(sight_blockers(scene))
-    sin_min = math.sin(math.radians(min_incidence))
-    observes = np.zeros((len(graph.edges), len(facades)), dtype=bool)
-    for i, (u, v) in enumerate(graph.edges):
-        (x0, y0), (x1, y1) = graph.xy[u], graph.xy[v]
-        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / l_eval - 1e-9), 1)
+    observes = np.zeros((len(edges), len(facades)), dtype=bool)
+    for i, (u, v) in enumerate(edges):
+        (x0, y0), (x1, y1) = xy[u], xy[v]
+        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / scanner.l_eval - 1e-9), 1)
         samples = [(x0, y0), (x1, y1)] + [
             (x0 * (1 - k / pieces) + x1 * (k / pieces), y0 * (1 - k / pieces) + y1 * (k / pieces))
             for k in range(1, pieces)
@@ -350,10 +305,7 @@ def observability_reference(
         for j in range(len(facades)):
             normal = facades.normal[j]
             ends_seen = [
-                any(
-                    _seen_reference(p, end, normal, blockers, d_min, d_max, sin_min)
-                    for p in samples
-                )
+                any(_seen_reference(p, end, normal, blockers, scanner) for p in samples)
                 for end in (facades.start[j], facades.end[j])
             ]
             observes[i, j] = all(ends_seen)
@@ -365,14 +317,14 @@ def _seen_reference(
     end: NDArray[np.float64],
     normal: NDArray[np.float64],
     blockers: list[shapely.Geometry],
-    d_min: float,
-    d_max: float,
-    sin_min: float,
+    scanner: Scanner,
 ) -> bool:
+    sin_min = math.sin(math.radians(scanner.min_incidence))
     bx, by = p[0] - float(end[0]), p[1] - float(end[1])
     dist = math.sqrt(bx * bx + by * by)
     facing = bx * float(normal[0]) + by * float(normal[1])
-    if not (d_min <= dist <= d_max and facing > 0 and facing >= dist * sin_min):
+    in_range = scanner.d_min <= dist <= scanner.d_max
+    if not (in_range and facing > 0 and facing >= dist * sin_min):
         return False
     stop = (float(end[0]) + bx / dist * SIGHT_STANDOFF, float(end[1]) + by / dist * SIGHT_STANDOFF)
     line = shapely.LineString([p, stop])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,21 +15,22 @@ from shapely.geometry import LineString, box
 
 import osm_kls
 from osm_kls.facades import ring_edges, segment_facades
-from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
+from osm_kls.navgraph import OPENING_INDEX, build_navgraph
 from osm_kls.optimize import build_problem
-from osm_kls.visibility import REASONS, compute_visibility, observability_reference
+from osm_kls.scanner import Scanner
+from osm_kls.sight import seeing_band
+from osm_kls.visibility import Unobservable, compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
-from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
+from .scenes import L_SHAPE, ORIGIN, SQUARE, edges_at, make_scene
 
-PAPER = {"l_eval": 1.0, "d_min": 2.0, "d_max": 20.0, "min_incidence": 30.0}
+PAPER = Scanner(l_eval=1.0, d_min=2.0, d_max=20.0, min_incidence=30.0)
 
 
 def seen_walls(scene, facades, point, **options) -> set[str]:
     """Which walls of the square ('south', 'east', ...) a point observes whole segments of."""
-    params = {**PAPER, **options}
-    graph = graph_through(scene, [point])
-    vis = compute_visibility(scene, facades, graph, **params)
+    scanner = dataclasses.replace(PAPER, **options)
+    vis = compute_visibility(scene, facades, *edges_at([point]), scanner)
     observed = vis.observes.toarray()[0]
     mid = (facades.start + facades.end) / 2 - ORIGIN
     names = np.where(
@@ -106,8 +108,8 @@ def test_l_shaped_recess_is_seen_only_from_the_front():
         ((5, -8), False),
         ((30, 5), False),
     ):
-        graph = graph_through(scene, [point])
-        observed = compute_visibility(scene, facades, graph, **PAPER).observes.toarray()[0]
+        vis = compute_visibility(scene, facades, *edges_at([point]), PAPER)
+        observed = vis.observes.toarray()[0]
         assert observed[recess].any() == sees_recess, point
 
 
@@ -143,7 +145,7 @@ def test_grid_follows_the_longest_facade(campus_scene):
 def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
     """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    band = seeing_band(facades, PAPER["d_max"], PAPER["min_incidence"])
+    band = seeing_band(facades, PAPER)
     return build_navgraph(scene, l_grid, 1.0, band=band, refine=2)
 
 
@@ -167,7 +169,7 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, ki
 def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[set[int], set[int]]:
     """Segments some edge of the graph observes, and those the tour's part of it observes."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    vis = compute_visibility(scene, facades, graph, **PAPER)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     problem, _ = build_problem(
         graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
     )
@@ -199,7 +201,7 @@ def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_co
 def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
     graph = build_navgraph(campus_scene, 5.0, 1.0)
-    vis = compute_visibility(campus_scene, facades, graph, **PAPER)
+    vis = compute_visibility(campus_scene, facades, graph.xy, graph.edges, PAPER)
     blocked = shapely.union_all(
         np.concatenate(
             [campus_scene.buildings.geometry.to_numpy(), campus_scene.obstacles.geometry.to_numpy()]
@@ -212,7 +214,11 @@ def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     open_front = ~shapely.intersects(front, blocked)
     assert open_front.sum() > len(facades) // 2
     assert vis.observable[open_front].all()
-    assert set(vis.reason[~vis.observable]) <= set(REASONS)
+    # a segment has a reason exactly when no edge observes it, and every reason is a known one
+    observed = np.asarray(vis.observes.sum(axis=0)).ravel() > 0
+    assert np.array_equal(vis.reason == "", observed)
+    assert (~observed).any()
+    assert set(vis.reason[~observed]) <= set(Unobservable)
 
 
 @st.composite
@@ -225,26 +231,26 @@ def small_scenes(draw):
     if draw(st.booleans()):
         y = draw(st.floats(-12, -3))
         fences.append(LineString([(draw(st.floats(-15, 0)), y), (draw(st.floats(5, 20)), y)]))
-    params = {
-        "l_eval": draw(st.sampled_from([1.0, 2.5])),
-        "d_min": draw(st.floats(0.5, 3)),
-        "d_max": draw(st.floats(8, 16)),
-        "min_incidence": draw(st.floats(0, 60)),
-    }
+    scanner = Scanner(
+        l_eval=draw(st.sampled_from([1.0, 2.5])),
+        d_min=draw(st.floats(0.5, 3)),
+        d_max=draw(st.floats(8, 16)),
+        min_incidence=draw(st.floats(0, 60)),
+    )
     l_seg = draw(st.sampled_from([3.0, 5.0]))
     l_grid = draw(st.sampled_from([4.0, 6.0]))
-    return building, fences, params, l_seg, l_grid
+    return building, fences, scanner, l_seg, l_grid
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(small_scenes())
 def test_vectorised_observability_equals_the_per_pair_reference(case):
-    building, fences, params, l_seg, l_grid = case
+    building, fences, scanner, l_seg, l_grid = case
     scene = make_scene([building], fences=fences, d_max=8.0)
     facades = segment_facades(scene.targets, l_seg)
     graph = build_navgraph(scene, l_grid, 0.5)
-    fast = compute_visibility(scene, facades, graph, **params).observes.toarray()
-    slow = observability_reference(scene, facades, graph, **params)
+    fast = compute_visibility(scene, facades, graph.xy, graph.edges, scanner).observes.toarray()
+    slow = observability_reference(scene, facades, graph.xy, graph.edges, scanner)
     assert fast.shape == slow.shape
     assert np.array_equal(fast, slow)
 
@@ -255,8 +261,52 @@ def test_unobservable_reasons_name_the_cause():
     scene = make_scene([block], fences=[LineString([(-2, -1), (32, -1)])])
     facades = segment_facades(scene.targets, 5.0)
     graph = build_navgraph(scene, 5.0, 0.5)
-    vis = compute_visibility(scene, facades, graph, **PAPER)
+    vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
-    assert set(vis.reason[south]) == {"occluded"}
+    assert set(vis.reason[south]) == {Unobservable.OCCLUDED}
+
+
+@pytest.mark.parametrize(
+    ("points", "expected"),
+    [
+        # from 10 m south of the square: its south wall, the near halves of the sides grazed,
+        # the far halves and the north wall beyond 20 m (their far corners 20.6 m away)
+        (
+            [(5, -10)],
+            {
+                (0, 7.5): Unobservable.OUT_OF_RANGE,
+                (0, 2.5): Unobservable.GRAZING_ANGLE,
+                (2.5, 0): "",
+                (7.5, 0): "",
+                (10, 2.5): Unobservable.GRAZING_ANGLE,
+                (10, 7.5): Unobservable.OUT_OF_RANGE,
+                (7.5, 10): Unobservable.OUT_OF_RANGE,
+                (2.5, 10): Unobservable.OUT_OF_RANGE,
+            },
+        ),
+        # two points south-west and south-east: each sees one corner of the south-west half
+        # within 60° of its normal, neither both
+        (
+            [(-6, -4), (11, -4)],
+            {
+                (0, 7.5): Unobservable.GRAZING_ANGLE,
+                (0, 2.5): "",
+                (2.5, 0): Unobservable.ENDS_APART,
+                (7.5, 0): "",
+                (10, 2.5): Unobservable.GRAZING_ANGLE,
+                (10, 7.5): Unobservable.GRAZING_ANGLE,
+                (7.5, 10): Unobservable.GRAZING_ANGLE,
+                (2.5, 10): Unobservable.GRAZING_ANGLE,
+            },
+        ),
+    ],
+    ids=["one point south", "two points apart"],
+)
+def test_each_reason_names_the_first_test_the_worse_end_fails(square, points, expected):
+    scene, facades = square
+    vis = compute_visibility(scene, facades, *edges_at(points), PAPER)
+    mid = np.round((facades.start + facades.end) / 2 - ORIGIN, 3)
+    assert dict(zip(map(tuple, mid.tolist()), vis.reason.tolist(), strict=True)) == expected
+    assert vis.reason.dtype.kind == "U"  # plain strings, as the outputs write them
     assert isinstance(osm_kls.PlanConfig().l_seg, float)
