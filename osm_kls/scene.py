@@ -1,4 +1,4 @@
-"""The survey scene: targets P, blockers A_v, no-go areas A_n, openings and boundary B.
+"""The survey scene: targets P, blockers A_v, no-go areas A_n, openings, passages, boundary B.
 
 Every geometry is in a local metric CRS.
 
@@ -8,7 +8,7 @@ Built from the normalised features of :mod:`osm_kls.sources` by the rules of :mo
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -24,6 +24,7 @@ from . import tags
 from ._errors import EmptySceneError
 from .area import AreaLike, area_km2, parse_area
 from .config import PlanConfig
+from .passages import passage_corridors
 from .projection import LocalFrame, local_crs
 from .sources import Engine, read_features
 
@@ -36,6 +37,21 @@ MERGE_TOLERANCE = 0.05
 #: Extra margin (m) fetched around the visible boundary.
 FETCH_MARGIN = 30.0
 _QUAD_SEGS = 4
+#: Columns of :attr:`Scene.ways`, :attr:`Scene.passages` and :attr:`Scene.entrances`.
+WAY_COLUMNS = {"osm_id": str, "kind": str, "passage": bool}
+PASSAGE_COLUMNS = {"osm_id": str, "kind": str, "width": float}
+ENTRANCE_COLUMNS = {"osm_id": str, "kind": str}
+
+
+def _empty(columns: dict[str, type], geom_type: str, crs: object = None) -> gpd.GeoDataFrame:
+    """An empty table with ``columns`` (name -> dtype); ``geom_type`` names its geometry."""
+    frame = gpd.GeoDataFrame(
+        {name: pd.Series(dtype=dtype) for name, dtype in columns.items()},
+        geometry=gpd.GeoSeries([], crs=crs),
+        crs=crs,
+    )
+    frame.attrs["geometry_type"] = geom_type
+    return frame
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +68,8 @@ class Scene:
         Merged target blocks: ``building_id``, ``n_buildings``, ``osm_ids``, polygon geometry
         (courtyards as interior rings).
     buildings
-        Every building: ``osm_id``, ``kind``, ``is_target``.
+        Every building: ``osm_id``, ``kind``, ``is_target``, ``cut`` (cut at the extract's
+        edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid).
     obstacles
         Blockers and no-go areas as polygons: ``osm_id``, ``role`` (``blocker``/``no_go``),
         ``kind``.
@@ -63,7 +80,15 @@ class Scene:
     source
         Where the data came from.
     n_dropped
-        Features dropped as invalid, empty or cut at the extract edge.
+        Features dropped because nothing usable was left of them (no area, no length).
+    ways
+        Ways people can walk along (:func:`osm_kls.tags.way_roles`), clipped to the boundary:
+        ``osm_id``, ``kind`` (the ``highway`` value), ``passage`` (bool), LineString geometry.
+    passages
+        Corridors through footprints (:mod:`osm_kls.passages`), clipped to the boundary:
+        ``osm_id``, ``kind``, ``width`` (m), Polygon geometry.
+    entrances
+        ``entrance=*`` nodes inside the boundary: ``osm_id``, ``kind``, Point geometry.
     """
 
     area: Polygon
@@ -75,6 +100,9 @@ class Scene:
     boundary: Polygon
     source: str
     n_dropped: int = 0
+    ways: gpd.GeoDataFrame = field(default_factory=lambda: _empty(WAY_COLUMNS, "LineString"))
+    passages: gpd.GeoDataFrame = field(default_factory=lambda: _empty(PASSAGE_COLUMNS, "Polygon"))
+    entrances: gpd.GeoDataFrame = field(default_factory=lambda: _empty(ENTRANCE_COLUMNS, "Point"))
 
     @cached_property
     def frame(self) -> LocalFrame:
@@ -102,9 +130,14 @@ class Scene:
             "courtyards": int(sum(len(p.interiors) for p in targets)),
             "facade_length_m": round(float(self.facade_length()), 1),
             "other_buildings": int((~self.buildings.is_target).sum()),
+            "repaired_buildings": int(self.buildings.get("repaired", pd.Series(dtype=bool)).sum()),
+            "cut_buildings": int(self.buildings.get("cut", pd.Series(dtype=bool)).sum()),
             "blockers": {k: int(v) for (r, k), v in obstacles.items() if r == "blocker"},
             "no_go": {k: int(v) for (r, k), v in obstacles.items() if r == "no_go"},
             "openings": len(self.openings),
+            "ways": len(self.ways),
+            "passages": len(self.passages),
+            "entrances": len(self.entrances),
             "dropped_features": self.n_dropped,
         }
 
@@ -211,11 +244,17 @@ def build_scene(
     local = features.to_crs(crs)
     area_local = gpd.GeoSeries([area], crs=4326).to_crs(crs).iloc[0]
 
+    for flag in ("cut", "repaired"):
+        if flag not in local.columns:
+            local[flag] = False
     buildings = local[local.role == "building"].copy()
-    buildings["is_target"] = buildings.intersects(area_local) & ~buildings.kind.isin(
-        tags.NON_TARGET_BUILDINGS
+    buildings["is_target"] = (
+        buildings.intersects(area_local)
+        & ~buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
+        & ~buildings["cut"].astype(bool)
     )
-    buildings = buildings[["osm_id", "kind", "is_target", "geometry"]].reset_index(drop=True)
+    buildings = buildings[["osm_id", "kind", "is_target", "cut", "repaired", "geometry"]]
+    buildings = buildings.astype({"cut": bool, "repaired": bool}).reset_index(drop=True)
     if not buildings.is_target.any():
         raise EmptySceneError(
             f"no target building in the area {tuple(round(b, 6) for b in area.bounds)} "
@@ -232,6 +271,7 @@ def build_scene(
     obstacles = obstacles[obstacles.intersects(boundary)].reset_index(drop=True)
     openings = local[local.role == "opening"][["osm_id", "kind", "geometry"]]
     openings = openings[openings.intersects(boundary)].reset_index(drop=True)
+    ways, passages, entrances = _ways_passages_entrances(local, buildings, boundary)
 
     scene = Scene(
         area=area,
@@ -243,15 +283,60 @@ def build_scene(
         boundary=boundary,
         source=source,
         n_dropped=int(features.attrs.get("n_dropped", 0)),
+        ways=ways,
+        passages=passages,
+        entrances=entrances,
     )
     log.info(
-        "scene: %d target buildings in %d blocks, %.0f m of façade, %d obstacles",
+        "scene: %d target buildings in %d blocks, %.0f m of façade, %d obstacles, "
+        "%d passages; %d buildings cut at the extract's edge, %d repaired",
         int(buildings.is_target.sum()),
         len(targets),
         scene.facade_length(),
         len(obstacles),
+        len(passages),
+        int(buildings.cut.sum()),
+        int(buildings.repaired.sum()),
     )
     return scene
+
+
+def _ways_passages_entrances(
+    local: gpd.GeoDataFrame, buildings: gpd.GeoDataFrame, boundary: Polygon
+) -> tuple[gpd.GeoDataFrame, gpd.GeoDataFrame, gpd.GeoDataFrame]:
+    """:attr:`Scene.ways`, :attr:`Scene.passages` and :attr:`Scene.entrances`, in the boundary."""
+    crs = local.crs
+    lines = local[local.role.isin(["way", "passage"])]
+    corridors = passage_corridors(
+        lines[lines.role == "passage"], buildings.geometry.to_numpy()
+    ).clip(boundary)
+    corridors = corridors.explode(index_parts=False)
+    corridors = corridors[corridors.geom_type == "Polygon"]
+    clipped = lines.assign(passage=lines.role == "passage").clip(boundary)
+    clipped = clipped.explode(index_parts=False)
+    clipped = clipped[clipped.geom_type == "LineString"]
+    points = local[local.role == "entrance"]
+    points = points[points.within(boundary)]
+    return (
+        _table(clipped, WAY_COLUMNS, "LineString", crs),
+        _table(corridors, PASSAGE_COLUMNS, "Polygon", crs),
+        _table(points, ENTRANCE_COLUMNS, "Point", crs),
+    )
+
+
+def _table(
+    frame: gpd.GeoDataFrame, columns: dict[str, type], geom_type: str, crs: object
+) -> gpd.GeoDataFrame:
+    """``frame`` with exactly ``columns`` and geometry, in ``crs``, indexed from 0."""
+    if not len(frame):
+        return _empty(columns, geom_type, crs)
+    table = gpd.GeoDataFrame(
+        frame[list(columns)].astype(columns).reset_index(drop=True),
+        geometry=frame.geometry.reset_index(drop=True),
+        crs=crs,
+    )
+    table.attrs["geometry_type"] = geom_type
+    return table
 
 
 def _merged_targets(buildings: gpd.GeoDataFrame) -> gpd.GeoDataFrame:

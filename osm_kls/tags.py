@@ -11,6 +11,16 @@ Roles
     Areas that block travel only (A_n): water, pools, retaining walls.
 ``opening``
     Gates and entrances: a gap of :data:`OPENING_WIDTH_M` in a barrier for travel.
+``way``, ``passage``
+    ``highway=*`` ways people can walk along (:func:`way_roles`); a ``passage`` is one that may
+    run through a building (``tunnel=building_passage``, ``covered=yes``, or ``tunnel=yes`` at
+    ground level). Its ``half_width`` is half its ``width`` tag (:func:`parse_width`), else
+    half of :data:`PASSAGE_WIDTH_M`.
+``entrance``
+    ``entrance=*`` nodes: building entrances, usually on walls.
+
+A feature that matches a rule of :data:`RULES` is not read as a way or an entrance too (the
+first role wins); ``building:part=*`` is not read at all, so a building never counts twice.
 """
 
 from __future__ import annotations
@@ -18,16 +28,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
 __all__ = [
     "NON_TARGET_BUILDINGS",
     "OPENING_WIDTH_M",
+    "PASSAGE_WIDTH_M",
     "RULES",
     "TAG_KEYS",
     "FeatureRule",
     "osmnx_tags",
+    "parse_width",
+    "way_roles",
 ]
 
-Role = Literal["building", "blocker", "no_go", "opening"]
+Role = Literal["building", "blocker", "no_go", "opening", "way", "passage", "entrance"]
 Shape = Literal["area", "line", "point"]
 
 
@@ -86,13 +103,86 @@ NON_TARGET_BUILDINGS: frozenset[str] = frozenset({"roof"})
 #: Width of the travel gap a gate or entrance opens in a barrier (m).
 OPENING_WIDTH_M = 1.5
 
+#: Width of a passage whose ``width`` tag is missing or unreadable (m): a common gateway.
+PASSAGE_WIDTH_M = 3.0
+
+#: ``highway=*`` values nobody walks along: not built (yet, or any more).
+UNWALKABLE_HIGHWAYS: frozenset[str] = frozenset({"proposed", "construction", "abandoned", "razed"})
+#: Prefixes of ``highway=*`` values for motor roads only (``motorway_link``, ``trunk``, ...).
+MOTOR_ROAD_PREFIXES: tuple[str, ...] = ("motorway", "trunk")
+
+#: The OSM keys :func:`way_roles` reads.
+WAY_KEYS: tuple[str, ...] = ("highway", "tunnel", "covered", "layer", "width", "entrance")
+
 #: Every OSM key the rules read.
-TAG_KEYS: tuple[str, ...] = tuple(dict.fromkeys(rule.key for rule in RULES))
+TAG_KEYS: tuple[str, ...] = tuple(dict.fromkeys([*(rule.key for rule in RULES), *WAY_KEYS]))
+
+_WIDTH = r"^\s*(\d+(?:[.,]\d+)?)\s*(?:m|metres?|meters?)?\s*$"
+
+
+def parse_width(width: pd.Series) -> NDArray[np.float64]:
+    """Widths in metres from ``width`` tags (``"3"``, ``"3 m"``, ``"3.5"``, ``"2,5"``).
+
+    Missing, unreadable (``"narrow"``, feet) and non-positive values become
+    :data:`PASSAGE_WIDTH_M`.
+    """
+    number = width.astype("string").str.extract(_WIDTH, expand=False).str.replace(",", ".")
+    value = pd.to_numeric(number, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+    return np.where(np.isfinite(value) & (value > 0), value, PASSAGE_WIDTH_M)
+
+
+def way_roles(raw: pd.DataFrame) -> tuple[NDArray[np.object_], NDArray[np.float64]]:
+    """The ``way``/``passage``/``entrance`` role of each raw feature, and its half width (m).
+
+    Parameters
+    ----------
+    raw
+        One row per feature, a column per key of :data:`WAY_KEYS` (missing columns: absent
+        tags).
+
+    Returns
+    -------
+    role, half_width
+        ``None`` where the feature is none of these. A ``highway=*`` feature is a ``way``
+        unless its value is in :data:`UNWALKABLE_HIGHWAYS` or starts with a
+        :data:`MOTOR_ROAD_PREFIXES`, or it lies below ground (a negative ``layer``, or
+        ``tunnel=yes`` with a nonzero ``layer``); it is a ``passage`` with
+        ``tunnel=building_passage``, ``covered=yes``, or ``tunnel=yes`` at ground level (no
+        ``layer`` or ``layer=0``). ``entrance=*`` features without ``highway`` are entrances.
+    """
+
+    def column(key: str) -> pd.Series:
+        if key in raw.columns:
+            return raw[key].astype("string").str.strip().str.lower()
+        return pd.Series(pd.NA, index=raw.index, dtype="string")
+
+    highway, tunnel, layer = column("highway"), column("tunnel"), column("layer")
+    level = pd.to_numeric(layer, errors="coerce").fillna(0.0).to_numpy(dtype=float)
+    walkable = (
+        highway.notna()
+        & ~highway.isin(UNWALKABLE_HIGHWAYS)
+        & ~highway.fillna("").str.startswith(MOTOR_ROAD_PREFIXES)
+    ).to_numpy(dtype=bool)
+    underground = (level < 0) | (
+        (tunnel == "yes").to_numpy(dtype=bool, na_value=False) & (level != 0)
+    )
+    walkable &= ~underground
+    through = (
+        (tunnel == "building_passage") | (column("covered") == "yes") | (tunnel == "yes")
+    ).to_numpy(dtype=bool, na_value=False)
+    role = np.full(len(raw), None, dtype=object)
+    role[walkable] = "way"
+    role[walkable & through] = "passage"
+    role[column("entrance").notna().to_numpy(dtype=bool) & highway.isna().to_numpy(dtype=bool)] = (
+        "entrance"
+    )
+    half_width = np.where(role == "passage", parse_width(column("width")) / 2, 0.0)
+    return role, half_width
 
 
 def osmnx_tags() -> dict[str, bool | str | list[str]]:
     """Return the ``tags`` argument for osmnx's ``features_from_*`` matching :data:`RULES`."""
-    tags: dict[str, bool | str | list[str]] = {}
+    tags: dict[str, bool | str | list[str]] = {"highway": True, "entrance": True}
     for rule in RULES:
         if rule.values is None:
             tags[rule.key] = True

@@ -13,13 +13,18 @@ from .. import tags
 
 log = logging.getLogger(__name__)
 
-FEATURE_COLUMNS = ["osm_id", "role", "kind", "shape", "half_width", "geometry"]
+#: The normalised feature table: ``cut`` marks buildings cut at the extract's edge,
+#: ``repaired`` the footprints :func:`shapely.make_valid` repaired.
+FEATURE_COLUMNS = ["osm_id", "role", "kind", "shape", "half_width", "cut", "repaired", "geometry"]
 
 
 def empty_features() -> gpd.GeoDataFrame:
     """Return an empty normalised feature table."""
     return gpd.GeoDataFrame(
-        {c: pd.Series(dtype=object) for c in FEATURE_COLUMNS[:-1]},
+        {
+            c: pd.Series(dtype=bool if c in ("cut", "repaired") else object)
+            for c in FEATURE_COLUMNS[:-1]
+        },
         geometry=gpd.GeoSeries([], crs=4326),
         crs=4326,
     )
@@ -32,17 +37,19 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
     ----------
     raw
         EPSG:4326 features with an ``osm_id`` column and a column per tag key (missing keys are
-        treated as absent tags).
+        treated as absent tags); an optional boolean ``cut`` column marks buildings whose ring
+        lost nodes at the extract's edge.
     source_name
         Named in the warnings about dropped features.
 
     Returns
     -------
     geopandas.GeoDataFrame
-        Columns ``osm_id, role, kind, shape, half_width, geometry``. Geometry is normalised to
-        the rule's shape (closed lines become areas for area rules, polygons become their
-        outline for line rules); invalid, empty and unusable features are dropped with a
-        warning that counts them.
+        Columns of :data:`FEATURE_COLUMNS`. Geometry is normalised to the rule's shape (closed
+        lines become areas for area rules, polygons become their outline for line rules); an
+        invalid area is repaired (its polygonal part, ``repaired``); what is still empty or
+        of the wrong shape is dropped with a warning that counts it. Ways and entrances of
+        the wrong shape (``highway=*`` nodes, ``entrance=*`` ways) are not features at all.
     """
     n = len(raw)
     role = np.full(n, None, dtype=object)
@@ -60,7 +67,9 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
         kind[hit] = values[hit].astype(str).to_numpy() if rule.role == "building" else rule.kind
         shape[hit] = rule.shape
         half_width[hit] = rule.half_width
+    _assign_way_roles(raw, role, kind, shape, half_width)
     keep = role != None  # noqa: E711
+    cut = raw["cut"].fillna(False).to_numpy(bool) if "cut" in raw.columns else np.zeros(n, bool)
     features = gpd.GeoDataFrame(
         {
             "osm_id": raw["osm_id"].astype(str).to_numpy()[keep],
@@ -68,23 +77,54 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
             "kind": kind[keep],
             "shape": shape[keep],
             "half_width": half_width[keep],
+            "cut": cut[keep],
         },
         geometry=gpd.GeoSeries(raw.geometry.to_numpy()[keep], crs=4326),
         crs=4326,
     )
-    geometry, dropped = _normalised_geometry(features)
-    features = features.set_geometry(gpd.GeoSeries(geometry, crs=4326))
+    features = features[_right_shape_for_ways(features)]
+    geometry, repaired, dropped = _normalised_geometry(features)
+    features = features.set_geometry(gpd.GeoSeries(geometry, crs=4326, index=features.index))
+    features["repaired"] = repaired
+    if repaired.any():
+        log.info("%s: repaired %d invalid footprints or areas", source_name, int(repaired.sum()))
     if dropped.any():
         log.warning(
-            "%s: dropped %d unusable features (invalid, empty, cut at the extract edge or "
-            "of the wrong shape: %s)",
+            "%s: dropped %d unusable features (no area or length left, or of the wrong shape: %s)",
             source_name,
             int(dropped.sum()),
             ", ".join(sorted(set(features.osm_id[dropped].head(5)))),
         )
-    features = features[~dropped].reset_index(drop=True)
+    features = features[~dropped].reset_index(drop=True)[FEATURE_COLUMNS]
     features.attrs["n_dropped"] = int(dropped.sum())
     return features
+
+
+def _assign_way_roles(
+    raw: gpd.GeoDataFrame,
+    role: np.ndarray,
+    kind: np.ndarray,
+    shape: np.ndarray,
+    half_width: np.ndarray,
+) -> None:
+    """Fill in the ``way``/``passage``/``entrance`` features among those no rule matched."""
+    way_role, way_half_width = tags.way_roles(raw)
+    hit = (role == None) & (way_role != None)  # noqa: E711
+    role[hit] = way_role[hit]
+    is_entrance = hit & (way_role == "entrance")
+    for key, rows in (("highway", hit & ~is_entrance), ("entrance", is_entrance)):
+        if rows.any():
+            kind[rows] = raw[key].astype(str).to_numpy()[rows]
+    shape[hit] = np.where(is_entrance[hit], "point", "line")
+    half_width[hit] = way_half_width[hit]
+
+
+def _right_shape_for_ways(features: gpd.GeoDataFrame) -> np.ndarray:
+    """False for ways that are nodes and entrances that are not nodes (not features at all)."""
+    type_id = shapely.get_type_id(features.geometry.to_numpy())
+    role = features.role.to_numpy()
+    is_way = np.isin(role, ("way", "passage"))
+    return ~(is_way & (type_id == _POINT)) & ~((role == "entrance") & (type_id != _POINT))
 
 
 def classify_osmnx(gdf: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
@@ -101,8 +141,10 @@ def classify_osmnx(gdf: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
     return classify(raw, source_name)
 
 
-def _normalised_geometry(features: gpd.GeoDataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Bring each geometry to its rule's shape; flag those that cannot be used."""
+def _normalised_geometry(
+    features: gpd.GeoDataFrame,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bring each geometry to its rule's shape; flag those repaired and those unusable."""
     geometry = features.geometry.to_numpy().copy()
     shape = features["shape"].to_numpy()
     type_id = shapely.get_type_id(geometry)
@@ -115,6 +157,9 @@ def _normalised_geometry(features: gpd.GeoDataFrame) -> tuple[np.ndarray, np.nda
     geometry[outline] = shapely.boundary(geometry[outline])
     to_point = (shape == "point") & is_area_type
     geometry[to_point] = shapely.centroid(geometry[to_point])
+    repaired = (shape == "area") & np.isin(shapely.get_type_id(geometry), _AREA_TYPE_IDS)
+    repaired &= ~np.asarray(shapely.is_valid(geometry), bool)
+    geometry[repaired] = _polygonal_part(shapely.make_valid(geometry[repaired]))
 
     type_id = shapely.get_type_id(geometry)
     usable = np.select(
@@ -127,7 +172,23 @@ def _normalised_geometry(features: gpd.GeoDataFrame) -> tuple[np.ndarray, np.nda
         default=False,
     )
     usable[usable] = ~shapely.is_empty(geometry[usable]) & shapely.is_valid(geometry[usable])
-    return geometry, ~usable
+    usable[usable & (shape == "area")] = shapely.area(geometry[usable & (shape == "area")]) > 0
+    return geometry, repaired & usable, ~usable
+
+
+def _polygonal_part(geometry: np.ndarray) -> np.ndarray:
+    """The polygons of each geometry as one (Multi)Polygon; empty where it has none."""
+    parts, index = shapely.get_parts(geometry, return_index=True)
+    nested = shapely.get_type_id(parts) == 7  # a GeometryCollection from make_valid
+    if nested.any():
+        inner, inner_index = shapely.get_parts(parts[nested], return_index=True)
+        parts = np.concatenate([parts[~nested], inner])
+        index = np.concatenate([index[~nested], index[nested][inner_index]])
+    polygonal = np.isin(shapely.get_type_id(parts), (3, 6))
+    result = np.full(len(geometry), shapely.MultiPolygon(), dtype=object)
+    for i in np.unique(index[polygonal]):
+        result[i] = shapely.union_all(parts[polygonal & (index == i)])
+    return result
 
 
 _POINT, _LINESTRING = 0, 1

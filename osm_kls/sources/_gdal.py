@@ -16,6 +16,8 @@ from shapely.geometry import Polygon
 from .. import tags
 from .._errors import SourceError
 from ._classify import classify
+from ._cut import cut_building_frame
+from ._pbf import cut_buildings_pbf
 
 log = logging.getLogger(__name__)
 
@@ -25,7 +27,9 @@ _LAYERS = ("points", "lines", "multipolygons")
 def read_gdal(path: Path, area: Polygon) -> gpd.GeoDataFrame:
     """Read and classify the features of an OSM file that intersect ``area``.
 
-    Unclosed rings (ways cut at the extract edge) and invalid geometries are dropped and counted.
+    GDAL builds a way that lost nodes at the extract's edge from the nodes it finds and leaves
+    out those whose ring cannot close; the buildings among them are read again from the file
+    (:mod:`osm_kls.sources._pbf`, ``.pbf`` only) and marked ``cut``.
     """
     pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "NO"})
     frames = []
@@ -46,6 +50,10 @@ def read_gdal(path: Path, area: Polygon) -> gpd.GeoDataFrame:
     if n_gdal_warnings:
         log.warning("%s: GDAL skipped %d broken rings or polygons", path.name, n_gdal_warnings)
     raw = gpd.GeoDataFrame(pd.concat(frames, ignore_index=True), geometry="geometry", crs=4326)
+    if path.suffix.lower() == ".pbf":
+        cut = cut_building_frame(cut_buildings_pbf(path))
+        raw = raw[~raw.osm_id.isin(cut.osm_id)]
+        raw = gpd.GeoDataFrame(pd.concat([raw, cut], ignore_index=True), crs=4326)
     raw = raw[raw.geometry.isna() | raw.intersects(area)]
     return classify(raw, path.name)
 

@@ -1,9 +1,11 @@
 """Scenes drawn by hand, for sites that are not (well) mapped in OSM.
 
-A GeoPackage with layers ``targets``, ``blockers`` and ``no_go``, or a GeoJSON file whose
-features carry a ``role`` property with one of those names.
+A GeoPackage with layers ``targets``, ``blockers``, ``no_go`` and optionally ``passages``, or a
+GeoJSON file whose features carry a ``role`` property with one of those names.
 
 Lines and points among blockers and no-go features are buffered by :data:`DRAWN_HALF_WIDTH`.
+A passage is drawn as the centre line of a way through a building, with an optional ``width``
+attribute (m, else :data:`osm_kls.tags.PASSAGE_WIDTH_M`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import shapely
 from pyogrio.errors import DataLayerError, DataSourceError
 from shapely.geometry import Polygon
 
+from .. import tags
 from .._errors import SourceError
 from ._classify import FEATURE_COLUMNS
 
@@ -25,7 +28,7 @@ __all__ = ["DRAWN_HALF_WIDTH", "SCENE_SUFFIXES", "read_scene_file"]
 
 SCENE_SUFFIXES = (".gpkg", ".geojson", ".json")
 DRAWN_HALF_WIDTH = 0.25
-_ROLES = {"targets": "building", "blockers": "blocker", "no_go": "no_go"}
+_ROLES = {"targets": "building", "blockers": "blocker", "no_go": "no_go", "passages": "passage"}
 
 
 def read_scene_file(path: Path, area: Polygon | None) -> gpd.GeoDataFrame:
@@ -44,14 +47,21 @@ def read_scene_file(path: Path, area: Polygon | None) -> gpd.GeoDataFrame:
         geom_type = shapely.get_type_id(frame.geometry.to_numpy())
         is_area = np.isin(geom_type, (3, 6))
         shape = np.where(is_area, "area", np.where(geom_type == 0, "point", "line"))
+        half_width = np.where(is_area, 0.0, DRAWN_HALF_WIDTH)
+        if role == "passage":
+            _check_lines(path, frame, geom_type)
+            width = frame["width"] if "width" in frame else pd.Series(None, index=frame.index)
+            half_width = tags.parse_width(width) / 2
         frames.append(
             gpd.GeoDataFrame(
                 {
                     "osm_id": [f"{name}/{i}" for i in range(len(frame))],
                     "role": role,
-                    "kind": frame["kind"].astype(str) if "kind" in frame else role,
+                    "kind": frame["kind"].astype(str).to_numpy() if "kind" in frame else role,
                     "shape": shape,
-                    "half_width": np.where(is_area, 0.0, DRAWN_HALF_WIDTH),
+                    "half_width": half_width,
+                    "cut": False,
+                    "repaired": False,
                 },
                 geometry=frame.geometry.to_numpy(),
                 crs=4326,
@@ -67,6 +77,15 @@ def read_scene_file(path: Path, area: Polygon | None) -> gpd.GeoDataFrame:
     return features
 
 
+def _check_lines(path: Path, frame: gpd.GeoDataFrame, geom_type: np.ndarray) -> None:
+    """Refuse passages that are not drawn as lines."""
+    if not np.isin(geom_type, (1, 5)).all():
+        raise SourceError(
+            f"{path}: passages must be lines (the centre line of the way through the "
+            "building, with an optional width in m)"
+        )
+
+
 def _read_layers(path: Path) -> dict[str, gpd.GeoDataFrame]:
     try:
         if path.suffix.lower() == ".gpkg":
@@ -77,6 +96,6 @@ def _read_layers(path: Path) -> dict[str, gpd.GeoDataFrame]:
         raise SourceError(f"{path} is not a readable vector file: {exc}") from None
     if "role" not in frame.columns:
         raise SourceError(
-            f"{path}: GeoJSON scenes need a 'role' property (targets, blockers or no_go)"
+            f"{path}: GeoJSON scenes need a 'role' property (targets, blockers, no_go or passages)"
         )
     return {str(role): group for role, group in frame.groupby("role")}

@@ -1,8 +1,9 @@
 """``.osm`` / ``.osm.bz2`` XML through ``osmnx.features_from_xml``.
 
 Clipped extracts hold ways whose nodes lie outside the file, and relations whose member ways
-are missing; osmnx fails on those (``EmptyPartError``), so a first pass drops them and counts
-them.
+are missing; osmnx fails on those (``EmptyPartError``), so a first pass takes them out and
+counts them; the buildings among them come back as ``cut`` footprints of the nodes that remain
+(:mod:`osm_kls.sources._cut`).
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import geopandas as gpd
+import numpy as np
+import pandas as pd
 from shapely.geometry import Polygon
 
 from .. import tags
 from .._errors import SourceError
-from ._classify import classify_osmnx, empty_features
+from ._classify import classify, classify_osmnx, empty_features
+from ._cut import CutBuilding, cut_building_frame
 
 __all__ = ["read_osm_xml"]
 
@@ -31,23 +35,29 @@ def read_osm_xml(path: Path, area: Polygon) -> gpd.GeoDataFrame:
     from osmnx._errors import InsufficientResponseError
 
     root = _parse(path)
-    n_ways, n_relations = _drop_incomplete(root)
+    n_ways, n_relations, cut_buildings = _drop_incomplete(root)
     if n_ways or n_relations:
         log.warning(
-            "%s: dropped %d ways with missing nodes and %d relations with missing members",
+            "%s: %d ways with missing nodes and %d relations with missing members; %d of them "
+            "are buildings cut at the extract's edge, kept as blockers that are not targets",
             path.name,
             n_ways,
             n_relations,
+            len(cut_buildings),
         )
     with tempfile.TemporaryDirectory() as tmp:
         complete = Path(tmp) / "complete.osm"
         ET.ElementTree(root).write(complete, encoding="utf-8", xml_declaration=True)
         try:
             gdf = osmnx.features_from_xml(complete, polygon=area, tags=tags.osmnx_tags())
+            features = classify_osmnx(gdf, path.name)
         except InsufficientResponseError:
-            return empty_features()
-    features = classify_osmnx(gdf, path.name)
-    features.attrs["n_dropped"] += n_ways + n_relations
+            features = empty_features()
+    cut = cut_building_frame(cut_buildings)
+    cut = classify(cut[cut.geometry.notna() & cut.intersects(area)], path.name)
+    n_dropped = features.attrs["n_dropped"] + cut.attrs["n_dropped"]
+    features = gpd.GeoDataFrame(pd.concat([features, cut], ignore_index=True), crs=4326)
+    features.attrs["n_dropped"] = n_dropped + n_ways + n_relations - len(cut_buildings)
     return features
 
 
@@ -63,13 +73,27 @@ def _parse(path: Path) -> ET.Element:
     return root
 
 
-def _drop_incomplete(root: ET.Element) -> tuple[int, int]:
-    """Remove ways with missing nodes and relations with missing members; return the counts."""
-    nodes = {el.get("id") for el in root.iter("node")}
+def _drop_incomplete(root: ET.Element) -> tuple[int, int, list[CutBuilding]]:
+    """Remove ways with missing nodes and relations with missing members.
+
+    Returns the counts of both and the buildings among them, with their remaining nodes.
+    """
+    nodes = {
+        el.get("id"): (float(el.get("lon", 0)), float(el.get("lat", 0))) for el in root.iter("node")
+    }
+    refs = {way.get("id"): [nd.get("ref") for nd in way.iter("nd")] for way in root.iter("way")}
     broken_ways = [
-        way
-        for way in root.findall("way")
-        if any(nd.get("ref") not in nodes for nd in way.iter("nd"))
+        way for way in root.findall("way") if any(r not in nodes for r in refs[way.get("id")])
+    ]
+
+    def remaining(way_ids: list[str | None]) -> np.ndarray:
+        xy = [nodes[r] for w in way_ids for r in refs.get(w, []) if r in nodes]
+        return np.array(xy, dtype=float).reshape(-1, 2)
+
+    cut: list[CutBuilding] = [
+        (f"way/{way.get('id')}", value, remaining([way.get("id")]), False)
+        for way in broken_ways
+        if (value := _building(way)) is not None
     ]
     for way in broken_ways:
         root.remove(way)
@@ -87,5 +111,13 @@ def _drop_incomplete(root: ET.Element) -> tuple[int, int]:
         )
     ]
     for rel in broken_relations:
+        if (value := _building(rel)) is not None:
+            members = [m.get("ref") for m in rel.iter("member") if m.get("type") == "way"]
+            cut.append((f"relation/{rel.get('id')}", value, remaining(members), True))
         root.remove(rel)
-    return len(broken_ways), len(broken_relations)
+    return len(broken_ways), len(broken_relations), cut
+
+
+def _building(element: ET.Element) -> str | None:
+    """The ``building`` tag of a way or relation."""
+    return next((t.get("v") for t in element.iter("tag") if t.get("k") == "building"), None)
