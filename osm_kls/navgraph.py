@@ -20,7 +20,12 @@ both directions. Two kinds:
 An edge exists only when it stays inside the boundary, crosses no building or obstacle and
 keeps ``l_safe`` from all of them. Gates and entrances open a gap of
 :data:`osm_kls.tags.OPENING_WIDTH_M` in barriers for travel (the clearance is waived inside the
-gap).
+gap). A passage (:attr:`osm_kls.scene.Scene.passages`) opens its corridor through a footprint
+the same way (:func:`osm_kls.passages.open_corridors`): the graph gets a chain of nodes along
+its centre line, joined to the graph within ``l_grid`` on both sides by straight edges that keep
+the clearance outside the corridor, so a 3 m gateway is passable with ``l_safe`` = 1 m. Sight
+through a passage stays blocked (the building still blocks sight); edges that run inside a
+footprint through a corridor are flagged in :attr:`NavGraph.edge_passage`.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from scipy.spatial import cKDTree
 from . import tags
 from .config import PlanConfig
 from .facades import Facades, ring_edges
+from .passages import centre_lines, chain_points, open_corridors
 from .scene import Scene
 
 __all__ = [
@@ -59,6 +65,8 @@ log = logging.getLogger(__name__)
 _NEIGHBOURS = np.array([(1, 0), (0, 1), (1, 1), (1, -1)])
 #: ``grid_ij`` of the extra nodes placed at gates and entrances.
 OPENING_INDEX = -(10**9)
+#: ``grid_ij`` of the extra nodes placed along passages.
+PASSAGE_INDEX = -(10**9) + 1
 #: Vertices per quarter circle of the polygons that bound a seeing sector.
 _ARC_STEPS = 8
 
@@ -81,6 +89,9 @@ class NavGraph:
         Grid orientation, degrees counter-clockwise from the local x axis (east).
     crs
         The local CRS.
+    edge_passage
+        Per edge: it runs through a building inside a passage's corridor. ``None``: no edge
+        does.
     """
 
     xy: NDArray[np.float64]
@@ -90,6 +101,11 @@ class NavGraph:
     angle_deg: float
     spacing: float
     crs: pyproj.CRS
+    edge_passage: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.edge_passage is None:
+            object.__setattr__(self, "edge_passage", np.zeros(len(self.edges), dtype=bool))
 
     @property
     def n_nodes(self) -> int:
@@ -197,6 +213,7 @@ def build_navgraph(
         xy = np.concatenate([xy, gates])
         grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
         edges = np.concatenate([edges, gate_edges[passable_edges(scene, xy, gate_edges, l_safe)]])
+    xy, grid_ij, edges = _with_passages(scene, xy, grid_ij, edges, (step, l_grid, l_safe))
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
@@ -211,7 +228,45 @@ def build_navgraph(
         angle_deg=angle,
         spacing=l_grid,
         crs=scene.crs,
+        edge_passage=_through_passages(scene, xy, edges),
     )
+
+
+def _with_passages(
+    scene: Scene,
+    xy: NDArray[np.float64],
+    grid_ij: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    spacing: tuple[float, float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Add a chain of nodes along every passage, joined to the nodes of ``edges`` around it.
+
+    ``spacing`` is ``(step, l_grid, l_safe)``: chain nodes at most ``step`` apart, joins to the
+    nodes within ``l_grid``, every new edge passable with clearance ``l_safe``.
+    """
+    step, l_grid, l_safe = spacing
+    chain_xy, chain = chain_points(centre_lines(scene.passages, scene.ways), step)
+    if not len(chain_xy):
+        return xy, grid_ij, edges
+    joins = _opening_edges(xy, chain_xy, l_grid)
+    joins = joins[np.isin(joins[:, 0], edges)]
+    xy = np.concatenate([xy, chain_xy])
+    new = np.concatenate([len(xy) - len(chain_xy) + chain, joins])
+    grid_ij = np.concatenate([grid_ij, np.full((len(chain_xy), 2), PASSAGE_INDEX)])
+    return xy, grid_ij, np.concatenate([edges, new[passable_edges(scene, xy, new, l_safe)]])
+
+
+def _through_passages(
+    scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64]
+) -> NDArray[np.bool_]:
+    """Edges that cross a footprint inside a passage's corridor."""
+    passage = np.zeros(len(edges), dtype=bool)
+    if len(scene.passages) and len(edges):
+        footprints = shapely.union_all(scene.buildings.geometry.to_numpy())
+        inside = shapely.intersection(scene.passages.geometry.to_numpy(), footprints)
+        lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
+        passage[shapely.STRtree(inside).query(lines, predicate="intersects")[0]] = True
+    return passage
 
 
 def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavGraph:
@@ -404,13 +459,18 @@ def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
 def passable_edges(
     scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64], l_safe: float
 ) -> NDArray[np.bool_]:
-    """Edges inside the boundary that cross no obstacle and keep ``l_safe`` from all."""
+    """Edges inside the boundary that cross no obstacle and keep ``l_safe`` from all.
+
+    Inside a passage's corridor, buildings neither block nor need clearance (see the module).
+    """
     lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
     shapely.prepare(scene.boundary)
     ok = shapely.covered_by(lines, scene.boundary)
     barriers = scene.obstacles.geometry.to_numpy()
-    buildings = np.concatenate(
-        [scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]
+    buildings_gap, buildings_clear = open_corridors(
+        np.concatenate([scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]),
+        scene.passages.geometry.to_numpy(),
+        l_safe,
     )
     gate = scene.openings.geometry.to_numpy()
     half = tags.OPENING_WIDTH_M / 2
@@ -421,8 +481,8 @@ def passable_edges(
         )
     else:
         barriers_gap = barriers_clear = barriers
-    crossing = np.concatenate([buildings, barriers_gap])
-    near = np.concatenate([buildings, barriers_clear])
+    crossing = np.concatenate([buildings_gap, barriers_gap])
+    near = np.concatenate([buildings_clear, barriers_clear])
     crossing = crossing[~shapely.is_empty(crossing)]
     near = near[~shapely.is_empty(near)]
     blocked = shapely.STRtree(crossing).query(lines, predicate="intersects")[0]
