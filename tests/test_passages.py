@@ -150,6 +150,6 @@ def test_the_tour_covers_the_courtyard_only_through_the_passage(passage: bool) -
 
 
 def _pieces(graph: NavGraph) -> np.ndarray:
-    import scipy.sparse.csgraph as csgraph
+    from scipy.sparse import csgraph
 
     return csgraph.connected_components(graph.adjacency, directed=False)[1]

@@ -6,10 +6,13 @@ import bz2
 import shutil
 from pathlib import Path
 
+import geopandas as gpd
+import numpy as np
 import pytest
 import shapely
 
 import osm_kls
+from osm_kls.sources import read_features
 
 from .conftest import CAMPUS, CAMPUS_PLACE, DENSE, PBF, XML
 
@@ -87,3 +90,48 @@ def test_drawn_geopackage_scene_plans_like_osm(campus_scene, tmp_path: Path):
     scene = osm_kls.load_scene(CAMPUS, source=path)
     assert scene.statistics()["target_buildings"] == 11
     assert scene.facade_length() == pytest.approx(campus_scene.facade_length(), rel=0.01)
+
+
+# the clip of data/README.md: its edges cut buildings (ways 123586004, relation 1691380, ...)
+CLIP_BBOX = (24.9352, 60.1642, 24.9420, 60.1690)
+CLIPPED = PBF.parent / "clipped.osm.pbf"
+NEAR_EDGE = (24.9398, 60.1668, 24.9420, 60.1690)  # the clip's north-east corner
+
+
+def _full_buildings_in_clip() -> gpd.GeoDataFrame:
+    """Buildings of the full extract with a node inside the clip (what the clip can hold)."""
+    features = read_features(shapely.box(*CLIP_BBOX), PBF)
+    buildings = features[features.role == "building"]
+    coords, index = shapely.get_coordinates(buildings.geometry.to_numpy(), return_index=True)
+    inside = shapely.contains_xy(shapely.box(*CLIP_BBOX), coords[:, 0], coords[:, 1])
+    return buildings.iloc[np.unique(index[inside])]
+
+
+def test_every_building_of_a_clipped_extract_is_a_blocker_and_cut_ones_are_no_targets():
+    full = _full_buildings_in_clip()
+    clipped = read_features(shapely.box(*CLIP_BBOX), CLIPPED)
+    blockers = clipped[clipped.role == "building"]
+    assert set(full.osm_id) <= set(blockers.osm_id)
+    crossing = full[~full.within(shapely.box(*CLIP_BBOX))].osm_id
+    assert len(crossing) >= 15
+    assert set(crossing) <= set(blockers.osm_id[blockers.cut])
+    assert {"way/123586004", "relation/1691380"} <= set(blockers.osm_id[blockers.cut])
+    scene = osm_kls.load_scene(CLIP_BBOX, source=CLIPPED)
+    cut = scene.buildings[scene.buildings.osm_id.isin(crossing)]
+    assert len(cut) == len(set(crossing)) and not cut.is_target.any()
+    stats = scene.statistics()
+    assert stats["cut_buildings"] == int(scene.buildings.cut.sum()) >= len(cut)
+
+
+def test_a_plan_on_a_clipped_extract_walks_through_no_building_osm_has():
+    plan = osm_kls.plan(
+        NEAR_EDGE, source=CLIPPED, config=osm_kls.PlanConfig(time_limit=5), progress=False
+    )
+    assert plan.scene.buildings.cut.any()
+    footprints = _full_buildings_in_clip().to_crs(plan.scene.crs).geometry.to_numpy()
+    legs = plan.graph.lines()[plan.selected_edges]
+    through = plan.graph.edge_passage[plan.selected_edges]  # mapped passages may
+    inside = shapely.STRtree(shapely.buffer(footprints, -0.05)).query(
+        legs[~through], predicate="intersects"
+    )
+    assert not inside.size, f"legs {inside[0]} cross footprints {inside[1]}"

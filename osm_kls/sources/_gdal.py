@@ -31,7 +31,7 @@ def read_gdal(path: Path, area: Polygon) -> gpd.GeoDataFrame:
     out those whose ring cannot close; the buildings among them are read again from the file
     (:mod:`osm_kls.sources._pbf`, ``.pbf`` only) and marked ``cut``.
     """
-    pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "NO"})
+    pyogrio.set_gdal_config_options({"OGR_GEOMETRY_ACCEPT_UNCLOSED_RING": "YES"})
     frames = []
     n_gdal_warnings = 0
     for layer in _LAYERS:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ._cut import CutBuilding
+from ._cut import CutBuilding, runs_of
 
 __all__ = ["cut_buildings_pbf"]
 
@@ -36,22 +36,21 @@ def cut_buildings_pbf(path: Path) -> list[CutBuilding]:
     order = np.argsort(node_id)
     node_id, node_xy = node_id[order], node_xy[order]
 
-    def present(refs: NDArray[np.int64]) -> tuple[NDArray[np.float64], bool]:
+    def present(refs: NDArray[np.int64]) -> tuple[list[NDArray[np.float64]], bool]:
+        """The runs of nodes of a way that the file holds, and whether it holds them all."""
         at = np.clip(np.searchsorted(node_id, refs), 0, max(len(node_id) - 1, 0))
         found = node_id[at] == refs if len(node_id) else np.zeros(len(refs), bool)
-        return node_xy[at[found]], bool(found.all())
+        return runs_of(node_xy[at], found), bool(found.all())
 
     cut: list[CutBuilding] = []
     for way_id, (value, refs) in ways.items():
-        xy, complete = present(refs)
+        runs, complete = present(refs)
         if not complete:
-            cut.append((f"way/{way_id}", value, xy, False))
+            cut.append((f"way/{way_id}", value, runs, False))
     for rel_id, value, members in relations:
-        member_refs = [way_refs[m] for m in members if m in way_refs]
-        refs = np.concatenate(member_refs) if member_refs else np.zeros(0, np.int64)
-        xy, complete = present(refs)
-        if not complete or len(member_refs) < len(members):
-            cut.append((f"relation/{rel_id}", value, xy, True))
+        parts = [present(way_refs[m]) for m in members if m in way_refs]
+        if len(parts) < len(members) or not all(complete for _, complete in parts):
+            cut.append((f"relation/{rel_id}", value, [r for runs, _ in parts for r in runs], True))
     return cut
 
 

@@ -22,7 +22,7 @@ from shapely.geometry import Polygon
 from .. import tags
 from .._errors import SourceError
 from ._classify import classify, classify_osmnx, empty_features
-from ._cut import CutBuilding, cut_building_frame
+from ._cut import CutBuilding, cut_building_frame, runs_of
 
 __all__ = ["read_osm_xml"]
 
@@ -86,9 +86,14 @@ def _drop_incomplete(root: ET.Element) -> tuple[int, int, list[CutBuilding]]:
         way for way in root.findall("way") if any(r not in nodes for r in refs[way.get("id")])
     ]
 
-    def remaining(way_ids: list[str | None]) -> np.ndarray:
-        xy = [nodes[r] for w in way_ids for r in refs.get(w, []) if r in nodes]
-        return np.array(xy, dtype=float).reshape(-1, 2)
+    def remaining(way_ids: list[str | None]) -> list[np.ndarray]:
+        """The runs of nodes of these ways that the file holds."""
+        runs = []
+        for way in way_ids:
+            way_refs = refs.get(way, [])
+            xy = np.array([nodes.get(r, (np.nan, np.nan)) for r in way_refs]).reshape(-1, 2)
+            runs += runs_of(xy, np.array([r in nodes for r in way_refs], dtype=bool))
+        return runs
 
     cut: list[CutBuilding] = [
         (f"way/{way.get('id')}", value, remaining([way.get("id")]), False)
