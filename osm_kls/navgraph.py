@@ -34,7 +34,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import geopandas as gpd
 import numpy as np
@@ -48,7 +48,7 @@ from scipy.spatial import cKDTree
 from . import tags
 from .config import PlanConfig
 from .facades import Facades, ring_edges
-from .passages import centre_lines, chain_points, open_corridors
+from .passages import centre_lines, chain_points, open_corridors, through_corridors
 from .scene import Scene
 
 __all__ = [
@@ -218,6 +218,7 @@ def build_navgraph(
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
     lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
+    lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
     kind = "uniform" if band is None else f"seeing ({step:g} m in the band)"
     log.info("navigation graph, %s: %d nodes, %d edges at %.1f°", kind, len(xy), len(edges), angle)
     return NavGraph(
@@ -228,7 +229,9 @@ def build_navgraph(
         angle_deg=angle,
         spacing=l_grid,
         crs=scene.crs,
-        edge_passage=_through_passages(scene, xy, edges),
+        edge_passage=through_corridors(
+            scene.passages.geometry.to_numpy(), scene.buildings.geometry.to_numpy(), lines
+        ),
     )
 
 
@@ -254,19 +257,6 @@ def _with_passages(
     new = np.concatenate([len(xy) - len(chain_xy) + chain, joins])
     grid_ij = np.concatenate([grid_ij, np.full((len(chain_xy), 2), PASSAGE_INDEX)])
     return xy, grid_ij, np.concatenate([edges, new[passable_edges(scene, xy, new, l_safe)]])
-
-
-def _through_passages(
-    scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64]
-) -> NDArray[np.bool_]:
-    """Edges that cross a footprint inside a passage's corridor."""
-    passage = np.zeros(len(edges), dtype=bool)
-    if len(scene.passages) and len(edges):
-        footprints = shapely.union_all(scene.buildings.geometry.to_numpy())
-        inside = shapely.intersection(scene.passages.geometry.to_numpy(), footprints)
-        lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
-        passage[shapely.STRtree(inside).query(lines, predicate="intersects")[0]] = True
-    return passage
 
 
 def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavGraph:
@@ -456,6 +446,18 @@ def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.sort(np.concatenate(pairs), axis=1)
 
 
+@lru_cache(maxsize=4)
+def _open_footprints(
+    scene: Scene, l_safe: float
+) -> tuple[NDArray[np.object_], NDArray[np.object_]]:
+    """:func:`osm_kls.passages.open_corridors` of the scene's footprints, once per scene."""
+    return open_corridors(
+        np.concatenate([scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]),
+        scene.passages.geometry.to_numpy(),
+        l_safe,
+    )
+
+
 def passable_edges(
     scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64], l_safe: float
 ) -> NDArray[np.bool_]:
@@ -467,11 +469,7 @@ def passable_edges(
     shapely.prepare(scene.boundary)
     ok = shapely.covered_by(lines, scene.boundary)
     barriers = scene.obstacles.geometry.to_numpy()
-    buildings_gap, buildings_clear = open_corridors(
-        np.concatenate([scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]),
-        scene.passages.geometry.to_numpy(),
-        l_safe,
-    )
+    buildings_gap, buildings_clear = _open_footprints(scene, l_safe)
     gate = scene.openings.geometry.to_numpy()
     half = tags.OPENING_WIDTH_M / 2
     if len(gate):

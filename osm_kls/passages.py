@@ -22,6 +22,7 @@ __all__ = [
     "chain_points",
     "open_corridors",
     "passage_corridors",
+    "through_corridors",
 ]
 
 #: How far a corridor reaches beyond the walls it passes (m).
@@ -122,6 +123,17 @@ def open_corridors(
         shapely.difference(footprints, union),
         shapely.difference(footprints, shapely.buffer(union, l_safe, join_style="mitre")),
     )
+
+
+def through_corridors(
+    corridors: NDArray[np.object_], footprints: NDArray[np.object_], lines: NDArray[np.object_]
+) -> NDArray[np.bool_]:
+    """Which ``lines`` cross a footprint inside a corridor."""
+    through = np.zeros(len(lines), dtype=bool)
+    if len(corridors) and len(lines):
+        inside = shapely.intersection(corridors, shapely.union_all(footprints))
+        through[shapely.STRtree(inside).query(lines, predicate="intersects")[0]] = True
+    return through
 
 
 def _extended(lines: NDArray[np.object_]) -> NDArray[np.object_]:

@@ -8,6 +8,7 @@ Built from the normalised features of :mod:`osm_kls.sources` by the rules of :mo
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -43,7 +44,7 @@ PASSAGE_COLUMNS = {"osm_id": str, "kind": str, "width": float}
 ENTRANCE_COLUMNS = {"osm_id": str, "kind": str}
 
 
-def _empty(columns: dict[str, type], geom_type: str, crs: object = None) -> gpd.GeoDataFrame:
+def _empty(columns: Mapping[str, type], geom_type: str, crs: object = None) -> gpd.GeoDataFrame:
     """An empty table with ``columns`` (name -> dtype); ``geom_type`` names its geometry."""
     frame = gpd.GeoDataFrame(
         {name: pd.Series(dtype=dtype) for name, dtype in columns.items()},
@@ -313,6 +314,7 @@ def _ways_passages_entrances(
     corridors = corridors.explode(index_parts=False)
     corridors = corridors[corridors.geom_type == "Polygon"]
     clipped = lines.assign(passage=lines.role == "passage").clip(boundary)
+    clipped = clipped.set_geometry(shapely.line_merge(clipped.geometry.to_numpy()))
     clipped = clipped.explode(index_parts=False)
     clipped = clipped[clipped.geom_type == "LineString"]
     points = local[local.role == "entrance"]
@@ -325,7 +327,7 @@ def _ways_passages_entrances(
 
 
 def _table(
-    frame: gpd.GeoDataFrame, columns: dict[str, type], geom_type: str, crs: object
+    frame: gpd.GeoDataFrame, columns: Mapping[str, type], geom_type: str, crs: object
 ) -> gpd.GeoDataFrame:
     """``frame`` with exactly ``columns`` and geometry, in ``crs``, indexed from 0."""
     if not len(frame):

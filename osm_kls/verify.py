@@ -215,8 +215,9 @@ def _read_layers(path: Path) -> dict[str, gpd.GeoDataFrame]:
     names = ("facades", "targets", "buildings", "obstacles", "openings", "boundary", "route")
     try:
         layers = {name: gpd.read_file(path, layer=name) for name in names}
-        if "sessions" in pyogrio.list_layers(path)[:, 0]:
-            layers["sessions"] = gpd.read_file(path, layer="sessions")
+        for optional in ("sessions", "passages"):  # plans since sessions, since passages
+            if optional in pyogrio.list_layers(path)[:, 0]:
+                layers[optional] = gpd.read_file(path, layer=optional)
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise SourceError(
             f"{path} is not a plan GeoPackage written by osm-kls plan: {exc}"

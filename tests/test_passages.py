@@ -14,6 +14,7 @@ from osm_kls import tags
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import NavGraph, build_navgraph, seeing_band
 from osm_kls.plan import UNREACHABLE
+from osm_kls.verify import verify_route
 
 from .scenes import CRS, at
 
@@ -153,3 +154,34 @@ def _pieces(graph: NavGraph) -> np.ndarray:
     from scipy.sparse import csgraph
 
     return csgraph.connected_components(graph.adjacency, directed=False)[1]
+
+
+def test_plan_gpkg_holds_the_passages_styled_and_verify_walks_through_them(tmp_path) -> None:
+    plan = osm_kls.plan(
+        block_scene(passage=True), config=osm_kls.PlanConfig(time_limit=10), progress=False
+    )
+    out = plan.save(tmp_path / "plan")
+    passages = gpd.read_file(out / "plan.gpkg", layer="passages")
+    assert passages.width.tolist() == [3.0]
+    assert set(passages.geom_type) == {"Polygon"}
+    assert passages.osm_id.tolist() == ["way/4"]
+    checked = verify_route(out / "plan.gpkg")
+    assert not len(checked.blocked_legs) and checked.ok
+
+
+def test_drawn_scenes_carry_passages_as_lines_with_a_width(tmp_path) -> None:
+    layers = {
+        "targets": gpd.GeoDataFrame(geometry=[at(b) for b in RING], crs=CRS),
+        "passages": gpd.GeoDataFrame({"width": ["4 m"]}, geometry=[at(PASSAGE)], crs=CRS),
+    }
+    path = tmp_path / "drawn.gpkg"
+    for name, frame in layers.items():
+        frame.to_file(path, layer=name, driver="GPKG")
+    area = gpd.GeoSeries([at(box(0, 0, 60, 60))], crs=CRS).to_crs(4326).iloc[0]
+    scene = osm_kls.load_scene(area, source=path)
+    assert scene.passages.width.tolist() == [4.0]
+    assert scene.ways.passage.all() and scene.ways.kind.tolist() == ["passage"]
+    points = gpd.GeoDataFrame(geometry=[at(shapely.Point(30, 0))], crs=CRS)
+    points.to_file(path, layer="passages", driver="GPKG", mode="w")
+    with pytest.raises(osm_kls.SourceError, match="passages must be lines"):
+        osm_kls.load_scene(area, source=path)

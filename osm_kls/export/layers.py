@@ -41,6 +41,7 @@ LAYERS: dict[str, str] = {
     "tie_points": "Point",
     "targets": "Polygon",
     "openings": "Point",
+    "passages": "Polygon",
 }
 
 
@@ -72,6 +73,7 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
         "obstacles": plan.scene.obstacles,
         "targets": plan.scene.targets,
         "openings": plan.scene.openings,
+        "passages": plan.scene.passages,
         "boundary": gpd.GeoDataFrame(
             {"area_km2": [area_km2(plan.scene.area)]},
             geometry=[plan.scene.boundary],
@@ -224,7 +226,8 @@ def _block_of_building(plan: Plan) -> np.ndarray:
 def scene_from_layers(layers: dict[str, gpd.GeoDataFrame]) -> Scene:
     """The scene of a saved plan, from its layers (the survey area becomes the boundary).
 
-    Reads ``boundary``, ``targets``, ``buildings``, ``obstacles`` and ``openings``.
+    Reads ``boundary``, ``targets``, ``buildings``, ``obstacles``, ``openings`` and, where the
+    plan has it, ``passages`` (so a walk through a passage stays passable).
     """
     crs = pyproj.CRS(layers["boundary"].crs)
     boundary = layers["boundary"].geometry.iloc[0]
@@ -237,6 +240,7 @@ def scene_from_layers(layers: dict[str, gpd.GeoDataFrame]) -> Scene:
         openings=layers["openings"],
         boundary=boundary,
         source="plan",
+        **({"passages": layers["passages"]} if "passages" in layers else {}),
     )
 
 

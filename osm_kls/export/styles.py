@@ -51,6 +51,7 @@ _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = 
     "tie_points": ("marker", "255,127,0,255", 4.0, None),
     "targets": ("fill", "210,180,140,120", 0.6, None),
     "openings": ("marker", "160,0,160,255", 2.0, None),
+    "passages": ("fill", "255,200,0,200", 0.4, None),
 }
 
 

@@ -62,12 +62,12 @@ def _data_blocks(path: Path) -> Iterator[bytes]:
         size = int.from_bytes(data[pos : pos + 4], "big")
         header = dict(_fields(data[pos + 4 : pos + 4 + size]))
         pos += 4 + size
-        length = int(header[3])  # type: ignore[call-overload]
+        length = _int(header, 3)
         blob = dict(_fields(data[pos : pos + length]))
         pos += length
-        if bytes(header[1]) != b"OSMData":  # type: ignore[arg-type]
+        if bytes(_buf(header, 1)) != b"OSMData":
             continue
-        yield bytes(blob[1]) if 1 in blob else zlib.decompress(blob[3])  # type: ignore[arg-type]
+        yield bytes(_buf(blob, 1)) if 1 in blob else zlib.decompress(_buf(blob, 3))
 
 
 def _read_block(
@@ -79,27 +79,27 @@ def _read_block(
     way_refs: dict[int, NDArray[np.int64]],
 ) -> None:
     fields = list(_fields(memoryview(block)))
-    strings = [bytes(v).decode() for f, v in _fields(_one(fields, 1)) if f == 1]  # type: ignore[arg-type]
+    table = next((v for f, v in fields if f == 1 and isinstance(v, memoryview)), memoryview(b""))
+    strings = [bytes(v).decode() for _, v in _fields(table) if isinstance(v, memoryview)]
     scalars = {f: v for f, v in fields if isinstance(v, int)}
     granularity, lat0, lon0 = scalars.get(17, 100), scalars.get(19, 0), scalars.get(20, 0)
-    for group in (v for f, v in fields if f == 2):
-        for kind, message in _fields(group):  # type: ignore[arg-type]
-            assert isinstance(message, memoryview)
+    for group in (v for f, v in fields if f == 2 and isinstance(v, memoryview)):
+        for kind, message in _fields(group):
+            if not isinstance(message, memoryview):
+                continue
             if kind == 2:  # DenseNodes
                 dense = dict(_fields(message))
                 ids.append(np.cumsum(_packed(dense.get(1), signed=True)))
                 lat = np.cumsum(_packed(dense.get(8), signed=True))
                 lon = np.cumsum(_packed(dense.get(9), signed=True))
-                coords.append(
-                    1e-9 * np.column_stack([lon0 + granularity * lon, lat0 + granularity * lat])
-                )
+                xy = np.column_stack([lon0 + granularity * lon, lat0 + granularity * lat])
+                coords.append(1e-9 * xy.astype(np.float64))
             elif kind == 1:  # Node
                 node = dict(_fields(message))
-                ids.append(np.array([_zigzag(int(node[1]))]))  # type: ignore[call-overload]
-                lat, lon = _zigzag(int(node[8])), _zigzag(int(node[9]))  # type: ignore[call-overload]
-                coords.append(
-                    1e-9 * np.array([[lon0 + granularity * lon, lat0 + granularity * lat]])
-                )
+                ids.append(np.array([_zigzag(_int(node, 1))], dtype=np.int64))
+                y, x = _zigzag(_int(node, 8)), _zigzag(_int(node, 9))
+                point = np.array([[lon0 + granularity * x, lat0 + granularity * y]], dtype=float)
+                coords.append(1e-9 * point)
             elif kind in (3, 4):
                 _read_element(kind, message, strings, ways, relations, way_refs)
 
@@ -114,7 +114,7 @@ def _read_element(
 ) -> None:
     """Keep the node references of every way, and the members of every building."""
     element = dict(_fields(message))
-    element_id = int(element[1])  # type: ignore[call-overload]
+    element_id = _int(element, 1)
     keys = [strings[k] for k in _packed(element.get(2))]
     value = strings[_packed(element.get(3))[keys.index("building")]] if "building" in keys else None
     if kind == 3:
@@ -176,7 +176,13 @@ def _zigzag(value: int) -> int:
     return (value >> 1) ^ -(value & 1)
 
 
-def _one(fields: list[_Field], number: int) -> memoryview:
-    return next(
-        (v for f, v in fields if f == number and isinstance(v, memoryview)), memoryview(b"")
-    )
+def _int(message: dict[int, int | memoryview], number: int) -> int:
+    value = message[number]
+    assert isinstance(value, int), f"protobuf field {number} is not a number"
+    return value
+
+
+def _buf(message: dict[int, int | memoryview], number: int) -> memoryview:
+    value = message[number]
+    assert isinstance(value, memoryview), f"protobuf field {number} is not a length field"
+    return value
