@@ -213,7 +213,8 @@ def build_navgraph(
         xy = np.concatenate([xy, gates])
         grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
         edges = np.concatenate([edges, gate_edges[passable_edges(scene, xy, gate_edges, l_safe)]])
-    xy, grid_ij, edges = _with_passages(scene, xy, grid_ij, edges, (step, l_grid, l_safe))
+    refined = refine if band is not None else 1
+    xy, grid_ij, edges = _with_passages(scene, xy, grid_ij, edges, (l_grid, refined, l_safe))
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
@@ -244,11 +245,13 @@ def _with_passages(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Add a chain of nodes along every passage, joined to the nodes of ``edges`` around it.
 
-    ``spacing`` is ``(step, l_grid, l_safe)``: chain nodes at most ``step`` apart, joins to the
-    nodes within ``l_grid``, every new edge passable with clearance ``l_safe``.
+    ``spacing`` is ``(l_grid, refine, l_safe)``: chain nodes at most ``l_grid / refine`` apart
+    (those of the ``l_grid`` grid among them), joins to the nodes within ``l_grid``, every new
+    edge passable with clearance ``l_safe``.
     """
-    step, l_grid, l_safe = spacing
-    chain_xy, chain = chain_points(centre_lines(scene.passages, scene.ways), step)
+    l_grid, refine, l_safe = spacing
+    centre = centre_lines(scene.passages, scene.ways)
+    chain_xy, chain = chain_points(centre, l_grid, refine)
     if not len(chain_xy):
         return xy, grid_ij, edges
     joins = _opening_edges(xy, chain_xy, l_grid)

@@ -88,19 +88,28 @@ def centre_lines(passages: gpd.GeoDataFrame, ways: gpd.GeoDataFrame) -> NDArray[
 
 
 def chain_points(
-    centre: NDArray[np.object_], step: float
+    centre: NDArray[np.object_], spacing: float, refine: int = 1
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Points at most ``step`` apart along each centre line, and the edges that chain them.
+    """Points along each centre line, and the edges that chain them.
 
-    Returns ``xy`` ``(k, 2)`` and edges ``(m, 2)`` as indices into ``xy``.
+    The points at most ``spacing`` apart (evenly spread along the line) come with
+    ``refine - 1`` more on the straight edge between each two. So the chain of a coarse grid
+    is part of the chain of a finer one, and no longer. Returns ``xy`` ``(k, 2)`` and edges ``(m, 2)`` as
+    indices into ``xy``.
     """
     parts = shapely.get_parts(centre)
     parts = parts[(shapely.get_type_id(parts) == 1) & (shapely.length(parts) > 0)]
     xy, edges, n = [], [], 0
     for line in parts:  # a few corridors, each a few points
-        count = max(2, int(np.ceil(line.length / step)) + 1)
-        points = shapely.line_interpolate_point(line, np.linspace(0.0, line.length, count))
-        xy.append(shapely.get_coordinates(points))
+        steps = max(1, int(np.ceil(line.length / spacing)))
+        coarse = shapely.get_coordinates(
+            shapely.line_interpolate_point(line, np.linspace(0.0, line.length, steps + 1))
+        )
+        # the finer points on the straight edges between the coarse ones: no walk gets longer
+        t = np.arange(refine) / refine
+        fine = coarse[:-1, None, :] + t[None, :, None] * np.diff(coarse, axis=0)[:, None, :]
+        xy.append(np.vstack([fine.reshape(-1, 2), coarse[-1:]]))
+        count = steps * refine + 1
         edges.append(n + np.column_stack([np.arange(count - 1), np.arange(1, count)]))
         n += count
     if not xy:
