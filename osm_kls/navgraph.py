@@ -241,7 +241,7 @@ def _with_passages(
     xy: NDArray[np.float64],
     grid_ij: NDArray[np.int64],
     edges: NDArray[np.int64],
-    spacing: tuple[float, float, float],
+    spacing: tuple[float, int, float],
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Add a chain of nodes along every passage, joined to the nodes of ``edges`` around it.
 

@@ -94,8 +94,8 @@ def chain_points(
 
     The points at most ``spacing`` apart (evenly spread along the line) come with
     ``refine - 1`` more on the straight edge between each two. So the chain of a coarse grid
-    is part of the chain of a finer one, and no longer. Returns ``xy`` ``(k, 2)`` and edges ``(m, 2)`` as
-    indices into ``xy``.
+    is part of the chain of a finer one, and no longer. Returns ``xy`` ``(k, 2)`` and edges
+    ``(m, 2)`` as indices into ``xy``.
     """
     parts = shapely.get_parts(centre)
     parts = parts[(shapely.get_type_id(parts) == 1) & (shapely.length(parts) > 0)]
