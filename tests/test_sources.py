@@ -135,3 +135,15 @@ def test_a_plan_on_a_clipped_extract_walks_through_no_building_osm_has():
         legs[~through], predicate="intersects"
     )
     assert not inside.size, f"legs {inside[0]} cross footprints {inside[1]}"
+
+
+def test_osmnx_and_gdal_agree_on_cut_buildings_passages_and_entrances():
+    # near the northern edge of both extracts (data/README.md): the same buildings lose nodes
+    area = (24.9400, 60.1740, 24.9480, 60.1785)
+    xml, pbf = (osm_kls.load_scene(area, source=path) for path in (XML, PBF))
+    cut = set(xml.buildings.osm_id[xml.buildings.cut])
+    assert len(cut) >= 3
+    assert not xml.buildings.is_target[xml.buildings.cut].any()
+    assert cut == set(pbf.buildings.osm_id[pbf.buildings.cut])
+    assert set(xml.passages.osm_id) == set(pbf.passages.osm_id) == {"way/81237741"}
+    assert set(xml.entrances.osm_id) == set(pbf.entrances.osm_id)
