@@ -112,7 +112,15 @@ UNWALKABLE_HIGHWAYS: frozenset[str] = frozenset({"proposed", "construction", "ab
 MOTOR_ROAD_PREFIXES: tuple[str, ...] = ("motorway", "trunk")
 
 #: The OSM keys :func:`way_roles` reads.
-WAY_KEYS: tuple[str, ...] = ("highway", "tunnel", "covered", "layer", "width", "entrance")
+WAY_KEYS: tuple[str, ...] = (
+    "highway",
+    "tunnel",
+    "covered",
+    "layer",
+    "level",
+    "width",
+    "entrance",
+)
 
 #: Every OSM key the rules read.
 TAG_KEYS: tuple[str, ...] = tuple(dict.fromkeys([*(rule.key for rule in RULES), *WAY_KEYS]))
@@ -145,9 +153,9 @@ def way_roles(raw: pd.DataFrame) -> tuple[NDArray[np.object_], NDArray[np.float6
     role, half_width
         ``None`` where the feature is none of these. A ``highway=*`` feature is a ``way``
         unless its value is in :data:`UNWALKABLE_HIGHWAYS` or starts with a
-        :data:`MOTOR_ROAD_PREFIXES`, or it lies below ground (a negative ``layer``, or
-        ``tunnel=yes`` with a nonzero ``layer``); it is a ``passage`` with
-        ``tunnel=building_passage``, ``covered=yes``, or ``tunnel=yes`` at ground level (no
+        :data:`MOTOR_ROAD_PREFIXES`, or it lies below ground (a negative ``layer``, or a
+        ``tunnel=yes`` on a negative ``level``, e.g. ``-1`` or ``-2;-1``); it is a ``passage``
+        with ``tunnel=building_passage``, ``covered=yes``, or ``tunnel=yes`` at ground level (no
         ``layer`` or ``layer=0``). ``entrance=*`` features without ``highway`` are entrances.
     """
 
@@ -156,20 +164,18 @@ def way_roles(raw: pd.DataFrame) -> tuple[NDArray[np.object_], NDArray[np.float6
             return raw[key].astype("string").str.strip().str.lower()
         return pd.Series(pd.NA, index=raw.index, dtype="string")
 
-    highway, tunnel, layer = column("highway"), column("tunnel"), column("layer")
-    level = pd.to_numeric(layer, errors="coerce").fillna(0.0).to_numpy(dtype=float)
+    highway, tunnel = column("highway"), column("tunnel")
+    layer = _leading_number(column("layer"))
+    is_tunnel = (tunnel == "yes").to_numpy(dtype=bool, na_value=False)
     walkable = (
         highway.notna()
         & ~highway.isin(UNWALKABLE_HIGHWAYS)
         & ~highway.fillna("").str.startswith(MOTOR_ROAD_PREFIXES)
     ).to_numpy(dtype=bool)
-    underground = (level < 0) | (
-        (tunnel == "yes").to_numpy(dtype=bool, na_value=False) & (level != 0)
-    )
-    walkable &= ~underground
-    through = (
-        (tunnel == "building_passage") | (column("covered") == "yes") | (tunnel == "yes")
-    ).to_numpy(dtype=bool, na_value=False)
+    walkable &= ~((layer < 0) | (is_tunnel & (_leading_number(column("level")) < 0)))
+    through = ((tunnel == "building_passage") | (column("covered") == "yes")).to_numpy(
+        dtype=bool, na_value=False
+    ) | (is_tunnel & (layer == 0))
     role = np.full(len(raw), None, dtype=object)
     role[walkable] = "way"
     role[walkable & through] = "passage"
@@ -178,6 +184,12 @@ def way_roles(raw: pd.DataFrame) -> tuple[NDArray[np.object_], NDArray[np.float6
     )
     half_width = np.where(role == "passage", parse_width(column("width")) / 2, 0.0)
     return role, half_width
+
+
+def _leading_number(values: pd.Series) -> NDArray[np.float64]:
+    """The first number of each tag value (``"-1"``, ``"-2;-1"``), 0 where there is none."""
+    number = values.str.extract(r"^\s*(-?\d+(?:\.\d+)?)", expand=False)
+    return pd.to_numeric(number, errors="coerce").fillna(0.0).to_numpy(dtype=float)
 
 
 def osmnx_tags() -> dict[str, bool | str | list[str]]:
