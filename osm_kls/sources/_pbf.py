@@ -28,7 +28,7 @@ def cut_buildings_pbf(path: Path) -> list[CutBuilding]:
     coords: list[NDArray[np.float64]] = []
     ways: dict[int, tuple[str, NDArray[np.int64]]] = {}
     relations: list[tuple[int, str, NDArray[np.int64]]] = []
-    way_refs: dict[int, NDArray[np.int64]] = {}
+    way_refs: dict[int, bytes] = {}
     for block in _data_blocks(path):
         _read_block(block, ids, coords, ways, relations, way_refs)
     node_id = np.concatenate(ids) if ids else np.zeros(0, np.int64)
@@ -48,7 +48,7 @@ def cut_buildings_pbf(path: Path) -> list[CutBuilding]:
         if not complete:
             cut.append((f"way/{way_id}", value, runs, False))
     for rel_id, value, members in relations:
-        parts = [present(way_refs[m]) for m in members if m in way_refs]
+        parts = [present(_refs(way_refs[m])) for m in members if m in way_refs]
         if len(parts) < len(members) or not all(complete for _, complete in parts):
             cut.append((f"relation/{rel_id}", value, [r for runs, _ in parts for r in runs], True))
     return cut
@@ -76,7 +76,7 @@ def _read_block(
     coords: list[NDArray[np.float64]],
     ways: dict[int, tuple[str, NDArray[np.int64]]],
     relations: list[tuple[int, str, NDArray[np.int64]]],
-    way_refs: dict[int, NDArray[np.int64]],
+    way_refs: dict[int, bytes],
 ) -> None:
     fields = list(_fields(memoryview(block)))
     table = next((v for f, v in fields if f == 1 and isinstance(v, memoryview)), memoryview(b""))
@@ -110,18 +110,18 @@ def _read_element(
     strings: list[str],
     ways: dict[int, tuple[str, NDArray[np.int64]]],
     relations: list[tuple[int, str, NDArray[np.int64]]],
-    way_refs: dict[int, NDArray[np.int64]],
+    way_refs: dict[int, bytes],
 ) -> None:
-    """Keep the node references of every way, and the members of every building."""
+    """Keep the (packed) node references of every way, and the members of every building."""
     element = dict(_fields(message))
     element_id = _int(element, 1)
     keys = [strings[k] for k in _packed(element.get(2))]
     value = strings[_packed(element.get(3))[keys.index("building")]] if "building" in keys else None
     if kind == 3:
-        refs = np.cumsum(_packed(element.get(8), signed=True))
-        way_refs[element_id] = refs
+        packed = element.get(8)
+        way_refs[element_id] = bytes(packed) if isinstance(packed, memoryview) else b""
         if value is not None:
-            ways[element_id] = (value, refs)
+            ways[element_id] = (value, _refs(way_refs[element_id]))
     elif value is not None:
         members = np.cumsum(_packed(element.get(9), signed=True))
         types = _packed(element.get(10))
@@ -156,14 +156,19 @@ def _varint(buf: memoryview, pos: int) -> tuple[int, int]:
         shift += 7
 
 
+def _refs(packed: bytes) -> NDArray[np.int64]:
+    """The node ids of a way from its packed, delta-coded references."""
+    return np.cumsum(_packed(memoryview(packed), signed=True))
+
+
 def _packed(buf: int | memoryview | None, *, signed: bool = False) -> NDArray[np.int64]:
     """The varints of a packed field, zigzag-decoded if ``signed``."""
     if not isinstance(buf, memoryview) or not len(buf):
         return np.zeros(0, np.int64)
     raw = np.frombuffer(buf, np.uint8)
     last = raw < 0x80
-    start = np.flatnonzero(np.r_[True, last[:-1]])
-    position = np.arange(len(raw)) - np.repeat(start, np.diff(np.r_[start, len(raw)]))
+    start = np.flatnonzero(np.concatenate(([True], last[:-1])))
+    position = np.arange(len(raw)) - np.repeat(start, np.diff(np.append(start, len(raw))))
     value = np.add.reduceat(
         (raw & 0x7F).astype(np.uint64) << (7 * position).astype(np.uint64), start
     )
