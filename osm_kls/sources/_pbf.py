@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Iterator
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,16 @@ _Field = tuple[int, int | memoryview]
 
 
 def cut_buildings_pbf(path: Path) -> list[CutBuilding]:
-    """The buildings of ``path`` with missing nodes or members, with the nodes that remain."""
+    """The buildings of ``path`` with missing nodes or members, with the nodes that remain.
+
+    Read once per file version (a scene often reads its file twice).
+    """
+    stat = path.stat()
+    return _cut_buildings(path.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=4)
+def _cut_buildings(path: Path, mtime_ns: int, size: int) -> list[CutBuilding]:
     ids: list[NDArray[np.int64]] = []
     coords: list[NDArray[np.float64]] = []
     ways: dict[int, tuple[str, NDArray[np.int64]]] = {}
