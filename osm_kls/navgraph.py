@@ -20,7 +20,12 @@ both directions. Two kinds:
 An edge exists only when it stays inside the boundary, crosses no building or obstacle and
 keeps ``l_safe`` from all of them. Gates and entrances open a gap of
 :data:`osm_kls.tags.OPENING_WIDTH_M` in barriers for travel (the clearance is waived inside the
-gap).
+gap). A passage (:attr:`osm_kls.scene.Scene.passages`) opens its corridor through a footprint
+the same way (:func:`osm_kls.passages.open_corridors`): the graph gets a chain of nodes along
+its centre line, joined to the graph within ``l_grid`` on both sides by straight edges that keep
+the clearance outside the corridor, so a 3 m gateway is passable with ``l_safe`` = 1 m. Sight
+through a passage stays blocked (the building still blocks sight); edges that run inside a
+footprint through a corridor are flagged in :attr:`NavGraph.edge_passage`.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import geopandas as gpd
 import numpy as np
@@ -43,6 +48,7 @@ from scipy.spatial import cKDTree
 from . import tags
 from .config import PlanConfig
 from .facades import Facades, ring_edges
+from .passages import centre_lines, chain_points, open_corridors, through_corridors
 from .scene import Scene
 from .sight import seeing_band
 
@@ -59,6 +65,8 @@ log = logging.getLogger(__name__)
 _NEIGHBOURS = np.array([(1, 0), (0, 1), (1, 1), (1, -1)])
 #: ``grid_ij`` of the extra nodes placed at gates and entrances.
 OPENING_INDEX = -(10**9)
+#: ``grid_ij`` of the extra nodes placed along passages.
+PASSAGE_INDEX = -(10**9) + 1
 
 
 @dataclass(frozen=True)
@@ -79,6 +87,9 @@ class NavGraph:
         Grid orientation, degrees counter-clockwise from the local x axis (east).
     crs
         The local CRS.
+    edge_passage
+        Per edge: it runs through a building inside a passage's corridor. ``None``: no edge
+        does.
     """
 
     xy: NDArray[np.float64]
@@ -88,6 +99,11 @@ class NavGraph:
     angle_deg: float
     spacing: float
     crs: pyproj.CRS
+    edge_passage: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.edge_passage is None:
+            object.__setattr__(self, "edge_passage", np.zeros(len(self.edges), dtype=bool))
 
     @property
     def n_nodes(self) -> int:
@@ -195,10 +211,13 @@ def build_navgraph(
         xy = np.concatenate([xy, gates])
         grid_ij = np.concatenate([grid_ij, np.full((len(gates), 2), OPENING_INDEX)])
         edges = np.concatenate([edges, gate_edges[passable_edges(scene, xy, gate_edges, l_safe)]])
+    refined = refine if band is not None else 1
+    xy, grid_ij, edges = _with_passages(scene, xy, grid_ij, edges, (l_grid, refined, l_safe))
     used, edges = np.unique(edges, return_inverse=True)
     edges = edges.reshape(-1, 2)
     xy, grid_ij = xy[used], grid_ij[used]
     lon, lat = scene.frame.to_lonlat(xy[:, 0], xy[:, 1])
+    lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
     kind = "uniform" if band is None else f"seeing ({step:g} m in the band)"
     log.info("navigation graph, %s: %d nodes, %d edges at %.1f°", kind, len(xy), len(edges), angle)
     return NavGraph(
@@ -209,7 +228,36 @@ def build_navgraph(
         angle_deg=angle,
         spacing=l_grid,
         crs=scene.crs,
+        edge_passage=through_corridors(
+            scene.passages.geometry.to_numpy(), scene.buildings.geometry.to_numpy(), lines
+        ),
     )
+
+
+def _with_passages(
+    scene: Scene,
+    xy: NDArray[np.float64],
+    grid_ij: NDArray[np.int64],
+    edges: NDArray[np.int64],
+    spacing: tuple[float, int, float],
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Add a chain of nodes along every passage, joined to the nodes of ``edges`` around it.
+
+    ``spacing`` is ``(l_grid, refine, l_safe)``: chain nodes at most ``l_grid / refine`` apart
+    (those of the ``l_grid`` grid among them), joins to the nodes within ``l_grid``, every new
+    edge passable with clearance ``l_safe``.
+    """
+    l_grid, refine, l_safe = spacing
+    centre = centre_lines(scene.passages, scene.ways)
+    chain_xy, chain = chain_points(centre, l_grid, refine)
+    if not len(chain_xy):
+        return xy, grid_ij, edges
+    joins = _opening_edges(xy, chain_xy, l_grid)
+    joins = joins[np.isin(joins[:, 0], edges)]
+    xy = np.concatenate([xy, chain_xy])
+    new = np.concatenate([len(xy) - len(chain_xy) + chain, joins])
+    grid_ij = np.concatenate([grid_ij, np.full((len(chain_xy), 2), PASSAGE_INDEX)])
+    return xy, grid_ij, np.concatenate([edges, new[passable_edges(scene, xy, new, l_safe)]])
 
 
 def navigation_graph(scene: Scene, facades: Facades, config: PlanConfig) -> NavGraph:
@@ -379,17 +427,30 @@ def _candidate_edges(grid_ij: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.sort(np.concatenate(pairs), axis=1)
 
 
+@lru_cache(maxsize=4)
+def _open_footprints(
+    scene: Scene, l_safe: float
+) -> tuple[NDArray[np.object_], NDArray[np.object_]]:
+    """:func:`osm_kls.passages.open_corridors` of the scene's footprints, once per scene."""
+    return open_corridors(
+        np.concatenate([scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]),
+        scene.passages.geometry.to_numpy(),
+        l_safe,
+    )
+
+
 def passable_edges(
     scene: Scene, xy: NDArray[np.float64], edges: NDArray[np.int64], l_safe: float
 ) -> NDArray[np.bool_]:
-    """Edges inside the boundary that cross no obstacle and keep ``l_safe`` from all."""
+    """Edges inside the boundary that cross no obstacle and keep ``l_safe`` from all.
+
+    Inside a passage's corridor, buildings neither block nor need clearance (see the module).
+    """
     lines = shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
     shapely.prepare(scene.boundary)
     ok = shapely.covered_by(lines, scene.boundary)
     barriers = scene.obstacles.geometry.to_numpy()
-    buildings = np.concatenate(
-        [scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]
-    )
+    buildings_gap, buildings_clear = _open_footprints(scene, l_safe)
     gate = scene.openings.geometry.to_numpy()
     half = tags.OPENING_WIDTH_M / 2
     if len(gate):
@@ -399,8 +460,8 @@ def passable_edges(
         )
     else:
         barriers_gap = barriers_clear = barriers
-    crossing = np.concatenate([buildings, barriers_gap])
-    near = np.concatenate([buildings, barriers_clear])
+    crossing = np.concatenate([buildings_gap, barriers_gap])
+    near = np.concatenate([buildings_clear, barriers_clear])
     crossing = crossing[~shapely.is_empty(crossing)]
     near = near[~shapely.is_empty(near)]
     blocked = shapely.STRtree(crossing).query(lines, predicate="intersects")[0]
