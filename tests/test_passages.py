@@ -12,8 +12,10 @@ from shapely.geometry import LineString, box
 import osm_kls
 from osm_kls import tags
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import NavGraph, build_navgraph, seeing_band
+from osm_kls.navgraph import NavGraph, build_navgraph
 from osm_kls.plan import UNREACHABLE
+from osm_kls.scanner import Scanner
+from osm_kls.sight import seeing_band
 from osm_kls.verify import verify_route
 
 from .scenes import CRS, at
@@ -111,7 +113,11 @@ def test_a_three_metre_passage_joins_courtyard_and_street_with_one_metre_clearan
 ) -> None:
     scene = block_scene(passage=True)
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    seeing = seeing_band(facades, 20.0, 30.0) if band else None
+    seeing = (
+        seeing_band(facades, Scanner(d_min=2.0, d_max=20.0, min_incidence=30.0, l_eval=1.0))
+        if band
+        else None
+    )
     graph = build_navgraph(scene, 10.0, 1.0, band=seeing)
     pieces = _pieces(graph)
     inside = shapely.contains_xy(at(COURTYARD), graph.xy[:, 0], graph.xy[:, 1])
