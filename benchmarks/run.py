@@ -29,7 +29,7 @@ from osm_kls.optimize import (
     greedy_tour,
     solve,
 )
-from osm_kls.optimize.heuristic import _greedy_cover, _joined
+from osm_kls.optimize.tours.construction import _greedy_cover, _joined
 from osm_kls.visibility import compute_visibility, observability_reference
 from tests.scenes import grid_problem
 

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 import osm_kls
-from osm_kls.optimize import Levers, greedy_tour, lns, solve
-from osm_kls.optimize.cuts import _root_loop
+from osm_kls.optimize import Levers, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.problem import ArcArray, SurveyProblem, oriented
+from osm_kls.optimize.root_lp import root_loop as _root_loop
 from osm_kls.optimize.separation import Separator
+from osm_kls.optimize.tours import lns
 
 from .conftest import HEDGES, PBF
 from .scenes import real_problem
@@ -95,7 +96,7 @@ def test_the_window_search_gives_the_same_tour_every_run(hedges):
 
 
 def test_the_windows_grow_after_each_sweep_without_improvement_up_to_a_quarter_of_the_graph(hedges):
-    from osm_kls.optimize.lns import LARGEST_WINDOW
+    from osm_kls.optimize.tours.lns import LARGEST_WINDOW
 
     start = greedy_tour(hedges)
     optimum, _, _ = searched(hedges, start, radius=30.0, windows=25)

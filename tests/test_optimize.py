@@ -89,7 +89,7 @@ def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver
     # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
     # loop on CBC and HiGHS, the constraint handler inside SCIP's search (the root loop
     # alone often proves a small plan, and then no MILP runs)
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # inherited by the forked solver process
     graph, vis = tiny
@@ -315,7 +315,7 @@ def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
 def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed):
     from itertools import combinations
 
-    from osm_kls.optimize._mincut import FlowNetwork
+    from osm_kls.optimize.separation.mincut import FlowNetwork
 
     rng = np.random.default_rng(seed)
     n = 9
@@ -342,7 +342,7 @@ def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed)
 
 
 def test_cbc_table_rows_become_progress_reports():
-    from osm_kls.optimize._solverlog import _describe
+    from osm_kls.optimize.backend._cbc_log import _describe
 
     # rows as CBC (python-mip 2.0) prints them while it solves
     bnb = "        35        1      3         930.538                          915.356    1.63%      1.68"
@@ -374,7 +374,7 @@ def hedges_problem() -> SurveyProblem:
 
 
 def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem):
-    from osm_kls.optimize.improve import improved_tour
+    from osm_kls.optimize.tours.local_search import improved_tour
 
     problem = hedges_problem
     start = greedy_tour(problem)
@@ -468,7 +468,7 @@ def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkeypatch):
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # the MILP itself meets the two squares
     arcs, arc_edge, observes, weight = two_squares()
@@ -531,8 +531,8 @@ def campus_problem(campus_scene) -> SurveyProblem:
 def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_greedy(
     campus_problem, seed
 ):
-    from osm_kls.optimize.heuristic import evened
     from osm_kls.optimize.problem import oriented
+    from osm_kls.optimize.tours.t_join import evened
 
     problem = campus_problem
     tour = greedy_tour(problem)

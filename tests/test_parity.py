@@ -11,11 +11,12 @@ import pytest
 import scipy.sparse as sp
 
 from osm_kls.optimize import build_problem, solve
-from osm_kls.optimize._model import VIOLATION, Row
-from osm_kls.optimize._oddcut import odd_cut_sets
+from osm_kls.optimize.backend import Row
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.levers import Levers
 from osm_kls.optimize.separation import Separator
+from osm_kls.optimize.separation.oddcut import odd_cut_sets
+from osm_kls.optimize.tolerances import VIOLATION
 
 from .brute_force import brute_force_optimum
 from .scenes import grid_problem
@@ -148,7 +149,7 @@ def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver
 
 
 def test_exact_parity_lifts_the_root_bound_where_stars_and_cutsets_miss_a_parity_cut():
-    from osm_kls.optimize.cuts import _root_loop
+    from osm_kls.optimize.root_lp import root_loop as _root_loop
 
     arcs, arc_edge, observes, weight = random_survey(6)
     problem, _ = build_problem(arcs, arc_edge, 7, observes, weight, weight)

@@ -1,9 +1,9 @@
 """The MILP step (paper section 3.5): choose the arcs of the cheapest covering closed tour.
 
 Formulations: ``"cuts"`` (cutset row generation, the default) and ``"flow"`` (the paper's
-single-commodity flow). Both start from the greedy tour of :mod:`.heuristic`. No tour found is
-lost: the solver process reports every better tour as it finds it, and when the process dies,
-hangs, or Ctrl-C stops it, the plan is the best tour so far (or the greedy one).
+single-commodity flow). Both start from the greedy tour of :mod:`.tours.construction`. No tour
+found is lost: the solver process reports every better tour as it finds it, and when the process
+dies, hangs, or Ctrl-C stops it, the plan is the best tour so far (or the greedy one).
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError, SolverError
 from ._isolated import Incumbent, SolverInterruptedError, SolverProcessError, run_isolated
-from .cuts import solve_cuts
+from .cuts_driver import solve_cuts
 from .flow import solve_flow
-from .heuristic import greedy_tour
 from .levers import DEFAULT_LEVERS, Levers
 from .problem import SurveyProblem, build_problem
 from .result import MilpResult, tour_status
+from .tours.construction import greedy_tour
 
 __all__ = [
     "FORMULATIONS",

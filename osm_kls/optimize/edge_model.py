@@ -26,8 +26,9 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import TIE_BREAK, VIOLATION, Row, new_model
+from .backend import Row, new_model
 from .problem import ArcArray, EdgeArray, NodeId, SurveyProblem, oriented
+from .tolerances import TIE_BREAK, VIOLATION
 
 __all__ = ["EdgeModel", "tie_broken", "true_bound"]
 

@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import TIE_BREAK
 from .edge_model import EdgeModel
 from .problem import ArcArray
+from .tolerances import TIE_BREAK
 
 __all__ = ["closable_passes"]
 

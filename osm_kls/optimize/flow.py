@@ -10,9 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
-from ._model import STATUS_NAMES, arc_model, set_start
-from ._scip import solve_scip
-from ._solverlog import solver_log
+from .arc_model import arc_model, set_start
+from .backend import STATUS_NAMES, solver_log
+from .backend._scip import solve_scip
 from .problem import SurveyProblem
 from .result import TOUR_STATUSES, MilpResult, tour_status
 

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError
-from ._graph import components, euler_circuit
+from .graph import components, euler_circuit
 
 __all__ = [
     "ArcArray",

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import ABSOLUTE_GAP
+from .tolerances import ABSOLUTE_GAP
 
 __all__ = ["TOUR_STATUSES", "MilpResult", "relative_gap", "tour_status"]
 
@@ -26,7 +26,7 @@ def relative_gap(objective: float, bound: float) -> float:
 def tour_status(objective: float, bound: float, mip_gap: float) -> str:
     """What a tour of ``objective`` with a proven ``bound`` is, from the numbers alone.
 
-    ``optimal`` when the bound is within :data:`~._model.ABSOLUTE_GAP` of the objective,
+    ``optimal`` when the bound is within :data:`~.tolerances.ABSOLUTE_GAP` of the objective,
     ``within_gap`` when the relative gap is at most a positive ``mip_gap`` (the solve stopped
     there by request), else ``feasible``. A solver's own word is not taken: a solve that stops
     at its relative gap tolerance calls itself optimal.

@@ -13,29 +13,25 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import minimum_spanning_tree
 
-from ._graph import components
-from .improve import improved_tour
-from .problem import (
+from ..graph import components
+from ..problem import (
     ArcArray,
     ArcPos,
     EdgeArray,
-    EdgePos,
-    NodeArray,
-    NodeId,
     SurveyProblem,
     oriented,
     pieces,
 )
+from .local_search import improved_tour
+from .paths import crossings, nearest_source, path_edges
+from .t_join import evened
 
 log = logging.getLogger(__name__)
 
 #: LP values from which :func:`rounded_tour` takes an arc as chosen.
 _ROUNDED = 0.99
-#: Odd nodes up to which :func:`evened` pairs them exactly (networkx's blossom matching, cubic
-#: in their number: about 0.5 s for 100 here).
-EXACT_T_JOIN = 120
 
 
 def greedy_tour(problem: SurveyProblem) -> ArcArray | None:
@@ -51,10 +47,10 @@ def tour_through(problem: SurveyProblem, chosen: ArcArray) -> ArcArray | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
     1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
-    2. Pair the odd nodes of the joint by shortest paths (:func:`evened`), then orient each
+    2. Pair the odd nodes of the joint by shortest paths (:func:`.t_join.evened`), then orient each
        edge walked twice there and back and the others along Euler circuits (:func:`oriented`).
     3. Tie points that must be passed m_t > 1 times get extra closed loops.
-    4. Shortcut and reorder by :func:`.improve.improved_tour`.
+    4. Shortcut and reorder by :func:`.local_search.improved_tour`.
     """
     anchors = {int(problem.tail[a]) for a in chosen} | {n for n, _ in problem.tie_nodes}
     if problem.root is not None:
@@ -160,45 +156,6 @@ def _greedy_cover(problem: SurveyProblem) -> list[ArcPos]:
     return chosen
 
 
-def _nearest(
-    graph: csr_matrix, sources: NodeArray
-) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.int32]]:
-    """Distance to the nearest source, predecessor towards it, and that source, for every node.
-
-    One multi-source Dijkstra; unreachable nodes get distance ``inf`` and source -9999.
-    """
-    return dijkstra(graph, indices=sources, min_only=True, return_predecessors=True)
-
-
-def _path_edges(
-    problem: SurveyProblem, predecessor: NDArray[np.int32], node: NodeId
-) -> list[EdgePos]:
-    """Edges of the shortest path from ``node`` back to its nearest source."""
-    edges = []
-    while predecessor[node] >= 0:
-        edges.append(
-            EdgePos(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
-        )
-        node = NodeId(int(predecessor[node]))
-    return edges
-
-
-def _crossings(
-    problem: SurveyProblem, distance: NDArray[np.float64], region: NDArray[np.int64]
-) -> tuple[EdgeArray, NDArray[np.float64]]:
-    """Edges between two regions and the length of the path through each, cheapest first.
-
-    A region is the set of nodes nearest to one source (its label in ``region``, -1 where
-    unreachable); the path runs from one region's source over the edge to the other's.
-    """
-    u, v = problem.edge_ends.T
-    crossing = np.flatnonzero((region[u] != region[v]) & (region[u] >= 0) & (region[v] >= 0))
-    cost = distance[u[crossing]] + problem.weight[problem.edge_arcs[crossing, 0]]
-    cost += distance[v[crossing]]
-    order = np.lexsort((crossing, cost))
-    return crossing[order], cost[order]
-
-
 def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> EdgeArray:
     """The edges plus shortest paths that join them and the anchors into one piece.
 
@@ -216,11 +173,11 @@ def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> Edge
     n_pieces = int(piece.max()) + 1
     if n_pieces == 1:
         return edges
-    distance, predecessor, source = _nearest(problem.adjacency, terminals)
+    distance, predecessor, source = nearest_source(problem.adjacency, terminals)
     piece_of = np.full(problem.n_nodes, -1, dtype=np.int64)
     piece_of[terminals] = piece
     region = np.where(source >= 0, piece_of[np.maximum(source, 0)], -1)
-    crossing, cost = _crossings(problem, distance, region)
+    crossing, cost = crossings(problem, distance, region)
     u, v = region[problem.edge_ends[crossing]].T
     low, high = np.minimum(u, v), np.maximum(u, v)
     # the cheapest crossing of every pair of regions (crossings come cheapest first)
@@ -241,86 +198,13 @@ def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> Edge
     for i, j in zip(tree.row.tolist(), tree.col.tolist(), strict=True):
         e = by_pair[(min(i, j), max(i, j))]
         tail, head = problem.edge_ends[e].tolist()
-        added += [e, *_path_edges(problem, predecessor, tail)]
-        added += _path_edges(problem, predecessor, head)
+        added += [e, *path_edges(problem, predecessor, tail)]
+        added += path_edges(problem, predecessor, head)
     return np.union1d(edges, np.array(added, dtype=np.int64))
 
 
-def evened(
-    problem: SurveyProblem, times: NDArray[np.int64], *, exact: bool = True
-) -> NDArray[np.int64] | None:
-    """``times`` (walks per edge) plus shortest paths that pair its odd nodes up (a T-join).
-
-    With ``exact`` and at most :data:`EXACT_T_JOIN` odd nodes, the pairs are a minimum-weight
-    perfect matching of the odd nodes by shortest-path distance (the cheapest T-join), and the
-    result is the cheaper of it and the greedy pairing; otherwise the greedy pairing
-    (:func:`_greedy_pairs`). Walks above two drop by two (the parity stays). ``None`` when odd
-    nodes are left that no path pairs.
-    """
-    degree = np.bincount(
-        problem.edge_ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
-    ).astype(np.int64)
-    odd = np.flatnonzero(degree % 2)
-    candidates = [_greedy_pairs(problem, times, odd)]
-    if exact and 0 < len(odd) <= EXACT_T_JOIN:
-        candidates.append(_matched_pairs(problem, times, odd))
-    found = [np.where(t > 2, 2 - t % 2, t) for t in candidates if t is not None]
-    edge_weight = problem.weight[problem.edge_arcs[:, 0]]
-    return min(found, key=lambda t: float(edge_weight @ t)) if found else None
-
-
-def _matched_pairs(
-    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
-) -> NDArray[np.int64] | None:
-    """``times`` plus the shortest paths of a minimum-weight perfect matching of ``odd``."""
-    distance, predecessor = dijkstra(problem.adjacency, indices=odd, return_predecessors=True)
-    between = distance[:, odd]
-    i, j = np.triu_indices(len(odd), 1)
-    finite = np.isfinite(between[i, j])
-    pairs = nx.Graph()
-    pairs.add_weighted_edges_from(
-        zip(i[finite].tolist(), j[finite].tolist(), between[i, j][finite].tolist(), strict=True)
-    )
-    matching = nx.min_weight_matching(pairs)
-    if 2 * len(matching) < len(odd):
-        return None
-    times = times.copy()
-    for a, b in matching:
-        np.add.at(times, _path_edges(problem, predecessor[a], NodeId(int(odd[b]))), 1)
-    return times
-
-
-def _greedy_pairs(
-    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
-) -> NDArray[np.int64] | None:
-    """``times`` plus paths that pair the ``odd`` nodes greedily (near-linear in the graph).
-
-    By rounds: one multi-source Dijkstra from the unpaired odd nodes, then the cheapest paths
-    across adjacent regions pair their sources, cheapest first, each source once; the rest go
-    to the next round.
-    """
-    times = times.copy()
-    ends = problem.edge_ends
-    while len(odd):
-        distance, predecessor, source = _nearest(problem.adjacency, odd)
-        crossing, _ = _crossings(problem, distance, source.astype(np.int64))
-        paired = np.zeros(problem.n_nodes, dtype=bool)
-        for e in crossing.tolist():
-            u, v = ends[e].tolist()
-            s, t = int(source[u]), int(source[v])
-            if paired[s] or paired[t]:
-                continue
-            paired[[s, t]] = True
-            path = [e, *_path_edges(problem, predecessor, u), *_path_edges(problem, predecessor, v)]
-            np.add.at(times, path, 1)
-        if not paired.any():
-            return None  # the odd nodes left lie in different pieces of the graph
-        odd = odd[~paired[odd]]
-    return times
-
-
 def _balanced_arcs(problem: SurveyProblem, edges: EdgeArray) -> ArcArray | None:
-    """Arcs of a closed walk through the edges, evened by a T-join (:func:`evened`)."""
+    """Arcs of a closed walk through the edges, evened by a T-join (:func:`.t_join.evened`)."""
     times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
     times[edges] = 1
     even = evened(problem, times)

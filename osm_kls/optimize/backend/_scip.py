@@ -20,7 +20,8 @@ import numpy as np
 import pyscipopt
 from numpy.typing import NDArray
 
-from ._model import SOLVER_ABSOLUTE_GAP, Row
+from ..tolerances import SOLVER_ABSOLUTE_GAP
+from . import Row
 
 __all__ = ["ScipOutcome", "solve_scip"]
 

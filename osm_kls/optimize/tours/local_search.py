@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from ._graph import euler_circuit
-from .problem import ArcArray, ArcPos, SurveyProblem, oriented
+from ..graph import euler_circuit
+from ..problem import ArcArray, ArcPos, SurveyProblem, oriented
 
 __all__ = ["improved_tour"]
 

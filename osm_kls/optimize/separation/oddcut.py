@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from ._mincut import gomory_hu_tree
+from .mincut import gomory_hu_tree
 
 __all__ = ["odd_cut_sets"]
 

@@ -32,18 +32,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
-from ._model import ABSOLUTE_GAP, STATUS_NAMES
-from ._restricted import on_scip, restricted_tour
-from ._solverlog import quiet_stdout, solver_log
+from .backend import STATUS_NAMES, quiet_stdout, solver_log
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
-from .heuristic import repaired_tour, rounded_tour
-from .improve import improved_tour
 from .levers import DEFAULT_LEVERS, Levers
-from .lns import window_search
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
+from .root_lp import drop_slack_cuts, lp_tour, root_loop
 from .separation import Separator
+from .tolerances import ABSOLUTE_GAP
+from .tours.construction import repaired_tour
+from .tours.lns import window_search
+from .tours.local_search import improved_tour
+from .tours.restricted import on_scip, restricted_tour
 
 __all__ = ["solve_cuts"]
 
@@ -51,7 +52,6 @@ log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 
-_MAX_LP_ROUNDS = 200
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
@@ -61,10 +61,6 @@ _LNS_SHARE = 0.3
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
-#: The root loop removes slack cuts every this many rounds, keeping the LP small.
-_PURGE_EVERY = 5
-#: The root loop stops when the bound rose by less than this share over the last rounds.
-_TAIL_ROUNDS, _TAIL_GAIN = 8, 0.005
 
 
 class _Search:
@@ -160,7 +156,7 @@ def solve_cuts(
     say = progress or (lambda message: None)
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     lp_cuts = Separator(lp, exact_parity=levers.exact_parity)
-    search.raise_bound(_root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
+    search.raise_bound(root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
     values, rounded, fixing = None, None, None
     if lp.cuts:
         with quiet_stdout():
@@ -168,9 +164,9 @@ def solve_cuts(
         values = lp.values()
         if status == mip.OptimizationStatus.OPTIMAL:
             fixing = (values, lp.reduced_costs(), float(lp.model.objective_value))
-        _drop_slack_cuts(lp, lp_cuts, values)
+        drop_slack_cuts(lp, lp_cuts, values)
         say(f"root LP: bound {search.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
-        rounded = _lp_tour(lp, values)
+        rounded = lp_tour(lp, values)
         if search.offer(rounded):
             say(f"tour rounded from the root LP: objective {search.best_value:.2f}")
     if search.proven():
@@ -196,60 +192,6 @@ def solve_cuts(
     if solver == "scip":
         return _scip_phase(search, milp, milp_cuts, progress)
     return _resolve_phase(search, milp, milp_cuts, progress)
-
-
-def _root_loop(lp: EdgeModel, separator: Separator, until: float, say: Progress) -> float:
-    """Separate cuts on the LP until none is violated, the bound stalls or time runs out.
-
-    Smallest minimum cuts first; once they stall, largest ones until those stall too.
-    Returns the LP bound reached.
-    """
-    bound = -math.inf
-    history: list[float] = []
-    smallest = True
-    for round_ in range(1, _MAX_LP_ROUNDS + 1):
-        if time.perf_counter() >= until:
-            break
-        with quiet_stdout():
-            status = lp.model.optimize(max_seconds=max(until - time.perf_counter(), 1e-3))
-        if status != mip.OptimizationStatus.OPTIMAL:
-            break
-        bound = max(bound, true_bound(float(lp.model.objective_value)))
-        history.append(bound)
-        values = lp.values()
-        if round_ % _PURGE_EVERY == 0:
-            _drop_slack_cuts(lp, separator, values)
-        added = 0
-        if not _stalled(history):
-            added = lp.add(separator.separate(values, integer=False, smallest=smallest))
-        if round_ % 5 == 1 or not added:
-            say(f"root LP round {round_}: bound {bound:.2f}, {lp.n_cuts} cuts")
-        if not added and smallest:
-            smallest, history = False, history[-1:]
-            added = lp.add(separator.separate(values, integer=False, smallest=smallest))
-        if not added:
-            break
-    return bound
-
-
-def _stalled(history: list[float]) -> bool:
-    """Whether the bound rose by less than :data:`_TAIL_GAIN` over :data:`_TAIL_ROUNDS` rounds."""
-    return len(history) > _TAIL_ROUNDS and history[-1] - history[-_TAIL_ROUNDS] < _TAIL_GAIN * abs(
-        history[-1]
-    )
-
-
-def _drop_slack_cuts(model: EdgeModel, separator: Separator, values: NDArray[np.float64]) -> None:
-    """Remove the cuts ``values`` does not touch; the pool forgets them, so they can return."""
-    if model.drop_slack_cuts(values):
-        separator.forget()
-
-
-def _lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> ArcArray | None:
-    """A tour rounded from an LP solution of the edge model (:func:`.heuristic.rounded_tour`)."""
-    arc_value = np.zeros(lp.problem.n_arcs)
-    arc_value[lp.arcs[:, 0]] = values[lp.u_index]
-    return rounded_tour(lp.problem, arc_value)
 
 
 def _support_tour(

@@ -1,4 +1,4 @@
-"""Cuts of the edge model (:mod:`.edge_model`) that a solution violates, and their pool.
+"""Cuts of the edge model (:mod:`..edge_model`) that a solution violates, and their pool.
 
 With the *anchor* set A (the start node when given, else a tie node, else the end nodes of the
 edges that see the hardest-to-see segment: the tour touches one of them)::
@@ -15,7 +15,7 @@ Cutsets are separated
    other, to every visited node and every covering row (smallest or largest minimum cuts,
    nested; among cuts of equal LP value those through dear edges), with parity cuts on every
    node and every separated set, and optionally exactly: on the T-odd fundamental cuts of a
-   Gomory-Hu tree (:mod:`._oddcut`), among which is the most violated one;
+   Gomory-Hu tree (:mod:`.oddcut`), among which is the most violated one;
 2. on integer solutions, by the connected pieces of the chosen edges (with the two-node form
    where a piece touches the anchor set and every covering row, as may happen without a start
    point).
@@ -29,11 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from ._mincut import FlowNetwork
-from ._model import VIOLATION, Row
-from ._oddcut import odd_cut_sets
-from .edge_model import EdgeModel
-from .problem import EdgeArray, NodeArray, NodeId, SurveyProblem, pieces
+from ..backend import Row
+from ..edge_model import EdgeModel
+from ..problem import EdgeArray, NodeArray, NodeId, SurveyProblem, pieces
+from ..tolerances import VIOLATION
+from .mincut import FlowNetwork
+from .oddcut import odd_cut_sets
 
 __all__ = ["Separator", "anchor_nodes"]
 

@@ -1,6 +1,6 @@
 """The MILP of the edge model solved as its variable bounds stand, until its tour is connected.
 
-Both the MILP restricted to the root LP's support (:mod:`.cuts`) and the windows of the
+Both the MILP restricted to the root LP's support (:mod:`..cuts_driver`) and the windows of the
 large-neighbourhood search (:mod:`.lns`) fix or close edges by their bounds and then call
 :func:`restricted_tour`; on SCIP connectivity is enforced inside its search (:func:`on_scip`).
 """
@@ -10,14 +10,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from ._model import STATUS_NAMES
-from ._scip import ScipOutcome, solve_scip
-from ._solverlog import quiet_stdout
-from .edge_model import EdgeModel
-from .heuristic import cheapest, repaired_tour
-from .improve import improved_tour
-from .problem import ArcArray, pieces
-from .separation import Separator
+from ..backend import STATUS_NAMES, quiet_stdout
+from ..backend._scip import ScipOutcome, solve_scip
+from ..edge_model import EdgeModel
+from ..problem import ArcArray, pieces
+from ..separation import Separator
+from .construction import cheapest, repaired_tour
+from .local_search import improved_tour
 
 __all__ = ["on_scip", "restricted_tour"]
 
@@ -51,7 +50,7 @@ def restricted_tour(
     solution of a restricted model on its own. On CBC and HiGHS the MILP is solved again with
     the cutsets of its disconnected solutions (each repaired into a tour on the way) until one
     is connected or ``seconds`` run out; on SCIP once, with connectivity in its search. A
-    connected solution is improved by :func:`.improve.improved_tour`.
+    connected solution is improved by :func:`.local_search.improved_tour`.
     """
     problem = milp.problem
     if milp.solver == "scip":

@@ -5,7 +5,7 @@ while the same MILP with all but a few hundred edges fixed solves in a second. A
 the set of nodes within graph distance R (metres) of a centre node; every edge with both ends
 in it is free, every other edge is fixed to how often the incumbent walks it (0, 1 or 2). The
 edge model (:class:`.EdgeModel`, with the cuts already in it) is solved with those bounds by
-:func:`._restricted.restricted_tour`, which adds the cutsets of disconnected solutions as it
+:func:`.restricted.restricted_tour`, which adds the cutsets of disconnected solutions as it
 goes (they are valid for the whole model, and stay in it); a cheaper tour becomes the
 incumbent.
 
@@ -27,11 +27,11 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from ._graph import euler_circuit
-from ._restricted import restricted_tour
-from .edge_model import EdgeModel
-from .problem import ArcArray, NodeArray, NodeId, SurveyProblem
-from .separation import Separator
+from ..edge_model import EdgeModel
+from ..graph import euler_circuit
+from ..problem import ArcArray, NodeArray, NodeId, SurveyProblem
+from ..separation import Separator
+from .restricted import restricted_tour
 
 __all__ = ["LARGEST_WINDOW", "WINDOW_SECONDS", "first_radius", "window_search"]
 
