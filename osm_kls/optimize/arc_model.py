@@ -9,24 +9,32 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from .backend import new_model
+from .backend import Backend, backend
 from .problem import SurveyProblem
 
-__all__ = ["ArcModel", "arc_model", "set_start"]
+__all__ = ["ArcModel", "arc_model"]
 
 
 @dataclass
 class ArcModel:
     """A python-mip model with one binary per candidate arc and the shared constraints."""
 
+    backend: Backend
     model: mip.Model
     x: list[mip.Var]
     out_arcs: dict[int, list[int]] = field(default_factory=dict)
     in_arcs: dict[int, list[int]] = field(default_factory=dict)
 
-    def selected(self) -> NDArray[np.int64]:
-        """Positions of the arcs chosen in the model's current solution."""
-        return np.flatnonzero(np.array([(v.x or 0.0) > 0.5 for v in self.x]))
+    def start_values(self, arcs: NDArray[np.int64] | None) -> list[tuple[int, float]]:
+        """(variable index, value) of every x for a tour (arc positions), if any."""
+        if arcs is None:
+            return []
+        used = np.isin(np.arange(len(self.x)), arcs)
+        return [(v.idx, float(u)) for v, u in zip(self.x, used, strict=True)]
+
+    def chosen_arcs(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Positions of the arcs a solution (every variable by index) chooses."""
+        return np.flatnonzero(values[[v.idx for v in self.x]] > 0.5)
 
 
 def arc_model(
@@ -36,7 +44,8 @@ def arc_model(
 
     With ``problem.root`` set, at least one arc must leave the root.
     """
-    model = new_model(name, seed=seed, threads=threads, solver=solver)
+    solver_backend = backend(solver)
+    model = solver_backend.new_model(name, seed=seed, threads=threads)
     x = [model.add_var(var_type=mip.BINARY, name=f"x_{a}") for a in range(problem.n_arcs)]
     model.objective = mip.xsum(float(w) * v for w, v in zip(problem.weight, x, strict=True))
     out_arcs: dict[int, list[int]] = defaultdict(list)
@@ -55,10 +64,4 @@ def arc_model(
         model.add_constr(mip.xsum(x[a] for a in out_arcs[node]) >= m_t, name=f"tie_{node}")
     if problem.root is not None:
         model.add_constr(mip.xsum(x[a] for a in out_arcs[problem.root]) >= 1, name="root")
-    return ArcModel(model=model, x=x, out_arcs=dict(out_arcs), in_arcs=dict(in_arcs))
-
-
-def set_start(arc_model: ArcModel, arcs: NDArray[np.int64] | None) -> None:
-    """Give the solver a feasible tour as its MIP start."""
-    if arcs is not None and len(arcs):
-        arc_model.model.start = [(arc_model.x[int(a)], 1.0) for a in arcs]
+    return ArcModel(solver_backend, model, x, out_arcs=dict(out_arcs), in_arcs=dict(in_arcs))

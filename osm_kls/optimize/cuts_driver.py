@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
-from .backend import STATUS_NAMES, quiet_stdout, solver_log
+from .backend import Outcome, Row, Start
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
 from .levers import DEFAULT_LEVERS, Levers
@@ -44,7 +44,7 @@ from .tolerances import ABSOLUTE_GAP
 from .tours.construction import repaired_tour
 from .tours.lns import window_search
 from .tours.local_search import improved_tour
-from .tours.restricted import on_scip, restricted_tour
+from .tours.restricted import restricted_tour
 
 __all__ = ["solve_cuts"]
 
@@ -159,11 +159,10 @@ def solve_cuts(
     search.raise_bound(root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
     values, rounded, fixing = None, None, None
     if lp.cuts:
-        with quiet_stdout():
-            status = lp.model.optimize(max_seconds=max(search.remaining(), 1e-3))
-        values = lp.values()
-        if status == mip.OptimizationStatus.OPTIMAL:
-            fixing = (values, lp.reduced_costs(), float(lp.model.objective_value))
+        outcome = lp.backend.run(lp.model, max(search.remaining(), 1e-3))
+        values = lp.values() if outcome.values is None else outcome.values
+        if outcome.status == "optimal":
+            fixing = (values, lp.reduced_costs(), outcome.objective)
         drop_slack_cuts(lp, lp_cuts, values)
         say(f"root LP: bound {search.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
         rounded = lp_tour(lp, values)
@@ -189,9 +188,7 @@ def solve_cuts(
             f"reduced-cost fixing: {first.sum()} of {len(first)} edges closed, "
             f"{(second & ~first).sum()} more walked at most once"
         )
-    if solver == "scip":
-        return _scip_phase(search, milp, milp_cuts, progress)
-    return _resolve_phase(search, milp, milp_cuts, progress)
+    return _final_phase(search, milp, milp_cuts, say)
 
 
 def _support_tour(
@@ -233,54 +230,41 @@ def _lns_phase(search: _Search, milp: EdgeModel, separator: Separator, say: Prog
     say(f"LNS: done, objective {search.best_value:.2f}")
 
 
-def _scip_phase(
-    search: _Search, milp: EdgeModel, separator: Separator, progress: Progress | None
+def _final_phase(
+    search: _Search, milp: EdgeModel, separator: Separator, progress: Progress
 ) -> MilpResult:
-    """One SCIP solve with the time left, connectivity enforced inside its search."""
+    """The MILP over the whole graph with the time left, its solutions cut until connected.
+
+    Every solution the solver ends a solve with becomes a tour (improved when connected, else
+    repaired) offered to the search; the solve stops once the bound proves the best tour.
+    """
     if search.proven():
         return search.result(milp.model, 0, "no_solution")
-    outcome = on_scip(milp, separator, search.remaining(), search.best, progress)
-    search.raise_bound(true_bound(outcome.bound))
-    if outcome.values is not None:
-        search.offer(improved_tour(search.problem, milp.walk(outcome.values)))
-    if progress is not None:
-        progress(
-            f"SCIP: {outcome.status}, incumbent {search.best_value:.2f}, bound {search.bound:.2f}"
-        )
-    return search.result(milp.model, 1, outcome.status)
-
-
-def _resolve_phase(
-    search: _Search, milp: EdgeModel, separator: Separator, progress: Progress | None
-) -> MilpResult:
-    """Solve the MILP on CBC or HiGHS, cut its disconnected solutions, until one piece."""
     problem = search.problem
-    milp.model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
-    status_name = "no_solution"
-    iteration = 0
-    while not search.proven() and search.remaining() > 0:
-        iteration += 1
-        milp.set_start(search.best)
-        with solver_log(progress):
-            status = milp.model.optimize(max_seconds=search.remaining())
-        status_name = STATUS_NAMES.get(status, "no_solution")
-        if status_name in ("infeasible", "no_solution"):
-            break
-        search.raise_bound(true_bound(float(milp.model.objective_bound)))
-        chosen = milp.selected()
-        parts = pieces(problem, chosen)
-        search.offer(
-            improved_tour(problem, chosen) if len(parts) == 1 else repaired_tour(problem, chosen)
+
+    def resume(outcome: Outcome, rows: list[Row]) -> Start | None:
+        search.raise_bound(true_bound(outcome.bound))
+        assert outcome.values is not None  # resume is called with solutions only
+        chosen = milp.walk(outcome.values)
+        search.offer(repaired_tour(problem, chosen) if rows else improved_tour(problem, chosen))
+        progress(
+            f"MILP round {outcome.rounds}: {len(pieces(problem, chosen))} piece(s), incumbent "
+            f"{search.best_value:.2f}, bound {search.bound:.2f}"
         )
-        if progress is not None:
-            progress(
-                f"MILP round {iteration}: {len(parts)} piece(s), incumbent "
-                f"{search.best_value:.2f}, bound {search.bound:.2f}"
-            )
-        if len(parts) == 1:
-            break
-        if not milp.add(separator.separate(milp.values(), integer=True)):
-            log.warning("no violated cut for a disconnected solution; stopping")
-            status_name = "feasible"
-            break
-    return search.result(milp.model, iteration, status_name)
+        return None if search.proven() else milp.start_values(search.best)
+
+    outcome = milp.backend.run(
+        milp.model,
+        search.remaining(),
+        start=milp.start_values(search.best),
+        lazy=lambda values: separator.separate(values, integer=True),
+        separate=lambda values: separator.separate(values, integer=False, flows=False),
+        progress=progress,
+        resume=resume,
+    )
+    search.raise_bound(true_bound(outcome.bound))
+    progress(
+        f"MILP on {milp.backend.name}: {outcome.status}, incumbent {search.best_value:.2f}, "
+        f"bound {search.bound:.2f}"
+    )
+    return search.result(milp.model, outcome.rounds, outcome.status)

@@ -15,7 +15,7 @@ With node variables ``y_v`` (1 when the tour visits v) and ``w_v`` (half its deg
     y_v >= u_e  for e in δ(v)                visited nodes
     d_e <= u_e                               a second pass only after a first
 
-Connectivity comes from cuts (:mod:`.separation`), added as the solve goes (:mod:`.cuts`).
+Connectivity comes from cuts (:mod:`.separation`), added as the solve goes (:mod:`.cuts_driver`).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from .backend import Row, new_model
+from .backend import Row, backend
 from .problem import ArcArray, EdgeArray, NodeId, SurveyProblem, oriented
 from .tolerances import TIE_BREAK, VIOLATION
 
@@ -64,17 +64,17 @@ class EdgeModel:
         problem: SurveyProblem,
         *,
         seed: int,
-        threads: int | None,
+        threads: int,
         solver: str = "cbc",
         relaxed: bool = False,
     ) -> None:
         binary, integer = (mip.CONTINUOUS, mip.CONTINUOUS) if relaxed else (mip.BINARY, mip.INTEGER)
         self.problem = problem
-        self.solver = solver
+        self.backend = backend(solver)
         self.arcs = problem.edge_arcs
         self.ends = problem.edge_ends
         self.weight = problem.weight[self.arcs[:, 0]]
-        self.model = model = new_model("osm_kls_cuts", seed=seed, threads=threads, solver=solver)
+        self.model = model = self.backend.new_model("osm_kls_cuts", seed=seed, threads=threads)
         n_edges = len(self.arcs)
         self.u = [model.add_var(var_type=binary, ub=1, name=f"u_{e}") for e in range(n_edges)]
         self.d = [model.add_var(var_type=binary, ub=1, name=f"d_{e}") for e in range(n_edges)]
@@ -153,8 +153,10 @@ class EdgeModel:
         """Reduced cost of every variable (by index) in the last LP solve of a relaxed model."""
         return np.array([v.rc or 0.0 for v in self.model.vars])
 
-    def start_values(self, arcs: ArcArray) -> list[tuple[int, float]]:
-        """(variable index, value) of every u, d, w and y for a tour (directed arcs)."""
+    def start_values(self, arcs: ArcArray | None) -> list[tuple[int, float]]:
+        """(variable index, value) of every u, d, w and y for a tour (directed arcs), if any."""
+        if arcs is None or not len(arcs):
+            return []
         times = self.tour_times(arcs)
         start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
         start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
@@ -165,11 +167,6 @@ class EdgeModel:
                 (int(self.y_index[node]), float(passes > 0)),
             ]
         return start
-
-    def set_start(self, arcs: ArcArray | None) -> None:
-        """Give the solver a feasible tour (directed arcs) as its MIP start."""
-        if arcs is not None and len(arcs):
-            self.model.start = [(self.model.vars[i], x) for i, x in self.start_values(arcs)]
 
     def fix_edges(self, times: NDArray[np.int64], fixed: NDArray[np.bool_]) -> Callable[[], None]:
         """Fix how often the tour walks some edges; return the function that undoes it.

@@ -10,9 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._isolated import IncumbentCallback
-from .arc_model import arc_model, set_start
-from .backend import STATUS_NAMES, solver_log
-from .backend._scip import solve_scip
+from .arc_model import arc_model
 from .problem import SurveyProblem
 from .result import TOUR_STATUSES, MilpResult, tour_status
 
@@ -56,32 +54,9 @@ def solve_flow(
     if problem.root is not None:
         model.add_constr(s[problem.root] == 1)
     model.max_mip_gap = mip_gap
-    if solver == "scip":
-        used = np.isin(np.arange(problem.n_arcs), [] if start is None else start)
-        outcome = solve_scip(
-            model,
-            time_limit=time_limit,
-            mip_gap=mip_gap,
-            seed=seed,
-            start=[]
-            if start is None
-            else [(v.idx, float(u)) for v, u in zip(x, used, strict=True)],
-            progress=progress,
-        )
-        name, objective, bound = outcome.status, outcome.objective, outcome.bound
-        x_index = [v.idx for v in x]
-        arcs = None if outcome.values is None else np.flatnonzero(outcome.values[x_index] > 0.5)
-    else:
-        if start is not None:
-            set_start(base, start)
-        model.verbose = 1  # CBC's table feeds the progress reports (see _solverlog)
-        with solver_log(progress):
-            status = model.optimize(max_seconds=time_limit)
-        name = STATUS_NAMES.get(status, "no_solution")
-        found = name in TOUR_STATUSES
-        objective = float(model.objective_value) if found else float("nan")
-        bound = float(model.objective_bound)
-        arcs = base.selected() if found else None
+    outcome = base.backend.run(model, time_limit, start=base.start_values(start), progress=progress)
+    name, objective, bound = outcome.status, outcome.objective, outcome.bound
+    arcs = None if outcome.values is None else base.chosen_arcs(outcome.values)
     if arcs is not None and name in TOUR_STATUSES:
         name = tour_status(objective, bound, mip_gap)
     if arcs is not None and incumbent is not None:

@@ -12,11 +12,9 @@ import math
 import time
 from collections.abc import Callable
 
-import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from .backend import quiet_stdout
 from .edge_model import EdgeModel, true_bound
 from .problem import ArcArray
 from .separation import Separator
@@ -45,13 +43,12 @@ def root_loop(lp: EdgeModel, separator: Separator, until: float, say: Progress) 
     for round_ in range(1, _MAX_LP_ROUNDS + 1):
         if time.perf_counter() >= until:
             break
-        with quiet_stdout():
-            status = lp.model.optimize(max_seconds=max(until - time.perf_counter(), 1e-3))
-        if status != mip.OptimizationStatus.OPTIMAL:
+        outcome = lp.backend.run(lp.model, max(until - time.perf_counter(), 1e-3))
+        if outcome.status != "optimal" or outcome.values is None:
             break
-        bound = max(bound, true_bound(float(lp.model.objective_value)))
+        bound = max(bound, true_bound(outcome.objective))
         history.append(bound)
-        values = lp.values()
+        values = outcome.values
         if round_ % _PURGE_EVERY == 0:
             drop_slack_cuts(lp, separator, values)
         added = 0
@@ -81,7 +78,10 @@ def drop_slack_cuts(model: EdgeModel, separator: Separator, values: NDArray[np.f
 
 
 def lp_tour(lp: EdgeModel, values: NDArray[np.float64]) -> ArcArray | None:
-    """A tour rounded from an LP solution of the edge model (:func:`.heuristic.rounded_tour`)."""
+    """A tour rounded from an LP solution of the edge model.
+
+    See :func:`.tours.construction.rounded_tour`.
+    """
     arc_value = np.zeros(lp.problem.n_arcs)
     arc_value[lp.arcs[:, 0]] = values[lp.u_index]
     return rounded_tour(lp.problem, arc_value)

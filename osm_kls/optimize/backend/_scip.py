@@ -1,18 +1,18 @@
 """SCIP as the MILP solver of a python-mip model, with constraints enforced lazily in its tree.
 
-python-mip speaks to CBC and HiGHS only, so the model is copied into SCIP (pyscipopt) row by
-row. Inequalities that are too many to state, such as the cutsets of :mod:`.separation`, come from a
-``lazy`` function: SCIP asks it about every integer solution of its LP relaxation and every
-candidate tour of its heuristics, and adds what it returns as constraints. Because SCIP only
-learns of those inequalities one by one, its dual reductions (which would assume the stated
-rows are all there is) are switched off.
+python-mip speaks to CBC and HiGHS only, so the model is built on CBC and copied into SCIP
+(pyscipopt) row by row. Inequalities that are too many to state, such as the cutsets of
+:mod:`..separation`, come from a ``lazy`` function: SCIP asks it about every integer solution
+of its LP relaxation and every candidate tour of its heuristics, and adds what it returns as
+constraints. Because SCIP only learns of those inequalities one by one, its dual reductions
+(which would assume the stated rows are all there is) are switched off.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator
 from typing import Any
 
 import mip
@@ -21,55 +21,66 @@ import pyscipopt
 from numpy.typing import NDArray
 
 from ..tolerances import SOLVER_ABSOLUTE_GAP
-from . import Row
+from ._python_mip import python_mip_model
+from .interface import Lazy, Outcome, Progress, Resume, Row, Start
 
-__all__ = ["ScipOutcome", "solve_scip"]
-
-Lazy = Callable[[NDArray[np.float64]], list[Row]]
+__all__ = ["Scip"]
 
 _TYPES = {mip.BINARY: "B", mip.INTEGER: "I", mip.CONTINUOUS: "C"}
 #: Seconds between two progress reports during the search.
 _REPORT_EVERY = 5.0
 
 
-@dataclass(frozen=True)
-class ScipOutcome:
-    """How a SCIP solve ended: status name, best solution (by python-mip index) and bound."""
+class Scip:
+    """SCIP on a copy of the model, ``lazy`` and ``separate`` called back inside its tree."""
 
-    status: str
-    values: NDArray[np.float64] | None
-    objective: float
-    bound: float
+    name = "scip"
+
+    def new_model(self, name: str, *, seed: int, threads: int) -> mip.Model:
+        """The model is built on python-mip's CBC and copied at each run (threads unused)."""
+        return python_mip_model(name, seed=seed, solver_name=mip.CBC)
+
+    def run(
+        self,
+        model: mip.Model,
+        seconds: float,
+        *,
+        start: Start = (),
+        lazy: Lazy | None = None,
+        separate: Lazy | None = None,
+        progress: Progress | None = None,
+        resume: Resume | None = None,
+    ) -> Outcome:
+        """One SCIP solve of a copy of ``model``, with the model's relative gap and seed.
+
+        ``separate`` is used with ``lazy`` only; ``resume`` is called once, with the best
+        solution (which ``lazy`` accepted).
+        """
+        outcome = _solve(model, seconds, start, (lazy, separate), progress)
+        if resume is not None and outcome.values is not None:
+            resume(outcome, [])
+        return outcome
+
+    @contextlib.contextmanager
+    def one_thread(self, model: mip.Model) -> Iterator[None]:
+        yield  # SCIP solves a copy that takes no thread count from the model
 
 
-def solve_scip(
+def _solve(
     model: mip.Model,
-    *,
-    time_limit: float,
-    mip_gap: float,
-    seed: int,
-    start: Sequence[tuple[int, float]] = (),
-    lazy: Lazy | None = None,
-    separate: Lazy | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> ScipOutcome:
-    """Solve a copy of ``model`` on SCIP.
-
-    Parameters
-    ----------
-    start
-        (variable index, value) pairs of a feasible solution; SCIP completes missing values.
-    lazy
-        Violated rows of a solution (all values by index); an empty list accepts it.
-    separate
-        Violated rows of a fractional LP solution (cuts in SCIP's tree), with ``lazy`` only.
-    """
+    seconds: float,
+    start: Start,
+    rows: tuple[Lazy | None, Lazy | None],
+    progress: Progress | None,
+) -> Outcome:
+    """Solve a copy of ``model`` on SCIP; ``rows`` are the ``lazy`` and ``separate`` functions."""
+    lazy, separate = rows
     scip, columns = _copy(model)
     handler = None
-    scip.setParam("limits/time", max(time_limit, 1.0))
-    scip.setParam("limits/gap", mip_gap)
+    scip.setParam("limits/time", max(seconds, 1.0))
+    scip.setParam("limits/gap", model.max_mip_gap)
     scip.setParam("limits/absgap", SOLVER_ABSOLUTE_GAP)
-    scip.setParam("randomization/randomseedshift", seed)
+    scip.setParam("randomization/randomseedshift", model.seed)
     # SCIP's primal heuristics at their default effort call ``lazy`` (Python) for every
     # candidate; at "fast" the bench's trees 10 m length was proven in 11 s instead of 22 s
     # (one run each), and with heuristics off hedges 7.5 m length ended 3 % worse
@@ -120,7 +131,7 @@ def solve_scip(
         name = "infeasible"
     else:
         name = "feasible" if found else "no_solution"
-    return ScipOutcome(
+    return Outcome(
         status=name,
         values=values,
         objective=float(scip.getPrimalbound()) if found else float("nan"),
@@ -166,7 +177,7 @@ class _LazyRows(pyscipopt.Conshdlr):
         try:
             return (function or self.lazy)(self._values(solution))
         except Exception as exc:
-            self.error = exc  # re-raised after SCIP stops (see solve_scip)
+            self.error = exc  # re-raised after SCIP stops (see _solve)
             raise
 
     def conscheck(
@@ -212,7 +223,7 @@ class _LazyRows(pyscipopt.Conshdlr):
 class _Reporter(pyscipopt.Eventhdlr):
     """Reports incumbent, bound and nodes on every new incumbent and every few seconds."""
 
-    def __init__(self, progress: Callable[[str], None]) -> None:
+    def __init__(self, progress: Progress) -> None:
         self.progress = progress
         self.reported = -float("inf")
 

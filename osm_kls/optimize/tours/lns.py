@@ -89,16 +89,10 @@ def window_search(
         Checked before every window: the search stops once it returns true (the incumbent
         meets the bound).
     """
-    if milp.solver != "cbc":  # HiGHS fails when one process changes its thread count
-        return _sweeps(milp, separator, tour, until, radius, offer, say, done)
-    threads = milp.model.threads
     # the windows are small: CBC's threads cost more than they gain there (0.5 s instead of
     # 1 s per window at 5 m on the campus), and one thread searches the same way every run
-    milp.model.threads = 1
-    try:
+    with milp.backend.one_thread(milp.model):
         return _sweeps(milp, separator, tour, until, radius, offer, say, done)
-    finally:
-        milp.model.threads = threads
 
 
 def _sweeps(
