@@ -10,6 +10,7 @@ import pytest
 import osm_kls
 from osm_kls.optimize import Levers, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
+from osm_kls.optimize.incumbent import Record
 from osm_kls.optimize.problem import ArcArray, SurveyProblem, oriented
 from osm_kls.optimize.root_lp import root_loop as _root_loop
 from osm_kls.optimize.separation import Separator
@@ -48,17 +49,20 @@ def searched(
     milp, separator = cut_model(problem)
     lines: list[str] = []
     offered: list[float] = []
-    tour = lns.window_search(
+    record = Record(
+        problem.weight, start=start, report=lambda arcs, objective, bound: offered.append(objective)
+    )
+    lns.window_search(
         milp,
         separator,
-        start,
+        record,
         until=math.inf,
         radius=radius,
-        offer=lambda arcs: offered.append(float(problem.weight[arcs].sum())),
-        say=lines.append,
+        progress=lines.append,
         done=lambda: len(lines) >= windows,
     )
-    return tour, lines, offered
+    assert record.arcs is not None
+    return record.arcs, lines, offered
 
 
 @pytest.fixture(autouse=True)

@@ -172,7 +172,7 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
     result, heuristic = solve(problem, formulation="cuts", time_limit=30)
     assert result.status == "feasible"
-    assert result.formulation == "greedy"
+    assert result.found_by == "greedy"
     assert np.array_equal(result.arcs, heuristic)
     assert result.objective == pytest.approx(problem.weight[heuristic].sum())
     assert result.bound == -np.inf
@@ -195,7 +195,7 @@ def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
     assert "the cuts formulation failed (the solver process died (signal SIGKILL))" in caplog.text
     # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour and
     # was the start of flow, which found nothing better (and died too, or found no tour)
-    assert result.formulation == "cuts"
+    assert result.found_by == "cuts"
     assert result.objective < problem.weight[heuristic].sum() - 1.0
     assert result.objective == pytest.approx(problem.weight[result.arcs].sum())
     assert -np.inf < result.bound <= result.objective + 1e-6
@@ -248,7 +248,7 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
     else:  # the hang used the time limit: the greedy tour is the plan
         assert "did not stop within" in caplog.text
         assert "flow: no time left" in caplog.text
-        assert (result.status, result.formulation) == ("feasible", "greedy")
+        assert (result.status, result.found_by) == ("feasible", "greedy")
         assert np.array_equal(result.arcs, heuristic)
 
 
@@ -261,7 +261,7 @@ def test_solvers_that_die_before_any_incumbent_leave_the_greedy_tour(tiny, monke
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", _abort)
     result, heuristic = solve(problem, formulation="cuts", time_limit=10)
     assert caplog.text.count("failed (the solver process died (signal SIGABRT))") == 2
-    assert (result.status, result.formulation) == ("feasible", "greedy")
+    assert (result.status, result.found_by) == ("feasible", "greedy")
     assert np.array_equal(result.arcs, heuristic)
     assert_closed_covering_tour(problem, result.arcs)
 

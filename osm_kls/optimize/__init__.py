@@ -1,27 +1,31 @@
-"""The MILP step (paper section 3.5): choose the arcs of the cheapest covering closed tour.
+"""The MILP step (paper section 3.5): the cheapest closed tour that covers every façade segment.
 
-Formulations: ``"cuts"`` (cutset row generation, the default) and ``"flow"`` (the paper's
-single-commodity flow). Both start from the greedy tour of :mod:`.tours.construction`. No tour
-found is lost: the solver process reports every better tour as it finds it, and when the process
-dies, hangs, or Ctrl-C stops it, the plan is the best tour so far (or the greedy one).
+:func:`solve` is the one door. It builds the greedy tour (:mod:`.tours`), then solves in a child
+process (:mod:`._isolated`) by a formulation: ``"cuts"`` (the edge model with cuts added as the
+solve goes, :mod:`.cuts_driver`, the default) or ``"flow"`` (the paper's single-commodity flow
+on the arc model, :mod:`.flow`), the other with the time left when one fails. Every tour found
+goes to one :class:`~.incumbent.Record`, so none is lost: when the process dies, hangs, or
+Ctrl-C stops it, the plan is the best tour so far (or the greedy one). The solvers behind both
+formulations are reached through :mod:`.backend`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
-import math
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError, SolverError
-from ._isolated import Incumbent, SolverInterruptedError, SolverProcessError, run_isolated
+from ._isolated import SolverInterruptedError, SolverProcessError, run_isolated
+from .backend import Progress
 from .cuts_driver import solve_cuts
 from .flow import solve_flow
+from .incumbent import SAME, Incumbent, Record
 from .levers import DEFAULT_LEVERS, Levers
 from .problem import SurveyProblem, build_problem
 from .result import MilpResult, tour_status
@@ -52,7 +56,7 @@ def solve(
     mip_gap: float = 0.0,
     threads: int = 0,
     seed: int = 0,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     start: NDArray[np.int64] | None = None,
     levers: Levers = DEFAULT_LEVERS,
 ) -> tuple[MilpResult, NDArray[np.int64] | None]:
@@ -68,8 +72,8 @@ def solve(
         The solver's outcome. When every formulation failed (or Ctrl-C stopped the search), a
         ``feasible`` result with the best tour any of them reported, else the greedy tour;
         its bound is the best one reported (``-inf`` if none) and its model size 0. When the
-        solver found no tour in time, the best tour so far with the solver's bound (its
-        ``formulation`` names who found that tour: a formulation or ``"greedy"``).
+        solver found no tour in time, the best tour so far with the solver's bound. Its
+        ``found_by`` names who found the tour (a formulation, ``"greedy"`` or ``"start"``).
     heuristic
         Arcs of the greedy warm-start tour (``None`` when it found none).
 
@@ -81,93 +85,115 @@ def solve(
         When no covering tour is known at the end, not even the greedy one: the solver failed
         in every formulation (the requested one is tried first, then the others with the time
         left and the best tour so far as their start, each failure logged), or found no tour
-        within the time limit. Every solve runs in a
-        child process (:mod:`._isolated`), so a solver crash or hang ends there, not in the
-        caller.
+        within the time limit. Every solve runs in a child process (:mod:`._isolated`), so a
+        solver crash or hang ends there, not in the caller.
     """
     began = time.perf_counter()
     greedy = greedy_tour(problem)
-    best = None
-    if greedy is not None:
-        best = Incumbent(greedy, float(problem.weight[greedy].sum()), -math.inf)
-        if progress:
-            progress(
-                f"greedy tour: objective {best.objective:.2f} ({time.perf_counter() - began:.1f} s)"
-            )
-    found_by, bound = "greedy", -math.inf
-    if start is not None and (best is None or problem.weight[start].sum() < best.objective):
-        best, found_by = Incumbent(start, float(problem.weight[start].sum()), -math.inf), "start"
-    options: dict[str, Any] = {"mip_gap": mip_gap, "threads": threads, "seed": seed}
+    record = Record(problem.weight, mip_gap=mip_gap)
+    if record.offer(greedy, "greedy") and progress:
+        elapsed = time.perf_counter() - began
+        progress(f"greedy tour: objective {record.objective:.2f} ({elapsed:.1f} s)")
+    record.offer(start, "start")
+    options: dict[str, Any] = {
+        "mip_gap": mip_gap,
+        "threads": threads,
+        "seed": seed,
+        "solver": solver,
+        "progress": progress,
+    }
     order = [formulation] + [f for f in FORMULATIONS if f != formulation]
-    failures = []
-    result = None
-    for name in order:
-        left = time_limit - (time.perf_counter() - began)
-        if left <= 0 and best is not None:
-            failures.append(f"{name}: no time left")
-            break
-        try:
-            result = run_isolated(
-                FORMULATIONS[name],
-                problem=problem,
-                start=None if best is None else best.arcs,
-                progress=progress,
-                solver=solver,
-                time_limit=max(left, 1.0),
-                **options,
-                **({"levers": levers} if name == "cuts" else {}),
-            )
-            break
-        except SolverProcessError as exc:
-            if exc.best is not None:
-                bound = max(bound, exc.best.bound)
-                if best is None or exc.best.objective < best.objective:
-                    best, found_by = exc.best, name
-            failures.append(f"{name}: {exc}")
-            if isinstance(exc, SolverInterruptedError):
-                break
-            then = "trying the next" if name != order[-1] else "no formulation left"
-            log.warning("the %s formulation failed (%s); %s", name, exc, then)
+    result = _first_result(problem, record, order, began + time_limit, options, levers)
     if result is None:
-        if best is None:
-            raise SolverError(
-                f"the MILP solver {solver} failed and no covering tour was found: "
-                + "; ".join(failures)
-            )
-        log.warning(
-            "%s; the plan is the best tour found so far (%s, objective %.2f, bound %.2f)",
-            "; ".join(failures),
-            found_by,
-            best.objective,
-            bound,
-        )
-        return MilpResult(
-            status=tour_status(best.objective, bound, mip_gap),
-            arcs=best.arcs,
-            objective=best.objective,
-            bound=bound,
-            seconds=time.perf_counter() - began,
-            formulation=found_by,
-            n_vars=0,
-            n_constraints=0,
-            iterations=0,
-        ), greedy
+        return _best_so_far(record, order[0], time.perf_counter() - began), greedy
     if result.status == "infeasible":
         raise InfeasiblePlanError(
             "no closed tour satisfies the coverage, start and tie point constraints; "
             "check that every tie point lies in open space reachable from the façades"
         )
     if not result.has_tour:
-        if best is None:
+        if record.best is None:
             raise SolverError(
                 f"no covering tour was found within the time limit ({time_limit:g} s) and the "
                 "greedy tour failed too (often: a tie point at a node with few edges); raise "
                 "the time limit, lower the tie point's M or move it into more open space"
             )
         log.warning("the solver found no tour in time; returning the best tour found so far")
-        result = dataclasses.replace(
-            result, arcs=best.arcs, objective=best.objective, formulation=found_by
-        )
-    bound = max(bound, result.bound)
+        result = dataclasses.replace(result, arcs=record.best.arcs, objective=record.objective)
+    if record.objective <= result.objective + SAME:
+        result = dataclasses.replace(result, found_by=record.found_by)
+    bound = max(record.bound, result.bound)
     status = tour_status(result.objective, bound, mip_gap)
     return dataclasses.replace(result, bound=bound, status=status), greedy
+
+
+def _first_result(
+    problem: SurveyProblem,
+    record: Record,
+    order: list[str],
+    deadline: float,
+    options: dict[str, Any],
+    levers: Levers,
+) -> MilpResult | None:
+    """The result of the first formulation in ``order`` that returns one (``None``: none did).
+
+    Each starts from the record's tour and reports its tours to the record; a failure is logged
+    and the next formulation gets the time left, Ctrl-C ends the search.
+    """
+    failures = []
+    for name in order:
+        left = deadline - time.perf_counter()
+        if left <= 0 and record.best is not None:
+            failures.append(f"{name}: no time left")
+            break
+        kwargs: dict[str, Any] = {**options, **({"levers": levers} if name == "cuts" else {})}
+        try:
+            return run_isolated(
+                FORMULATIONS[name],
+                problem=problem,
+                start=record.arcs,
+                found=functools.partial(_take, record, name),
+                time_limit=max(left, 1.0),
+                **kwargs,
+            )
+        except SolverProcessError as exc:
+            failures.append(f"{name}: {exc}")
+            if isinstance(exc, SolverInterruptedError):
+                break
+            then = "trying the next" if name != order[-1] else "no formulation left"
+            log.warning("the %s formulation failed (%s); %s", name, exc, then)
+    if record.best is None:
+        raise SolverError(
+            f"the MILP solver {options['solver']} failed and no covering tour was found: "
+            + "; ".join(failures)
+        )
+    log.warning(
+        "%s; the plan is the best tour found so far (%s, objective %.2f, bound %.2f)",
+        "; ".join(failures),
+        record.found_by,
+        record.objective,
+        record.bound,
+    )
+    return None
+
+
+def _take(record: Record, name: str, incumbent: Incumbent) -> None:
+    """Hand a tour the ``name`` formulation reported to the record."""
+    record.take(incumbent, name)
+
+
+def _best_so_far(record: Record, formulation: str, seconds: float) -> MilpResult:
+    """The record's tour as the result of a search whose every formulation failed."""
+    assert record.best is not None  # _first_result raised otherwise
+    return MilpResult(
+        status=tour_status(record.objective, record.bound, record.mip_gap),
+        arcs=record.best.arcs,
+        objective=record.objective,
+        bound=record.bound,
+        seconds=seconds,
+        formulation=formulation,
+        found_by=record.found_by,
+        n_vars=0,
+        n_constraints=0,
+        iterations=0,
+    )

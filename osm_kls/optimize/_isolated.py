@@ -1,15 +1,15 @@
 """Run a solve in a child process, so that a solver crash or hang cannot end the caller's.
 
-CBC has been seen to abort (SIGABRT), exit with code 12 and ignore its time limit
-(SOLVER_NOTES.md). The child sends its progress reports, every better tour it finds (an
-:class:`Incumbent`) and its result back through a pipe; the parent relays the reports, keeps
-the last incumbent, and stops the child if it outlives its time limit by more than
-:func:`grace` seconds. Any way the child ends without a result becomes a
-:class:`SolverProcessError` that carries the best incumbent, so no tour found is lost.
+CBC has been seen to abort (SIGABRT), exit with code 12 and ignore its time limit. The child
+sends its progress reports, every better tour it finds (an :class:`.Incumbent`) and its result
+back through a pipe; the parent relays the reports, hands every incumbent on as it comes (so no
+tour found is lost, however the child ends), and stops the child if it outlives its time limit
+by more than :func:`grace` seconds. Any way the child ends without a result becomes a
+:class:`SolverProcessError`.
 
 Ctrl-C reaches the child too (the terminal signals the whole process group): the child ignores
-it, and the parent, on its KeyboardInterrupt, stops the child and raises
-:class:`SolverInterruptedError` with the best incumbent.
+it, and the parent, on its KeyboardInterrupt, stops the child, hands on the incumbents still in
+the pipe and raises :class:`SolverInterruptedError`.
 """
 
 from __future__ import annotations
@@ -24,18 +24,17 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .backend import Progress
+from .incumbent import Incumbent
 from .result import MilpResult
 
 __all__ = [
-    "Incumbent",
-    "IncumbentCallback",
     "SolverInterruptedError",
     "SolverProcessError",
     "grace",
@@ -51,32 +50,12 @@ _POLL = 0.2
 #: first incumbent. Set it before the solve; the forked child inherits the value.
 kill_after_first_incumbent = False
 
-#: What a formulation calls with every better tour it finds: its arcs, its objective and the
-#: best lower bound known at that moment.
-IncumbentCallback = Callable[[NDArray[np.int64], float, float], None]
-
-
-@dataclass(frozen=True)
-class Incumbent:
-    """A tour the solver found: arcs, objective and the best bound known when it was found."""
-
-    arcs: NDArray[np.int64]
-    objective: float
-    bound: float
+#: What the parent calls with every incumbent the child sends.
+Found = Callable[[Incumbent], object]
 
 
 class SolverProcessError(RuntimeError):
-    """The solver process ended without a result (crash, error or overrun).
-
-    Attributes
-    ----------
-    best
-        The last (best) tour the process reported before it ended, or ``None``.
-    """
-
-    def __init__(self, message: str, best: Incumbent | None = None) -> None:
-        super().__init__(message)
-        self.best = best
+    """The solver process ended without a result (crash, error or overrun)."""
 
 
 class SolverInterruptedError(SolverProcessError):
@@ -123,20 +102,21 @@ def run_isolated(
     function: Callable[..., MilpResult],
     *,
     time_limit: float,
-    progress: Callable[[str], None] | None = None,
+    found: Found,
+    progress: Progress | None = None,
     **kwargs: Any,
 ) -> MilpResult:
     """Call ``function(time_limit=..., progress=..., incumbent=..., **kwargs)`` in a child process.
 
-    ``incumbent`` (an :data:`IncumbentCallback`) sends each better tour to this process.
+    ``incumbent`` (an :data:`.IncumbentCallback`) sends each better tour to this process, which
+    hands it to ``found`` as it comes.
 
     Raises
     ------
     SolverInterruptedError
         On Ctrl-C (KeyboardInterrupt) while waiting: the child is stopped.
     SolverProcessError
-        When the child raises, dies, or runs past ``time_limit + grace(time_limit)``. Both carry
-        the last incumbent the child sent (:attr:`SolverProcessError.best`).
+        When the child raises, dies, or runs past ``time_limit + grace(time_limit)``.
     """
     if multiprocessing.current_process().daemon:
         # a daemonic process (a worker of a Dask cluster started with daemonic workers) may
@@ -146,7 +126,7 @@ def run_isolated(
         return function(
             time_limit=time_limit,
             progress=progress,
-            incumbent=lambda arcs, objective, bound: None,
+            incumbent=lambda arcs, objective, bound: found(Incumbent(arcs, objective, bound)),
             **{**kwargs, "threads": 1},
         )
     context = _context()
@@ -164,7 +144,6 @@ def run_isolated(
         child.start()
     sender.close()
     deadline = time.monotonic() + time_limit + grace(time_limit)
-    best: Incumbent | None = None
     reading = False
     try:
         while True:
@@ -179,30 +158,27 @@ def run_isolated(
                     if progress is not None:
                         progress(payload)
                 elif kind == "incumbent":
-                    best = _better(best, payload)
+                    found(payload)
                 elif kind == "result":
                     return payload
                 else:
                     log.debug("solver process failed: %s", payload)
-                    raise SolverProcessError(payload.splitlines()[0], best)
+                    raise SolverProcessError(payload.splitlines()[0])
             elif not child.is_alive() and not receiver.poll():
                 break
             if time.monotonic() > deadline:
                 raise SolverProcessError(
                     f"the solver did not stop within {time_limit:g} s + "
-                    f"{grace(time_limit):g} s grace and was stopped",
-                    best,
+                    f"{grace(time_limit):g} s grace and was stopped"
                 )
         child.join(timeout=5)
-        raise SolverProcessError(
-            f"the solver process died ({_describe_exit(child.exitcode)})", best
-        )
+        raise SolverProcessError(f"the solver process died ({_describe_exit(child.exitcode)})")
     except KeyboardInterrupt:
         child.kill()
         child.join(timeout=5)
         if not reading:  # a message cut short would leave the pipe unreadable
-            best = _last_incumbent(receiver, best)
-        raise SolverInterruptedError("interrupted (Ctrl-C)", best) from None
+            _hand_on_incumbents(receiver, found)
+        raise SolverInterruptedError("interrupted (Ctrl-C)") from None
     finally:
         if child.is_alive():
             child.kill()
@@ -210,21 +186,15 @@ def run_isolated(
         receiver.close()
 
 
-def _last_incumbent(receiver: Connection, best: Incumbent | None) -> Incumbent | None:
-    """The last incumbent among the messages still in the pipe (else ``best``)."""
+def _hand_on_incumbents(receiver: Connection, found: Found) -> None:
+    """Hand the incumbents among the messages still in the pipe to ``found``."""
     try:
         while receiver.poll():
             kind, payload = receiver.recv()
             if kind == "incumbent":
-                best = _better(best, payload)
+                found(payload)
     except (EOFError, OSError, pickle.UnpicklingError):
         pass  # the child was killed while it wrote: what came before is complete
-    return best
-
-
-def _better(best: Incumbent | None, new: Incumbent) -> Incumbent:
-    """The cheaper tour; the newer one (with the newer bound) on a tie."""
-    return new if best is None or new.objective <= best.objective else best
 
 
 def _describe_exit(code: int | None) -> str:

@@ -23,7 +23,6 @@ a window of edges fixed, for :data:`_LNS_SHARE` of the time limit.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 
@@ -31,16 +30,15 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from ._isolated import IncumbentCallback
 from .backend import Outcome, Row, Start
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
+from .incumbent import IncumbentCallback, Record
 from .levers import DEFAULT_LEVERS, Levers
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .root_lp import drop_slack_cuts, lp_tour, root_loop
 from .separation import Separator
-from .tolerances import ABSOLUTE_GAP
 from .tours.construction import repaired_tour
 from .tours.lns import window_search
 from .tours.local_search import improved_tour
@@ -63,72 +61,43 @@ _LNS_SHARE = 0.3
 _LP_SOLVER = "highs"
 
 
-class _Search:
-    """The state of one solve: its clock, the best tour so far and the best proven bound.
+class _Clock:
+    """The time limit of one solve, counted from its start."""
 
-    ``incumbent`` is called with every tour better than those before (not with ``start``).
-    """
-
-    def __init__(
-        self,
-        problem: SurveyProblem,
-        *,
-        time_limit: float,
-        mip_gap: float,
-        start: ArcArray | None,
-        incumbent: IncumbentCallback | None,
-    ) -> None:
+    def __init__(self, time_limit: float) -> None:
         self.began = time.perf_counter()
-        self.problem = problem
         self.time_limit = time_limit
-        self.mip_gap = mip_gap
-        self.incumbent = incumbent
-        self.best = start
-        self.best_value = float(problem.weight[start].sum()) if start is not None else math.inf
-        self.bound = -math.inf
 
     def remaining(self) -> float:
         """Seconds left of the time limit."""
         return self.time_limit - (time.perf_counter() - self.began)
 
-    def offer(self, tour: ArcArray | None) -> bool:
-        """Make ``tour`` the best one if it is cheaper; return whether it was."""
-        if tour is None or self.problem.weight[tour].sum() >= self.best_value - 1e-9:
-            return False
-        self.best, self.best_value = tour, float(self.problem.weight[tour].sum())
-        if self.incumbent is not None:
-            self.incumbent(tour, self.best_value, self.bound)
-        return True
+    def share(self, share: float) -> float:
+        """Seconds for a phase that may take ``share`` of the time limit, at most those left."""
+        return min(self.remaining(), self.time_limit * share)
 
-    def raise_bound(self, bound: float) -> None:
-        """Take a proven lower bound (of the true objective) into account."""
-        self.bound = max(self.bound, bound)
 
-    def proven(self) -> bool:
-        """Whether the bound proves the best tour optimal (within the requested gap)."""
-        if self.best is None:
-            return False
-        return self.best_value - self.bound <= max(
-            self.mip_gap * abs(self.best_value), ABSOLUTE_GAP
-        )
-
-    def result(self, model: mip.Model, iterations: int, status_name: str) -> MilpResult:
-        """The result: the best tour, its status by its gap to the bound (:func:`tour_status`)."""
-        if self.best is not None:
-            status = tour_status(self.best_value, self.bound, self.mip_gap)
-        else:
-            status = "infeasible" if status_name == "infeasible" else "no_solution"
-        return MilpResult(
-            status=status,
-            arcs=self.best if self.best is not None else np.zeros(0, np.int64),
-            objective=self.best_value if self.best is not None else float("nan"),
-            bound=self.bound,
-            seconds=time.perf_counter() - self.began,
-            formulation="cuts",
-            n_vars=model.num_cols,
-            n_constraints=model.num_rows,
-            iterations=iterations,
-        )
+def _result(
+    record: Record, clock: _Clock, model: mip.Model, iterations: int, status: str
+) -> MilpResult:
+    """The result: the best tour, its status by its gap to the bound (:func:`tour_status`)."""
+    best = record.best
+    if best is not None:
+        status = tour_status(best.objective, record.bound, record.mip_gap)
+    elif status != "infeasible":
+        status = "no_solution"
+    return MilpResult(
+        status=status,
+        arcs=best.arcs if best is not None else np.zeros(0, np.int64),
+        objective=best.objective if best is not None else float("nan"),
+        bound=record.bound,
+        seconds=time.perf_counter() - clock.began,
+        formulation="cuts",
+        found_by="cuts",
+        n_vars=model.num_cols,
+        n_constraints=model.num_rows,
+        iterations=iterations,
+    )
 
 
 def solve_cuts(
@@ -150,45 +119,44 @@ def solve_cuts(
     repaired or warm-start tour, with the best proven bound. ``incumbent`` is called with every
     tour better than those before (not with ``start``).
     """
-    search = _Search(
-        problem, time_limit=time_limit, mip_gap=mip_gap, start=start, incumbent=incumbent
-    )
+    clock = _Clock(time_limit)
+    record = Record(problem.weight, mip_gap=mip_gap, start=start, report=incumbent)
     say = progress or (lambda message: None)
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     lp_cuts = Separator(lp, exact_parity=levers.exact_parity)
-    search.raise_bound(root_loop(lp, lp_cuts, search.began + time_limit * _ROOT_SHARE, say))
+    record.raise_bound(root_loop(lp, lp_cuts, clock.began + time_limit * _ROOT_SHARE, say))
     values, rounded, fixing = None, None, None
     if lp.cuts:
-        outcome = lp.backend.run(lp.model, max(search.remaining(), 1e-3))
+        outcome = lp.backend.run(lp.model, max(clock.remaining(), 1e-3))
         values = lp.values() if outcome.values is None else outcome.values
         if outcome.status == "optimal":
             fixing = (values, lp.reduced_costs(), outcome.objective)
         drop_slack_cuts(lp, lp_cuts, values)
-        say(f"root LP: bound {search.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
+        say(f"root LP: bound {record.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
         rounded = lp_tour(lp, values)
-        if search.offer(rounded):
-            say(f"tour rounded from the root LP: objective {search.best_value:.2f}")
-    if search.proven():
-        say(f"the bound {search.bound:.2f} proves the tour optimal: no MILP needed")
-        return search.result(lp.model, 0, "no_solution")
+        if record.offer(rounded):
+            say(f"tour rounded from the root LP: objective {record.objective:.2f}")
+    if record.proven():
+        say(f"the bound {record.bound:.2f} proves the tour optimal: no MILP needed")
+        return _result(record, clock, lp.model, 0, "no_solution")
     milp = EdgeModel(problem, seed=seed, threads=threads, solver=solver)
     milp_cuts = Separator(milp, exact_parity=levers.exact_parity)
     milp.model.max_mip_gap = mip_gap
     milp.add(lp.cut_rows)
     if values is not None:
-        seconds = min(search.remaining(), time_limit * _SUPPORT_SHARE)
-        if search.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
-            say(f"tour on the root LP support: objective {search.best_value:.2f}")
+        seconds = clock.share(_SUPPORT_SHARE)
+        if record.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
+            say(f"tour on the root LP support: objective {record.objective:.2f}")
     if levers.lns:
-        _lns_phase(search, milp, milp_cuts, say)
-    if levers.reduced_cost_fixing and fixing is not None and search.best is not None:
-        first, second = closable_passes(lp, *fixing, search.best, search.best_value)
+        _lns_phase(record, clock, milp, milp_cuts, say)
+    if levers.reduced_cost_fixing and fixing is not None and record.best is not None:
+        first, second = closable_passes(lp, *fixing, record.best.arcs, record.objective)
         milp.close_passes(first, second)
         say(
             f"reduced-cost fixing: {first.sum()} of {len(first)} edges closed, "
             f"{(second & ~first).sum()} more walked at most once"
         )
-    return _final_phase(search, milp, milp_cuts, say)
+    return _final_phase(record, clock, milp, milp_cuts, say)
 
 
 def _support_tour(
@@ -213,58 +181,52 @@ def _support_tour(
         reopen()
 
 
-def _lns_phase(search: _Search, milp: EdgeModel, separator: Separator, say: Progress) -> None:
+def _lns_phase(
+    record: Record, clock: _Clock, milp: EdgeModel, separator: Separator, progress: Progress
+) -> None:
     """Improve the best tour by the window search for :data:`_LNS_SHARE` of the time limit."""
-    if search.best is None or search.proven():
+    if record.best is None or record.proven():
         return
-    seconds = min(search.remaining(), search.time_limit * _LNS_SHARE)
-    window_search(
-        milp,
-        separator,
-        search.best,
-        until=time.perf_counter() + seconds,
-        offer=search.offer,
-        say=say,
-        done=search.proven,
-    )
-    say(f"LNS: done, objective {search.best_value:.2f}")
+    until = time.perf_counter() + clock.share(_LNS_SHARE)
+    window_search(milp, separator, record, until=until, progress=progress)
+    progress(f"LNS: done, objective {record.objective:.2f}")
 
 
 def _final_phase(
-    search: _Search, milp: EdgeModel, separator: Separator, progress: Progress
+    record: Record, clock: _Clock, milp: EdgeModel, separator: Separator, progress: Progress
 ) -> MilpResult:
     """The MILP over the whole graph with the time left, its solutions cut until connected.
 
     Every solution the solver ends a solve with becomes a tour (improved when connected, else
     repaired) offered to the search; the solve stops once the bound proves the best tour.
     """
-    if search.proven():
-        return search.result(milp.model, 0, "no_solution")
-    problem = search.problem
+    if record.proven():
+        return _result(record, clock, milp.model, 0, "no_solution")
+    problem = milp.problem
 
     def resume(outcome: Outcome, rows: list[Row]) -> Start | None:
-        search.raise_bound(true_bound(outcome.bound))
+        record.raise_bound(true_bound(outcome.bound))
         assert outcome.values is not None  # resume is called with solutions only
         chosen = milp.walk(outcome.values)
-        search.offer(repaired_tour(problem, chosen) if rows else improved_tour(problem, chosen))
+        record.offer(repaired_tour(problem, chosen) if rows else improved_tour(problem, chosen))
         progress(
             f"MILP round {outcome.rounds}: {len(pieces(problem, chosen))} piece(s), incumbent "
-            f"{search.best_value:.2f}, bound {search.bound:.2f}"
+            f"{record.objective:.2f}, bound {record.bound:.2f}"
         )
-        return None if search.proven() else milp.start_values(search.best)
+        return None if record.proven() else milp.start_values(record.arcs)
 
     outcome = milp.backend.run(
         milp.model,
-        search.remaining(),
-        start=milp.start_values(search.best),
+        clock.remaining(),
+        start=milp.start_values(record.arcs),
         lazy=lambda values: separator.separate(values, integer=True),
         separate=lambda values: separator.separate(values, integer=False, flows=False),
         progress=progress,
         resume=resume,
     )
-    search.raise_bound(true_bound(outcome.bound))
+    record.raise_bound(true_bound(outcome.bound))
     progress(
-        f"MILP on {milp.backend.name}: {outcome.status}, incumbent {search.best_value:.2f}, "
-        f"bound {search.bound:.2f}"
+        f"MILP on {milp.backend.name}: {outcome.status}, incumbent {record.objective:.2f}, "
+        f"bound {record.bound:.2f}"
     )
-    return search.result(milp.model, outcome.rounds, outcome.status)
+    return _result(record, clock, milp.model, outcome.rounds, outcome.status)

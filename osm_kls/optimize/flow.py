@@ -9,8 +9,8 @@ import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from ._isolated import IncumbentCallback
 from .arc_model import arc_model
+from .incumbent import IncumbentCallback
 from .problem import SurveyProblem
 from .result import TOUR_STATUSES, MilpResult, tour_status
 
@@ -68,6 +68,7 @@ def solve_flow(
         bound=bound,
         seconds=time.perf_counter() - began,
         formulation="flow",
+        found_by="flow",
         n_vars=model.num_cols,
         n_constraints=model.num_rows,
     )

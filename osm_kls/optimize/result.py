@@ -53,6 +53,13 @@ class MilpResult:
         Positions (into the problem's arcs) of the selected arcs.
     objective, bound
         Objective of the tour and the best proven lower bound.
+    formulation
+        The formulation whose solve this is (``cuts`` or ``flow``; when every formulation
+        failed, the one asked for): ``n_vars`` and ``n_constraints`` are the size of its model
+        (0 when no solve returned).
+    found_by
+        Who found the tour: a formulation, ``greedy`` (the greedy warm start) or ``start`` (the
+        caller's tour), the first to find it or one as cheap.
     iterations
         MILP solves run (``cuts`` re-solves until the chosen edges connect; 0 when the root LP
         already proved the tour optimal).
@@ -64,6 +71,7 @@ class MilpResult:
     bound: float
     seconds: float
     formulation: str
+    found_by: str
     n_vars: int
     n_constraints: int
     iterations: int = 1

@@ -12,9 +12,9 @@ incumbent.
 The centres follow the tour (its nodes in circuit order, about R apart). A sweep along the
 whole tour that finds nothing cheaper makes the windows :data:`_GROWTH` times wider; the search
 ends after a window that frees :data:`LARGEST_WINDOW` of the edges (the whole graph is the
-final MILP's), when its time is up, or when ``done`` says so. Every step is a function of the
-tour alone (the circuit, the centres, the windows, the solver's seed), so two runs give the
-same tour as long as no time limit cuts a window short.
+final MILP's), when its time is up, or when the bound proves the incumbent. Every step is a
+function of the tour alone (the circuit, the centres, the windows, the solver's seed), so two
+runs give the same tour as long as no time limit cuts a window short.
 """
 
 from __future__ import annotations
@@ -27,8 +27,10 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
+from ..backend import Progress
 from ..edge_model import EdgeModel
 from ..graph import euler_circuit
+from ..incumbent import Record
 from ..problem import ArcArray, NodeArray, NodeId, SurveyProblem
 from ..separation import Separator
 from .restricted import restricted_tour
@@ -56,15 +58,14 @@ def first_radius(problem: SurveyProblem) -> float:
 def window_search(
     milp: EdgeModel,
     separator: Separator,
-    tour: ArcArray,
+    record: Record,
     *,
     until: float,
     radius: float | None = None,
-    offer: Callable[[ArcArray], object] | None = None,
-    say: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     done: Callable[[], bool] | None = None,
-) -> ArcArray:
-    """Improve a tour window by window (see the module docstring); return the best tour.
+) -> None:
+    """Improve the record's tour window by window (see the module docstring).
 
     Parameters
     ----------
@@ -73,64 +74,55 @@ def window_search(
         return. Cuts found on the way stay in it.
     separator
         The separation of ``milp``, for the cutsets of disconnected solutions.
-    tour
-        Arcs of a closed, connected, covering tour: the start.
+    record
+        Holds the start (a closed, connected, covering tour); every cheaper tour is offered to
+        it. The search stops once the record's bound proves its tour.
     until
         ``time.perf_counter()`` value at which the search stops; each window gets at most
         :data:`WINDOW_SECONDS` of it.
     radius
         Radius (metres, along the graph's edge lengths) of the first windows; default
         :func:`first_radius`.
-    offer
-        Called with every tour cheaper than those before.
-    say
+    progress
         Called with a progress line after every window.
     done
-        Checked before every window: the search stops once it returns true (the incumbent
-        meets the bound).
+        Checked before every window besides the record: the search stops once it is true.
     """
     # the windows are small: CBC's threads cost more than they gain there (0.5 s instead of
     # 1 s per window at 5 m on the campus), and one thread searches the same way every run
     with milp.backend.one_thread(milp.model):
-        return _sweeps(milp, separator, tour, until, radius, offer, say, done)
+        _sweeps(milp, separator, record, until, radius, progress or (lambda line: None), done)
 
 
 def _sweeps(
     milp: EdgeModel,
     separator: Separator,
-    tour: ArcArray,
+    record: Record,
     until: float,
     radius: float | None,
-    offer: Callable[[ArcArray], object] | None,
-    say: Callable[[str], None] | None,
+    progress: Progress,
     done: Callable[[], bool] | None,
-) -> ArcArray:
+) -> None:
     """The sweeps of :func:`window_search`, wider after each that found nothing cheaper."""
     problem = milp.problem
     adjacency = _length_adjacency(problem)
     radius = first_radius(problem) if radius is None else radius
-    value = float(problem.weight[tour].sum())
     window = 0
-    while True:
+    while record.arcs is not None:
         improved = False
-        for centre in _centres(problem, tour, radius):
+        for centre in _centres(problem, record.arcs, radius):
             seconds = min(WINDOW_SECONDS, until - time.perf_counter())
-            if seconds <= 0 or (done is not None and done()):
-                return tour
+            if seconds <= 0 or record.proven() or (done is not None and done()):
+                return
             free = _free_edges(milp.ends, adjacency, centre, radius)
-            better = _window_tour(milp, separator, tour, free, seconds)
+            improved |= record.offer(_window_tour(milp, separator, record.arcs, free, seconds))
             window += 1
-            if (better_value := float(problem.weight[better].sum())) < value - 1e-9:
-                tour, value, improved = better, better_value, True
-                if offer is not None:
-                    offer(tour)
-            if say is not None:
-                say(
-                    f"LNS: window {window}, radius {radius:.0f} m, {int(free.sum())} free "
-                    f"edges, objective {value:.2f}"
-                )
+            progress(
+                f"LNS: window {window}, radius {radius:.0f} m, {int(free.sum())} free "
+                f"edges, objective {record.objective:.2f}"
+            )
             if free.mean() >= LARGEST_WINDOW:
-                return tour
+                return
         if not improved:
             radius *= _GROWTH
 
