@@ -43,7 +43,7 @@ from ._errors import InfeasiblePlanError
 from .engine import Engine
 from .navgraph import NavGraph
 from .optimize import MilpResult, SurveyProblem, build_problem, solve
-from .optimize.problem import oriented
+from .optimize.problem import arcs_for_passes as oriented
 from .route import Route, euler_route
 
 __all__ = [

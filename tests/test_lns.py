@@ -11,7 +11,8 @@ import osm_kls
 from osm_kls.optimize import Levers, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.incumbent import Record
-from osm_kls.optimize.problem import ArcArray, SurveyProblem, oriented
+from osm_kls.optimize.problem import ArcArray, SurveyProblem
+from osm_kls.optimize.problem import arcs_for_passes as oriented
 from osm_kls.optimize.root_lp import root_loop as _root_loop
 from osm_kls.optimize.separation import Separator
 from osm_kls.optimize.tours import lns
@@ -50,7 +51,9 @@ def searched(
     lines: list[str] = []
     offered: list[float] = []
     record = Record(
-        problem.weight, start=start, report=lambda arcs, objective, bound: offered.append(objective)
+        problem.weight,
+        start=start,
+        incumbent=lambda arcs, objective, bound: offered.append(objective),
     )
     lns.window_search(
         milp,

@@ -292,7 +292,7 @@ def test_ctrl_c_ends_the_search_and_keeps_the_best_tour(hedges_problem, caplog):
 
 
 def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
-    from osm_kls.optimize.problem import oriented
+    from osm_kls.optimize.problem import arcs_for_passes as oriented
 
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
@@ -531,8 +531,8 @@ def campus_problem(campus_scene) -> SurveyProblem:
 def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_greedy(
     campus_problem, seed
 ):
-    from osm_kls.optimize.problem import oriented
-    from osm_kls.optimize.tours.t_join import evened
+    from osm_kls.optimize.problem import arcs_for_passes as oriented
+    from osm_kls.optimize.tours.t_join import pair_odd_nodes as evened
 
     problem = campus_problem
     tour = greedy_tour(problem)

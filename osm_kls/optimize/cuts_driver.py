@@ -120,11 +120,11 @@ def solve_cuts(
     tour better than those before (not with ``start``).
     """
     clock = _Clock(time_limit)
-    record = Record(problem.weight, mip_gap=mip_gap, start=start, report=incumbent)
-    say = progress or (lambda message: None)
+    record = Record(problem.weight, mip_gap=mip_gap, start=start, incumbent=incumbent)
+    progress = progress or (lambda message: None)
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     lp_cuts = Separator(lp, exact_parity=levers.exact_parity)
-    record.raise_bound(root_loop(lp, lp_cuts, clock.began + time_limit * _ROOT_SHARE, say))
+    record.raise_bound(root_loop(lp, lp_cuts, clock.began + time_limit * _ROOT_SHARE, progress))
     values, rounded, fixing = None, None, None
     if lp.cuts:
         outcome = lp.backend.run(lp.model, max(clock.remaining(), 1e-3))
@@ -132,12 +132,14 @@ def solve_cuts(
         if outcome.status == "optimal":
             fixing = (values, lp.reduced_costs(), outcome.objective)
         drop_slack_cuts(lp, lp_cuts, values)
-        say(f"root LP: bound {record.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}")
+        progress(
+            f"root LP: bound {record.bound:.2f}, kept {len(lp.cuts)} tight cuts of {lp.n_cuts}"
+        )
         rounded = lp_tour(lp, values)
         if record.offer(rounded):
-            say(f"tour rounded from the root LP: objective {record.objective:.2f}")
+            progress(f"tour rounded from the root LP: objective {record.objective:.2f}")
     if record.proven():
-        say(f"the bound {record.bound:.2f} proves the tour optimal: no MILP needed")
+        progress(f"the bound {record.bound:.2f} proves the tour optimal: no MILP needed")
         return _result(record, clock, lp.model, 0, "no_solution")
     milp = EdgeModel(problem, seed=seed, threads=threads, solver=solver)
     milp_cuts = Separator(milp, exact_parity=levers.exact_parity)
@@ -146,17 +148,17 @@ def solve_cuts(
     if values is not None:
         seconds = clock.share(_SUPPORT_SHARE)
         if record.offer(_support_tour(milp, milp_cuts, values, seconds, rounded)):
-            say(f"tour on the root LP support: objective {record.objective:.2f}")
+            progress(f"tour on the root LP support: objective {record.objective:.2f}")
     if levers.lns:
-        _lns_phase(record, clock, milp, milp_cuts, say)
+        _lns_phase(record, clock, milp, milp_cuts, progress)
     if levers.reduced_cost_fixing and fixing is not None and record.best is not None:
         first, second = closable_passes(lp, *fixing, record.best.arcs, record.objective)
         milp.close_passes(first, second)
-        say(
+        progress(
             f"reduced-cost fixing: {first.sum()} of {len(first)} edges closed, "
             f"{(second & ~first).sum()} more walked at most once"
         )
-    return _final_phase(record, clock, milp, milp_cuts, say)
+    return _final_phase(record, clock, milp, milp_cuts, progress)
 
 
 def _support_tour(
@@ -207,7 +209,7 @@ def _final_phase(
     def resume(outcome: Outcome, rows: list[Row]) -> Start | None:
         record.raise_bound(true_bound(outcome.bound))
         assert outcome.values is not None  # resume is called with solutions only
-        chosen = milp.walk(outcome.values)
+        chosen = milp.solution_arcs(outcome.values)
         record.offer(repaired_tour(problem, chosen) if rows else improved_tour(problem, chosen))
         progress(
             f"MILP round {outcome.rounds}: {len(pieces(problem, chosen))} piece(s), incumbent "

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .backend import Row, backend
-from .problem import ArcArray, EdgeArray, NodeId, SurveyProblem, oriented
+from .problem import ArcArray, EdgeArray, NodeId, SurveyProblem, arcs_for_passes
 from .tolerances import TIE_BREAK, VIOLATION
 
 __all__ = ["EdgeModel", "tie_broken", "true_bound"]
@@ -133,21 +133,17 @@ class EdgeModel:
         """The model's current solution, every variable by index."""
         return np.array([v.x or 0.0 for v in self.model.vars])
 
-    def times(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
+    def passes(self, values: NDArray[np.float64]) -> NDArray[np.int64]:
         """How often a solution walks every edge."""
         return np.rint(values[self.u_index] + values[self.d_index]).astype(np.int64)
 
-    def tour_times(self, arcs: ArcArray) -> NDArray[np.int64]:
+    def tour_passes(self, arcs: ArcArray) -> NDArray[np.int64]:
         """How often a tour (directed arcs) walks every edge: 0, 1 or 2."""
         return np.isin(self.arcs, arcs).sum(axis=1)
 
-    def walk(self, values: NDArray[np.float64]) -> ArcArray:
-        """Arcs of a closed walk through the edges a solution chooses (see :func:`oriented`)."""
-        return oriented(self.problem, self.times(values))
-
-    def selected(self) -> ArcArray:
-        """Arcs of a closed walk through the chosen edges of the model's current solution."""
-        return self.walk(self.values())
+    def solution_arcs(self, values: NDArray[np.float64]) -> ArcArray:
+        """Arcs of a closed walk through the edges a solution chooses (:func:`arcs_for_passes`)."""
+        return arcs_for_passes(self.problem, self.passes(values))
 
     def reduced_costs(self) -> NDArray[np.float64]:
         """Reduced cost of every variable (by index) in the last LP solve of a relaxed model."""
@@ -157,25 +153,25 @@ class EdgeModel:
         """(variable index, value) of every u, d, w and y for a tour (directed arcs), if any."""
         if arcs is None or not len(arcs):
             return []
-        times = self.tour_times(arcs)
-        start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, times, strict=True)]
-        start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, times, strict=True)]
+        passes = self.tour_passes(arcs)
+        start = [(int(i), float(t >= 1)) for i, t in zip(self.u_index, passes, strict=True)]
+        start += [(int(i), float(t == 2)) for i, t in zip(self.d_index, passes, strict=True)]
         for node, edges in self.incident.items():
-            passes = int(times[edges].sum())
+            degree = int(passes[edges].sum())
             start += [
-                (self.w[node].idx, float(passes // 2)),
-                (int(self.y_index[node]), float(passes > 0)),
+                (self.w[node].idx, float(degree // 2)),
+                (int(self.y_index[node]), float(degree > 0)),
             ]
         return start
 
-    def fix_edges(self, times: NDArray[np.int64], fixed: NDArray[np.bool_]) -> Callable[[], None]:
+    def fix_edges(self, passes: NDArray[np.int64], fixed: NDArray[np.bool_]) -> Callable[[], None]:
         """Fix how often the tour walks some edges; return the function that undoes it.
 
         Parameters
         ----------
-        times
+        passes
             Passes over every edge (0, 1 or 2; by :data:`EdgePos`): ``u_e`` is fixed to
-            ``times >= 1`` and ``d_e`` to ``times == 2`` on the fixed edges.
+            ``passes >= 1`` and ``d_e`` to ``passes == 2`` on the fixed edges.
         fixed
             Which edges to fix (a mask over the edges).
 
@@ -186,7 +182,7 @@ class EdgeModel:
         """
         edges = np.flatnonzero(fixed)
         variables = [self.u[e] for e in edges] + [self.d[e] for e in edges]
-        values = np.concatenate([times[edges] >= 1, times[edges] == 2]).astype(float).tolist()
+        values = np.concatenate([passes[edges] >= 1, passes[edges] == 2]).astype(float).tolist()
         return _bounded(variables, [(value, value) for value in values])
 
     def close_edges(self, closed: NDArray[np.bool_]) -> Callable[[], None]:

@@ -55,10 +55,10 @@ def closable_passes(
     first, second
         Per edge: its first pass can be closed; its second pass can be closed.
     """
-    times = lp.tour_times(tour)
+    passes = lp.tour_passes(tour)
     excess = lp_value - TIE_BREAK - _MARGIN - tour_value
 
     def closable(index: NDArray[np.int64]) -> NDArray[np.bool_]:
         return (values[index] < _AT_ZERO) & (reduced[index] + excess > 0)
 
-    return closable(lp.u_index) & (times == 0), closable(lp.d_index) & (times < 2)
+    return closable(lp.u_index) & (passes == 0), closable(lp.d_index) & (passes < 2)

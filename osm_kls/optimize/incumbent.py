@@ -49,7 +49,7 @@ class Record:
         Relative gap at which the best tour counts as proven (:meth:`proven`).
     start
         A known tour, the incumbent from the start (not reported).
-    report
+    incumbent
         Called with every tour that becomes the incumbent (not with ``start``).
     """
 
@@ -59,11 +59,11 @@ class Record:
         *,
         mip_gap: float = 0.0,
         start: ArcArray | None = None,
-        report: IncumbentCallback | None = None,
+        incumbent: IncumbentCallback | None = None,
     ) -> None:
         self.weight = weight
         self.mip_gap = mip_gap
-        self.report = report
+        self.incumbent = incumbent
         self.best: Incumbent | None = None
         self.found_by = ""
         self.bound = -math.inf
@@ -92,8 +92,8 @@ class Record:
         if incumbent.objective >= self.objective - SAME:
             return False
         self.best, self.found_by = incumbent, found_by
-        if self.report is not None:
-            self.report(incumbent.arcs, incumbent.objective, self.bound)
+        if self.incumbent is not None:
+            self.incumbent(incumbent.arcs, incumbent.objective, self.bound)
         return True
 
     def raise_bound(self, bound: float) -> None:

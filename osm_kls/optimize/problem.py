@@ -38,8 +38,9 @@ __all__ = [
     "SegmentArray",
     "SegmentId",
     "SurveyProblem",
+    "arcs_for_passes",
     "build_problem",
-    "oriented",
+    "capped_passes",
     "pieces",
 ]
 
@@ -180,18 +181,27 @@ class SurveyProblem:
         return tuple(np.split(rows[order], split))
 
 
-def oriented(problem: SurveyProblem, times: NDArray[np.int64]) -> ArcArray:
-    """Arcs walking every edge ``times[e]`` (0, 1 or 2; by :data:`EdgePos`) times, balanced.
+def arcs_for_passes(problem: SurveyProblem, passes: NDArray[np.int64]) -> ArcArray:
+    """Arcs walking every edge ``passes[e]`` times (0, 1 or 2; by :data:`EdgePos`), balanced.
 
     A doubled edge is walked there and back; the single edges are oriented along an Euler
     circuit of each connected piece they form (their degrees are even).
     """
-    single = np.flatnonzero(times == 1)
+    single = np.flatnonzero(passes == 1)
     ends = problem.edge_ends[single]
     steps = euler_circuit(ends[:, 0], ends[:, 1], directed=False)
     walked = [problem.edge_arcs[single[i], 0 if forwards else 1] for i, forwards in steps]
-    chosen = np.concatenate([problem.edge_arcs[times == 2].ravel(), np.array(walked, np.int64)])
+    chosen = np.concatenate([problem.edge_arcs[passes == 2].ravel(), np.array(walked, np.int64)])
     return np.sort(chosen).astype(np.int64)
+
+
+def capped_passes(passes: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Passes per edge above two dropped by two until at most two: every degree keeps its parity.
+
+    A walk that passes an edge three or more times is no shorter than one that passes it once or
+    twice (the same parity), and walks the same edges.
+    """
+    return np.where(passes > 2, 2 - passes % 2, passes)
 
 
 def pieces(problem: SurveyProblem, arcs: ArcArray) -> list[NodeArray]:

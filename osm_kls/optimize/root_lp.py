@@ -31,7 +31,7 @@ _PURGE_EVERY = 5
 _TAIL_ROUNDS, _TAIL_GAIN = 8, 0.005
 
 
-def root_loop(lp: EdgeModel, separator: Separator, until: float, say: Progress) -> float:
+def root_loop(lp: EdgeModel, separator: Separator, until: float, progress: Progress) -> float:
     """Separate cuts on the LP until none is violated, the bound stalls or time runs out.
 
     Smallest minimum cuts first; once they stall, largest ones until those stall too.
@@ -55,7 +55,7 @@ def root_loop(lp: EdgeModel, separator: Separator, until: float, say: Progress) 
         if not _stalled(history):
             added = lp.add(separator.separate(values, integer=False, smallest=smallest))
         if round_ % 5 == 1 or not added:
-            say(f"root LP round {round_}: bound {bound:.2f}, {lp.n_cuts} cuts")
+            progress(f"root LP round {round_}: bound {bound:.2f}, {lp.n_cuts} cuts")
         if not added and smallest:
             smallest, history = False, history[-1:]
             added = lp.add(separator.separate(values, integer=False, smallest=smallest))

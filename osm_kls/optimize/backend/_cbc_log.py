@@ -59,8 +59,8 @@ def quiet_stdout() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def solver_log(report: Callable[[str], None] | None) -> Iterator[None]:
-    """Redirect file descriptor 1 into a pipe; report CBC's table rows to ``report``."""
+def solver_log(progress: Callable[[str], None] | None) -> Iterator[None]:
+    """Redirect file descriptor 1 into a pipe; report CBC's table rows to ``progress``."""
     sys.stdout.flush()
     _flush_c_stdout()
     saved = os.dup(1)
@@ -74,19 +74,19 @@ def solver_log(report: Callable[[str], None] | None) -> Iterator[None]:
         with os.fdopen(read_end, "r", errors="replace") as pipe:
             for line in pipe:
                 now = time.monotonic()
-                if report is None or now - last < INTERVAL:
+                if progress is None or now - last < INTERVAL:
                     continue
                 message = _describe(line)
                 if message is not None:
                     last = now
-                    report(message)
+                    progress(message)
 
     def flusher() -> None:
         while not done.wait(INTERVAL / 2):
             _flush_c_stdout()
 
     threads = [threading.Thread(target=reader, daemon=True)]
-    if report is not None:
+    if progress is not None:
         threads.append(threading.Thread(target=flusher, daemon=True))
     for thread in threads:
         thread.start()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import math
 import os
@@ -15,7 +16,7 @@ import numpy as np
 
 from ..tolerances import SOLVER_ABSOLUTE_GAP
 from ._cbc_log import solver_log
-from .interface import Lazy, Outcome, Progress, Resume, Start
+from .interface import Backend, Outcome, Request
 
 __all__ = ["Cbc", "Highs", "python_mip_model"]
 
@@ -40,7 +41,7 @@ def python_mip_model(name: str, *, seed: int, solver_name: str) -> mip.Model:
     return model
 
 
-class _PythonMip:
+class _PythonMip(Backend):
     """Lazy rows on a solver that is never called back: solve, add the rows, solve again.
 
     So CBC may search on all threads and cannot crash inside a callback (with any thread count
@@ -55,35 +56,26 @@ class _PythonMip:
         model.threads = self._threads(threads)
         return model
 
+    @abc.abstractmethod
     def _threads(self, requested: int) -> int:
         """python-mip's thread count for ``requested`` cores (0: all)."""
-        raise NotImplementedError
 
-    def run(
-        self,
-        model: mip.Model,
-        seconds: float,
-        *,
-        start: Start = (),
-        lazy: Lazy | None = None,
-        separate: Lazy | None = None,
-        progress: Progress | None = None,
-        resume: Resume | None = None,
-    ) -> Outcome:
+    def _run(self, model: mip.Model, seconds: float, request: Request) -> Outcome:
         """Solve, and while ``lazy`` finds rows the solution violates, add them and solve again.
 
         ``separate`` is not used: python-mip's solvers are not called back.
         """
+        start, lazy, resume = request.start, request.lazy, request.resume
         began = time.perf_counter()
         outcome = Outcome("no_solution", None, math.nan, -math.inf, 0)
-        if progress is not None:
+        if request.progress is not None:
             model.verbose = 1  # CBC's table feeds the progress reports (see _cbc_log)
         rounds = 0
         while (left := seconds - (time.perf_counter() - began)) > 0:
             rounds += 1
             if start:
                 model.start = [(model.vars[int(i)], value) for i, value in start]
-            with solver_log(progress):
+            with solver_log(request.progress):
                 status = model.optimize(max_seconds=left)
             outcome = _outcome(model, status, rounds)
             if outcome.values is None:

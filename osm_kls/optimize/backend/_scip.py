@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from ..tolerances import SOLVER_ABSOLUTE_GAP
 from ._python_mip import python_mip_model
-from .interface import Lazy, Outcome, Progress, Resume, Row, Start
+from .interface import Backend, Lazy, Outcome, Progress, Request, Row
 
 __all__ = ["Scip"]
 
@@ -31,7 +31,7 @@ _TYPES = {mip.BINARY: "B", mip.INTEGER: "I", mip.CONTINUOUS: "C"}
 _REPORT_EVERY = 5.0
 
 
-class Scip:
+class Scip(Backend):
     """SCIP on a copy of the model, ``lazy`` and ``separate`` called back inside its tree."""
 
     name = "scip"
@@ -40,25 +40,15 @@ class Scip:
         """The model is built on python-mip's CBC and copied at each run (threads unused)."""
         return python_mip_model(name, seed=seed, solver_name=mip.CBC)
 
-    def run(
-        self,
-        model: mip.Model,
-        seconds: float,
-        *,
-        start: Start = (),
-        lazy: Lazy | None = None,
-        separate: Lazy | None = None,
-        progress: Progress | None = None,
-        resume: Resume | None = None,
-    ) -> Outcome:
+    def _run(self, model: mip.Model, seconds: float, request: Request) -> Outcome:
         """One SCIP solve of a copy of ``model``, with the model's relative gap and seed.
 
         ``separate`` is used with ``lazy`` only; ``resume`` is called once, with the best
         solution (which ``lazy`` accepted).
         """
-        outcome = _solve(model, seconds, start, (lazy, separate), progress)
-        if resume is not None and outcome.values is not None:
-            resume(outcome, [])
+        outcome = _solve(model, seconds, request)
+        if request.resume is not None and outcome.values is not None:
+            request.resume(outcome, [])
         return outcome
 
     @contextlib.contextmanager
@@ -66,15 +56,9 @@ class Scip:
         yield  # SCIP solves a copy that takes no thread count from the model
 
 
-def _solve(
-    model: mip.Model,
-    seconds: float,
-    start: Start,
-    rows: tuple[Lazy | None, Lazy | None],
-    progress: Progress | None,
-) -> Outcome:
-    """Solve a copy of ``model`` on SCIP; ``rows`` are the ``lazy`` and ``separate`` functions."""
-    lazy, separate = rows
+def _solve(model: mip.Model, seconds: float, request: Request) -> Outcome:
+    """Solve a copy of ``model`` on SCIP, as :meth:`Scip.run` is asked."""
+    lazy, separate, progress = request.lazy, request.separate, request.progress
     scip, columns = _copy(model)
     handler = None
     scip.setParam("limits/time", max(seconds, 1.0))
@@ -106,7 +90,7 @@ def _solve(
         scip.addPyCons(scip.createCons(handler, "lazy_rows"))
     if progress is not None:
         scip.includeEventhdlr(_Reporter(progress), "osm_kls_progress", "progress reports")
-    if start:
+    if start := request.start:
         # a value for every variable is a solution; fewer are completed by SCIP's heuristics
         complete = len({index for index, _ in start}) == len(columns)
         solution = scip.createSol() if complete else scip.createPartialSol()

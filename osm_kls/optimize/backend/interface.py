@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
-from typing import Protocol
 
 import mip
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Backend", "Lazy", "Outcome", "Progress", "Resume", "Row", "Start"]
+__all__ = ["Backend", "Lazy", "Outcome", "Progress", "Request", "Resume", "Row", "Start"]
 
 #: What a solve calls with a line of progress (the one callback name across the package).
 Progress = Callable[[str], None]
@@ -80,14 +80,25 @@ class Outcome:
 Resume = Callable[[Outcome, list[Row]], Start | None]
 
 
-class Backend(Protocol):
+@dataclass(frozen=True)
+class Request:
+    """What a run is asked besides the model and its time: see :meth:`Backend.run`."""
+
+    start: Start = ()
+    lazy: Lazy | None = None
+    separate: Lazy | None = None
+    progress: Progress | None = None
+    resume: Resume | None = None
+
+
+class Backend(abc.ABC):
     """A solver's way of building and running a python-mip model."""
 
     name: str
 
+    @abc.abstractmethod
     def new_model(self, name: str, *, seed: int, threads: int) -> mip.Model:
         """An empty minimisation model, quiet, seeded, on ``threads`` cores (0: all)."""
-        ...
 
     def run(
         self,
@@ -116,8 +127,12 @@ class Backend(Protocol):
         resume
             Called with every solution a solve ends with (:data:`Resume`).
         """
-        ...
+        return self._run(model, seconds, Request(start, lazy, separate, progress, resume))
 
+    @abc.abstractmethod
+    def _run(self, model: mip.Model, seconds: float, request: Request) -> Outcome:
+        """:meth:`run` on this solver."""
+
+    @abc.abstractmethod
     def one_thread(self, model: mip.Model) -> AbstractContextManager[None]:
         """Solve on one thread meanwhile, where the solver can change its thread count."""
-        ...

@@ -21,12 +21,12 @@ from ..problem import (
     ArcPos,
     EdgeArray,
     SurveyProblem,
-    oriented,
+    arcs_for_passes,
     pieces,
 )
 from .local_search import improved_tour
 from .paths import crossings, nearest_source, path_edges
-from .t_join import evened
+from .t_join import pair_odd_nodes
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +47,9 @@ def tour_through(problem: SurveyProblem, chosen: ArcArray) -> ArcArray | None:
     """Turn arcs that cover every row into a closed connected tour (or ``None``).
 
     1. Join the arcs (and the root and tie points) by shortest paths (:func:`_joined`).
-    2. Pair the odd nodes of the joint by shortest paths (:func:`.t_join.evened`), then orient each
-       edge walked twice there and back and the others along Euler circuits (:func:`oriented`).
+    2. Pair the odd nodes of the joint by shortest paths (:func:`.t_join.pair_odd_nodes`), then
+       orient each edge walked twice there and back and the others along Euler circuits
+       (:func:`arcs_for_passes`).
     3. Tie points that must be passed m_t > 1 times get extra closed loops.
     4. Shortcut and reorder by :func:`.local_search.improved_tour`.
     """
@@ -204,14 +205,14 @@ def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> Edge
 
 
 def _balanced_arcs(problem: SurveyProblem, edges: EdgeArray) -> ArcArray | None:
-    """Arcs of a closed walk through the edges, evened by a T-join (:func:`.t_join.evened`)."""
-    times = np.zeros(len(problem.edge_arcs), dtype=np.int64)
-    times[edges] = 1
-    even = evened(problem, times)
+    """Arcs of a closed walk through the edges, made even by a T-join (:func:`.pair_odd_nodes`)."""
+    passes = np.zeros(len(problem.edge_arcs), dtype=np.int64)
+    passes[edges] = 1
+    even = pair_odd_nodes(problem, passes)
     if even is None:
         log.warning("greedy tour: could not pair the odd nodes of the joined edges")
         return None
-    return oriented(problem, even)
+    return arcs_for_passes(problem, even)
 
 
 def _with_tie_loops(problem: SurveyProblem, arcs: set[int]) -> ArcArray | None:

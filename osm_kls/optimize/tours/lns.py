@@ -163,7 +163,7 @@ def _window_tour(
     seconds: float,
 ) -> ArcArray:
     """The best tour that walks the edges outside ``free`` as often as ``tour`` does."""
-    restore = milp.fix_edges(milp.tour_times(tour), ~free)
+    restore = milp.fix_edges(milp.tour_passes(tour), ~free)
     try:
         better = restricted_tour(milp, separator, seconds, tour)
     finally:

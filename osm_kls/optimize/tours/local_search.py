@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from ..graph import euler_circuit
-from ..problem import ArcArray, ArcPos, SurveyProblem, oriented
+from ..problem import ArcArray, ArcPos, SurveyProblem, arcs_for_passes, capped_passes
 
 __all__ = ["improved_tour"]
 
@@ -68,8 +68,8 @@ def _improved_once(problem: SurveyProblem, arcs: ArcArray) -> ArcArray:
         walk = _walk(passes[order], flipped, tail[order], head[order], row, predecessor)
     except ValueError:
         return arcs
-    times = _times(problem, walk)
-    tour = oriented(problem, times)
+    passes = _passes(problem, walk)
+    tour = arcs_for_passes(problem, passes)
     return tour if problem.weight[tour].sum() < problem.weight[arcs].sum() else arcs
 
 
@@ -201,8 +201,7 @@ def _walk(
     return steps
 
 
-def _times(problem: SurveyProblem, walk: list[tuple[int, int]]) -> NDArray[np.int64]:
+def _passes(problem: SurveyProblem, walk: list[tuple[int, int]]) -> NDArray[np.int64]:
     """How often the walk uses each edge, reduced to 1 or 2 (dropping pairs keeps it closed)."""
     arcs = [problem.arc_of[step] for step in walk]
-    times = np.bincount(problem.edge_of_arc[arcs], minlength=len(problem.edge_arcs))
-    return np.where(times > 2, 2 - times % 2, times)
+    return capped_passes(np.bincount(problem.edge_of_arc[arcs], minlength=len(problem.edge_arcs)))

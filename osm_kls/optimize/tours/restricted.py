@@ -34,7 +34,7 @@ def restricted_tour(
     def resume(outcome: Outcome, rows: list[Row]) -> Start:
         nonlocal kept, connected
         assert outcome.values is not None  # resume is called with solutions only
-        chosen = milp.walk(outcome.values)
+        chosen = milp.solution_arcs(outcome.values)
         if rows:
             kept = cheapest(problem, repaired_tour(problem, chosen), kept)
         else:

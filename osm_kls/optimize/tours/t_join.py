@@ -7,20 +7,20 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from ..problem import NodeArray, NodeId, SurveyProblem
+from ..problem import NodeArray, NodeId, SurveyProblem, capped_passes
 from .paths import crossings, nearest_source, path_edges
 
-__all__ = ["EXACT_T_JOIN", "evened"]
+__all__ = ["EXACT_T_JOIN", "pair_odd_nodes"]
 
-#: Odd nodes up to which :func:`evened` pairs them exactly (networkx's blossom matching, cubic
-#: in their number: about 0.5 s for 100 here).
+#: Odd nodes up to which :func:`pair_odd_nodes` pairs them exactly (networkx's blossom
+#: matching, cubic in their number: about 0.5 s for 100 here).
 EXACT_T_JOIN = 120
 
 
-def evened(
-    problem: SurveyProblem, times: NDArray[np.int64], *, exact: bool = True
+def pair_odd_nodes(
+    problem: SurveyProblem, passes: NDArray[np.int64], *, exact: bool = True
 ) -> NDArray[np.int64] | None:
-    """``times`` (walks per edge) plus shortest paths that pair its odd nodes up (a T-join).
+    """``passes`` (walks per edge) plus shortest paths that pair its odd nodes up (a T-join).
 
     With ``exact`` and at most :data:`EXACT_T_JOIN` odd nodes, the pairs are a minimum-weight
     perfect matching of the odd nodes by shortest-path distance (the cheapest T-join), and the
@@ -29,21 +29,21 @@ def evened(
     nodes are left that no path pairs.
     """
     degree = np.bincount(
-        problem.edge_ends.T.ravel(), weights=np.tile(times, 2), minlength=problem.n_nodes
+        problem.edge_ends.T.ravel(), weights=np.tile(passes, 2), minlength=problem.n_nodes
     ).astype(np.int64)
     odd = np.flatnonzero(degree % 2)
-    candidates = [_greedy_pairs(problem, times, odd)]
+    candidates = [_greedy_pairs(problem, passes, odd)]
     if exact and 0 < len(odd) <= EXACT_T_JOIN:
-        candidates.append(_matched_pairs(problem, times, odd))
-    found = [np.where(t > 2, 2 - t % 2, t) for t in candidates if t is not None]
+        candidates.append(_matched_pairs(problem, passes, odd))
+    found = [capped_passes(t) for t in candidates if t is not None]
     edge_weight = problem.weight[problem.edge_arcs[:, 0]]
     return min(found, key=lambda t: float(edge_weight @ t)) if found else None
 
 
 def _matched_pairs(
-    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
+    problem: SurveyProblem, passes: NDArray[np.int64], odd: NodeArray
 ) -> NDArray[np.int64] | None:
-    """``times`` plus the shortest paths of a minimum-weight perfect matching of ``odd``."""
+    """``passes`` plus the shortest paths of a minimum-weight perfect matching of ``odd``."""
     distance, predecessor = dijkstra(problem.adjacency, indices=odd, return_predecessors=True)
     between = distance[:, odd]
     i, j = np.triu_indices(len(odd), 1)
@@ -55,22 +55,22 @@ def _matched_pairs(
     matching = nx.min_weight_matching(pairs)
     if 2 * len(matching) < len(odd):
         return None
-    times = times.copy()
+    passes = passes.copy()
     for a, b in matching:
-        np.add.at(times, path_edges(problem, predecessor[a], NodeId(int(odd[b]))), 1)
-    return times
+        np.add.at(passes, path_edges(problem, predecessor[a], NodeId(int(odd[b]))), 1)
+    return passes
 
 
 def _greedy_pairs(
-    problem: SurveyProblem, times: NDArray[np.int64], odd: NodeArray
+    problem: SurveyProblem, passes: NDArray[np.int64], odd: NodeArray
 ) -> NDArray[np.int64] | None:
-    """``times`` plus paths that pair the ``odd`` nodes greedily (near-linear in the graph).
+    """``passes`` plus paths that pair the ``odd`` nodes greedily (near-linear in the graph).
 
     By rounds: one multi-source Dijkstra from the unpaired odd nodes, then the cheapest paths
     across adjacent regions pair their sources, cheapest first, each source once; the rest go
     to the next round.
     """
-    times = times.copy()
+    passes = passes.copy()
     ends = problem.edge_ends
     while len(odd):
         distance, predecessor, source = nearest_source(problem.adjacency, odd)
@@ -83,8 +83,8 @@ def _greedy_pairs(
                 continue
             paired[[s, t]] = True
             path = [e, *path_edges(problem, predecessor, u), *path_edges(problem, predecessor, v)]
-            np.add.at(times, path, 1)
+            np.add.at(passes, path, 1)
         if not paired.any():
             return None  # the odd nodes left lie in different pieces of the graph
         odd = odd[~paired[odd]]
-    return times
+    return passes
