@@ -140,6 +140,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
         },
         "model": {
             "formulation": result.formulation,
+            "found_by": result.found_by,
             "solver": plan.config.solver,
             "n_vars": result.n_vars,
             "n_constraints": result.n_constraints,
