@@ -1,36 +1,32 @@
-"""The ``cuts`` formulation: the edge model solved with cuts added as the solve goes.
+"""The driver of the ``cuts`` formulation: the edge model solved with cuts added as it goes.
 
 The edge model (:mod:`.edge_model`) states coverage and even degrees; connectivity comes from
-cuts (:mod:`.separation`), added in two phases:
+cuts (:mod:`.separation`). The driver runs four phases on one incumbent record
+(:class:`.incumbent.Record`), each with a share of the time limit:
 
-1. at the root, on fractional LP solutions: cutsets by max-flow (smallest minimum cuts until
-   the bound stalls, then the largest) and parity cuts. This LP runs on HiGHS whatever the
-   MILP's solver: its warm-started dual simplex re-solves after new cuts far faster than CBC's.
-   When the tour rounded from its last solution meets its bound, that tour is proven optimal
-   and no MILP runs;
-2. on integer solutions, the cutsets of the connected pieces of the chosen edges. On CBC and
-   HiGHS the MILP is solved again until the chosen edges form one piece; that loop never calls
-   back into the solver, so CBC may use all threads and cannot crash inside a callback. On
-   SCIP a constraint handler (:mod:`._scip`) adds them inside the search, for every integer LP
-   solution and heuristic candidate, and separates the cheap cutsets (LP support pieces) and
-   parity cuts at the nodes of its tree.
-
-Between the two, the MILP restricted to the root LP's support gives a tour, and with
-``Levers.lns`` the window search (:mod:`.lns`) improves the best tour on the same MILP, all but
-a window of edges fixed, for :data:`_LNS_SHARE` of the time limit.
+1. the root cut loop (:mod:`.root_lp`) on the LP, on HiGHS whatever the MILP's solver; when
+   the tour rounded from its last solution meets its bound, that tour is proven optimal and no
+   MILP runs;
+2. the MILP restricted to the root LP's support (:func:`.tours.restricted.restricted_tour`),
+   started from the rounded tour;
+3. with ``Levers.lns``, the window search (:mod:`.tours.lns`), all but a window of edges fixed,
+   for :data:`_LNS_SHARE` of the time limit;
+4. the MILP over the whole graph with the time left, on the chosen solver's backend
+   (:mod:`.backend`): on CBC and HiGHS solved again with the cutsets of the pieces of its
+   disconnected solutions until one is connected (never called back, so CBC may use all
+   threads); on SCIP with those cutsets, and the cheap cutsets and parity cuts at the nodes of
+   its tree, added by a constraint handler inside the search.
 """
 
 from __future__ import annotations
 
-import logging
 import time
-from collections.abc import Callable
 
 import mip
 import numpy as np
 from numpy.typing import NDArray
 
-from .backend import Outcome, Row, Start
+from .backend import Outcome, Progress, Row, Start
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
 from .incumbent import IncumbentCallback, Record
@@ -46,15 +42,11 @@ from .tours.restricted import restricted_tour
 
 __all__ = ["solve_cuts"]
 
-log = logging.getLogger(__name__)
-
-Progress = Callable[[str], None]
-
 #: Share of the time limit the root cut loop may use at most.
 _ROOT_SHARE = 0.4
 #: Share of the time limit for the MILP restricted to the root LP's support.
 _SUPPORT_SHARE = 0.1
-#: Share of the time limit for the window search (:mod:`.lns`; with ``Levers.lns``).
+#: Share of the time limit for the window search (:mod:`.tours.lns`; with ``Levers.lns``).
 _LNS_SHARE = 0.3
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import mip
 import numpy as np
 from numpy.typing import NDArray
 
 from .arc_model import arc_model
+from .backend import Progress
 from .incumbent import IncumbentCallback
 from .problem import SurveyProblem
 from .result import TOUR_STATUSES, MilpResult, tour_status
@@ -23,7 +23,7 @@ def solve_flow(
     threads: int,
     seed: int,
     start: NDArray[np.int64] | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     solver: str = "cbc",
     incumbent: IncumbentCallback | None = None,
 ) -> MilpResult:

@@ -10,19 +10,17 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .backend import Progress
 from .edge_model import EdgeModel, true_bound
 from .problem import ArcArray
 from .separation import Separator
 from .tours.construction import rounded_tour
 
 __all__ = ["drop_slack_cuts", "lp_tour", "root_loop"]
-
-Progress = Callable[[str], None]
 
 _MAX_LP_ROUNDS = 200
 #: The root loop removes slack cuts every this many rounds, keeping the LP small.

@@ -15,7 +15,9 @@ import re
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
+
+from .interface import Progress
 
 __all__ = ["INTERVAL", "quiet_stdout", "solver_log"]
 
@@ -59,7 +61,7 @@ def quiet_stdout() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def solver_log(progress: Callable[[str], None] | None) -> Iterator[None]:
+def solver_log(progress: Progress | None) -> Iterator[None]:
     """Redirect file descriptor 1 into a pipe; report CBC's table rows to ``progress``."""
     sys.stdout.flush()
     _flush_c_stdout()
