@@ -213,7 +213,7 @@ def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "feasible"
     assert summary["gap"] > 0
-    assert summary["model"]["formulation"] == "cuts"  # its first incumbent, not the greedy tour
+    assert summary["model"]["found_by"] == "cuts"  # its first incumbent, not the greedy tour
     assert summary["length_m"] <= summary["heuristic_length_m"]
     cut_off = summary["unreachable"]["n_segments"]  # a fenced yard no passage reaches
     assert summary["n_covered"] == summary["n_observable"] - cut_off
