@@ -112,7 +112,7 @@ class EdgeModel:
 
     @property
     def cut_rows(self) -> list[Row]:
-        """The cuts in the model."""
+        """The cuts added by :meth:`add` (a backend's lazy rows go to the model directly)."""
         return [row for _, row in self.cuts]
 
     def add(self, rows: list[Row]) -> int:
