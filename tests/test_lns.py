@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 import osm_kls
-from osm_kls.optimize import Levers, greedy_tour, lns, solve
-from osm_kls.optimize.cuts import _root_loop
+from osm_kls.optimize import Levers, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
-from osm_kls.optimize.problem import ArcArray, SurveyProblem, oriented
+from osm_kls.optimize.incumbent import Record
+from osm_kls.optimize.problem import ArcArray, SurveyProblem
+from osm_kls.optimize.problem import arcs_for_passes as oriented
+from osm_kls.optimize.root_lp import root_loop as _root_loop
 from osm_kls.optimize.separation import Separator
+from osm_kls.optimize.tours import lns
 
 from .conftest import HEDGES, PBF
 from .scenes import real_problem
@@ -47,17 +50,22 @@ def searched(
     milp, separator = cut_model(problem)
     lines: list[str] = []
     offered: list[float] = []
-    tour = lns.window_search(
+    record = Record(
+        problem.weight,
+        start=start,
+        incumbent=lambda arcs, objective, bound: offered.append(objective),
+    )
+    lns.window_search(
         milp,
         separator,
-        start,
+        record,
         until=math.inf,
         radius=radius,
-        offer=lambda arcs: offered.append(float(problem.weight[arcs].sum())),
-        say=lines.append,
+        progress=lines.append,
         done=lambda: len(lines) >= windows,
     )
-    return tour, lines, offered
+    assert record.arcs is not None
+    return record.arcs, lines, offered
 
 
 @pytest.fixture(autouse=True)
@@ -95,7 +103,7 @@ def test_the_window_search_gives_the_same_tour_every_run(hedges):
 
 
 def test_the_windows_grow_after_each_sweep_without_improvement_up_to_a_quarter_of_the_graph(hedges):
-    from osm_kls.optimize.lns import LARGEST_WINDOW
+    from osm_kls.optimize.tours.lns import LARGEST_WINDOW
 
     start = greedy_tour(hedges)
     optimum, _, _ = searched(hedges, start, radius=30.0, windows=25)

@@ -90,7 +90,7 @@ def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver
     # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
     # loop on CBC and HiGHS, the constraint handler inside SCIP's search (the root loop
     # alone often proves a small plan, and then no MILP runs)
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # inherited by the forked solver process
     graph, vis = tiny
@@ -173,7 +173,7 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
     result, heuristic = solve(problem, formulation="cuts", time_limit=30)
     assert result.status == "feasible"
-    assert result.formulation == "greedy"
+    assert result.found_by == "greedy"
     assert np.array_equal(result.arcs, heuristic)
     assert result.objective == pytest.approx(problem.weight[heuristic].sum())
     assert result.bound == -np.inf
@@ -196,7 +196,7 @@ def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
     assert "the cuts formulation failed (the solver process died (signal SIGKILL))" in caplog.text
     # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour and
     # was the start of flow, which found nothing better (and died too, or found no tour)
-    assert result.formulation == "cuts"
+    assert result.found_by == "cuts"
     assert result.objective < problem.weight[heuristic].sum() - 1.0
     assert result.objective == pytest.approx(problem.weight[result.arcs].sum())
     assert -np.inf < result.bound <= result.objective + 1e-6
@@ -249,7 +249,7 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
     else:  # the hang used the time limit: the greedy tour is the plan
         assert "did not stop within" in caplog.text
         assert "flow: no time left" in caplog.text
-        assert (result.status, result.formulation) == ("feasible", "greedy")
+        assert (result.status, result.found_by) == ("feasible", "greedy")
         assert np.array_equal(result.arcs, heuristic)
 
 
@@ -262,7 +262,7 @@ def test_solvers_that_die_before_any_incumbent_leave_the_greedy_tour(tiny, monke
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", _abort)
     result, heuristic = solve(problem, formulation="cuts", time_limit=10)
     assert caplog.text.count("failed (the solver process died (signal SIGABRT))") == 2
-    assert (result.status, result.formulation) == ("feasible", "greedy")
+    assert (result.status, result.found_by) == ("feasible", "greedy")
     assert np.array_equal(result.arcs, heuristic)
     assert_closed_covering_tour(problem, result.arcs)
 
@@ -293,7 +293,7 @@ def test_ctrl_c_ends_the_search_and_keeps_the_best_tour(hedges_problem, caplog):
 
 
 def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
-    from osm_kls.optimize.problem import oriented
+    from osm_kls.optimize.problem import arcs_for_passes as oriented
 
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
@@ -316,7 +316,7 @@ def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
 def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed):
     from itertools import combinations
 
-    from osm_kls.optimize._mincut import FlowNetwork
+    from osm_kls.optimize.separation.mincut import FlowNetwork
 
     rng = np.random.default_rng(seed)
     n = 9
@@ -343,7 +343,7 @@ def test_min_cuts_are_the_smallest_and_largest_minimum_cuts_of_brute_force(seed)
 
 
 def test_cbc_table_rows_become_progress_reports():
-    from osm_kls.optimize._solverlog import _describe
+    from osm_kls.optimize.backend._cbc_log import _describe
 
     # rows as CBC (python-mip 2.0) prints them while it solves
     bnb = "        35        1      3         930.538                          915.356    1.63%      1.68"
@@ -375,7 +375,7 @@ def hedges_problem() -> SurveyProblem:
 
 
 def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem):
-    from osm_kls.optimize.improve import improved_tour
+    from osm_kls.optimize.tours.local_search import improved_tour
 
     problem = hedges_problem
     start = greedy_tour(problem)
@@ -469,7 +469,7 @@ def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkeypatch):
-    from osm_kls.optimize import cuts
+    from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # the MILP itself meets the two squares
     arcs, arc_edge, observes, weight = two_squares()
@@ -532,8 +532,8 @@ def campus_problem(campus_scene) -> SurveyProblem:
 def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_greedy(
     campus_problem, seed
 ):
-    from osm_kls.optimize.heuristic import evened
-    from osm_kls.optimize.problem import oriented
+    from osm_kls.optimize.problem import arcs_for_passes as oriented
+    from osm_kls.optimize.tours.t_join import pair_odd_nodes as evened
 
     problem = campus_problem
     tour = greedy_tour(problem)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import ABSOLUTE_GAP
+from .tolerances import ABSOLUTE_GAP
 
 __all__ = ["TOUR_STATUSES", "MilpResult", "relative_gap", "tour_status"]
 
@@ -26,7 +26,7 @@ def relative_gap(objective: float, bound: float) -> float:
 def tour_status(objective: float, bound: float, mip_gap: float) -> str:
     """What a tour of ``objective`` with a proven ``bound`` is, from the numbers alone.
 
-    ``optimal`` when the bound is within :data:`~._model.ABSOLUTE_GAP` of the objective,
+    ``optimal`` when the bound is within :data:`~.tolerances.ABSOLUTE_GAP` of the objective,
     ``within_gap`` when the relative gap is at most a positive ``mip_gap`` (the solve stopped
     there by request), else ``feasible``. A solver's own word is not taken: a solve that stops
     at its relative gap tolerance calls itself optimal.
@@ -53,6 +53,13 @@ class MilpResult:
         Positions (into the problem's arcs) of the selected arcs.
     objective, bound
         Objective of the tour and the best proven lower bound.
+    formulation
+        The formulation whose solve this is (``cuts`` or ``flow``; when every formulation
+        failed, the one asked for): ``n_vars`` and ``n_constraints`` are the size of its model
+        (0 when no solve returned).
+    found_by
+        Who found the tour: a formulation, ``greedy`` (the greedy warm start) or ``start`` (the
+        caller's tour), the first to find it or one as cheap.
     iterations
         MILP solves run (``cuts`` re-solves until the chosen edges connect; 0 when the root LP
         already proved the tour optimal).
@@ -64,6 +71,7 @@ class MilpResult:
     bound: float
     seconds: float
     formulation: str
+    found_by: str
     n_vars: int
     n_constraints: int
     iterations: int = 1
