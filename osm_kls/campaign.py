@@ -109,6 +109,9 @@ class Session:
     walk
         The smoothed walk (:mod:`osm_kls.smoothing`): the positions in ``route.nodes`` it keeps,
         joined by straight legs; ``None`` when the tour is walked as it is.
+    access
+        How the surveyor gets to it (:mod:`osm_kls.access`): ``"street"``, ``"passage"`` (it
+        walks a building passage) or ``"not mapped"`` (an enclosed part no mapped way reaches).
     """
 
     id: int
@@ -118,6 +121,7 @@ class Session:
     minutes: float
     ties: tuple[int, ...] = field(default_factory=tuple)
     walk: NDArray[np.int64] | None = None
+    access: str = "street"
 
     @property
     def length_m(self) -> float:

@@ -25,6 +25,7 @@ from ._errors import (
     SolverError,
 )
 from .config import PlanConfig
+from .engine import PROGRESS_LOG
 
 __all__ = ["main"]
 
@@ -189,7 +190,15 @@ def _build_parser() -> argparse.ArgumentParser:
         "--strict",
         action="store_true",
         default=None,
-        help="fail (exit 3) when a façade segment cannot be observed, listing them",
+        help="fail (exit 3) when a façade segment cannot be observed, listing them, or lies "
+        "in an enclosed part",
+    )
+    plan.add_argument(
+        "--enclosed",
+        choices=("report", "sessions"),
+        help="parts of the free space with façades that no mapped way reaches (courtyards, "
+        "light wells): 'report' lists them (layer 'enclosed') and leaves them out; 'sessions' "
+        "plans them as sessions marked access='not mapped' (default: report)",
     )
     plan.add_argument(
         "--no-smoothing",
@@ -269,7 +278,7 @@ def _config(args: argparse.Namespace) -> PlanConfig:
         "l_grid grid grid_refine l_seg l_eval l_safe d_min d_max min_incidence time_limit "
         "mip_gap weighting grid_alignment start formulation solver threads seed strict smooth "
         "max_session_length max_session_minutes walking_speed platforms depot session_overlap "
-        "scheduler workers"
+        "scheduler workers enclosed"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:
@@ -370,6 +379,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             import distributed  # noqa: F401 (its import sets its loggers to INFO: quiet them after)
         for noisy in ("pyogrio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
+    if not args.quiet and not sys.stderr.isatty():  # a log file: a line per step and task
+        logging.getLogger(PROGRESS_LOG).setLevel(logging.INFO)
     handlers = {"info": _run_info, "plan": _run_plan, "verify": _run_verify}
     try:
         return handlers[args.command](args)

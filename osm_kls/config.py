@@ -21,6 +21,7 @@ Weighting = Literal["length", "vrf"]
 Formulation = Literal["flow", "cuts"]
 Solver = Literal["cbc", "highs", "scip"]
 Grid = Literal["seeing", "uniform"]
+Enclosed = Literal["report", "sessions"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,6 +97,11 @@ class PlanConfig:
         :attr:`workers` processes; ``"in-process"``: no Dask.
     workers
         Worker processes of the local cluster (0: one per core).
+    enclosed
+        Parts of the free space with façades that no mapped way reaches (:mod:`osm_kls.access`):
+        ``"report"`` lists them and leaves them out of the plan; ``"sessions"`` plans them too,
+        as sessions marked ``access = "not mapped"`` (started at an OSM entrance where one is
+        mapped on their walls).
     """
 
     l_seg: float = 5.0
@@ -128,6 +134,7 @@ class PlanConfig:
     session_overlap: bool = True
     scheduler: str | None = None
     workers: int = 0
+    enclosed: Enclosed = "report"
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -185,6 +192,16 @@ class PlanConfig:
         _require(self.walking_speed > 0, f"walking_speed must be > 0, got {self.walking_speed}")
         _require(self.platforms >= 1, f"platforms must be >= 1, got {self.platforms}")
         _require(self.workers >= 0, f"workers must be >= 0, got {self.workers}")
+        _require(
+            self.enclosed in ("report", "sessions"),
+            f"enclosed must be 'report' or 'sessions', got {self.enclosed!r}",
+        )
+        _require(
+            self.enclosed == "report" or (self.session_limit_m is not None and self.depot is None),
+            "enclosed='sessions' plans each enclosed part as sessions of its own: give a session "
+            "limit (max_session_length or max_session_minutes) and no depot (no walk from the "
+            "depot gets into them)",
+        )
 
     @property
     def scanner(self) -> dict[str, float]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -23,9 +24,14 @@ from typing import Any
 
 from ._errors import InvalidConfigError
 
-__all__ = ["IN_PROCESS", "Engine", "connect"]
+__all__ = ["IN_PROCESS", "PROGRESS_LOG", "Engine", "connect"]
 
 log = logging.getLogger(__name__)
+#: Where every finished task is logged when no progress bar shows (the CLI shows it on stderr).
+PROGRESS_LOG = "osm_kls.progress"
+progress_log = logging.getLogger(PROGRESS_LOG)
+#: Tasks submitted per worker at a time.
+IN_FLIGHT = 2
 
 #: The ``scheduler`` value that runs every task in this process, one after the other.
 IN_PROCESS = "in-process"
@@ -54,28 +60,65 @@ class Engine:
         progress: bool = False,
         what: str = "tasks",
     ) -> list[Any]:
-        """``[function(task) for task in tasks]``, on the workers; results in task order."""
+        """``[function(task) for task in tasks]``, on the workers; results in task order.
+
+        On Dask, at most :data:`IN_FLIGHT` tasks per worker are submitted at a time, each as a
+        graph of its own: the scheduler never receives all the tasks' data at once (no "large
+        graph" warning, little memory), and it reschedules the tasks of a worker that dies.
+        Without a progress bar every finished task is logged on :data:`PROGRESS_LOG`, for
+        people watching a log instead of a terminal.
+        """
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(tasks), desc=what, disable=not progress, leave=False)
+        began = time.perf_counter()
+
+        def finished(count: int) -> None:
+            bar.update(1)
+            if not progress:
+                progress_log.info(
+                    "%s: %d of %d done (%.0f s)",
+                    what,
+                    count,
+                    len(tasks),
+                    time.perf_counter() - began,
+                )
+
         try:
             if self.client is None or len(tasks) < 2:
                 results = []
                 for task in tasks:
                     results.append(function(task))
-                    bar.update(1)
+                    finished(len(results))
                 return results
-            from distributed import as_completed
-
-            futures = self.client.map(function, list(tasks), pure=False)
-            position = {future.key: i for i, future in enumerate(futures)}
-            done: list[Any] = [None] * len(tasks)
-            for future in as_completed(futures):
-                done[position[future.key]] = future.result()
-                bar.update(1)
-            return done
+            return self._map_on_dask(function, tasks, finished)
         finally:
             bar.close()
+
+    def _map_on_dask(
+        self, function: Callable[[Any], Any], tasks: Sequence[Any], finished: Callable[[int], None]
+    ) -> list[Any]:
+        from distributed import as_completed
+
+        done: list[Any] = [None] * len(tasks)
+        pending = iter(enumerate(tasks))
+        running = as_completed()
+        position: dict[str, int] = {}
+
+        def submit_next() -> None:
+            k, task = next(pending, (-1, None))
+            if k >= 0:
+                future = self.client.submit(function, task, pure=False)
+                position[future.key] = k
+                running.add(future)
+
+        for _ in range(IN_FLIGHT * self.workers):
+            submit_next()
+        for count, future in enumerate(running, start=1):
+            done[position.pop(future.key)] = future.result()
+            finished(count)
+            submit_next()
+        return done
 
 
 @contextmanager

@@ -10,7 +10,7 @@ import logging
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +20,11 @@ import shapely
 from numpy.typing import NDArray
 
 from ._errors import InfeasiblePlanError, UnobservableFacadesError
+from .access import ENCLOSED, Access, access_of
 from .area import AreaLike, parse_area
 from .campaign import Session, plan_sessions
 from .config import PlanConfig
-from .engine import Engine, connect
+from .engine import PROGRESS_LOG, Engine, connect
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult, build_problem, solve
@@ -35,8 +36,9 @@ from .visibility import Visibility, compute_visibility
 __all__ = ["Plan", "plan"]
 
 log = logging.getLogger(__name__)
+progress_log = logging.getLogger(PROGRESS_LOG)
 
-STEPS = ("scene", "facades", "navgraph", "visibility", "solve", "route")
+STEPS = ("scene", "facades", "navgraph", "visibility", "access", "solve", "route")
 #: Why a segment is left out that some edge observes, but none the tour can reach.
 UNREACHABLE = "seen only from unconnected space"
 
@@ -49,6 +51,9 @@ class Plan:
     ----------
     scene, facades, graph, visibility
         The inputs of the optimisation.
+    access
+        Which parts of the graph a mapped way reaches, and the enclosed ones
+        (:mod:`.access`).
     result
         The solver's outcome for the single tour of the whole area (through the depot in a
         campaign, whose total it bounds).
@@ -70,6 +75,7 @@ class Plan:
     facades: Facades
     graph: NavGraph
     visibility: Visibility
+    access: Access
     result: MilpResult
     sessions: tuple[Session, ...]
     segment_status: NDArray[np.str_]
@@ -202,12 +208,12 @@ class Plan:
 @contextmanager
 def _timed(timings: dict[str, float], step: str, bar: Any) -> Iterator[None]:
     began = time.perf_counter()
-    if bar is not None:
-        bar.set_description(step)
+    bar.set_description(step)
     yield
     timings[step] = time.perf_counter() - began
-    if bar is not None:
-        bar.update(1)
+    bar.update(1)
+    if bar.disable:
+        progress_log.info("%s done in %.1f s", step, timings[step])
 
 
 def plan(
@@ -265,10 +271,17 @@ def plan(
                 graph = navigation_graph(scene, facades, config)
             with _timed(timings, "visibility", bar):
                 visibility = compute_visibility(scene, facades, graph, **config.scanner)
+            with _timed(timings, "access", bar):
+                access = access_of(scene, graph, visibility.observes)
+                enclosed = access.enclosed_segments
+                if len(enclosed):
+                    _warn_enclosed(access, facades, config)
             with _timed(timings, "solve", bar):
                 start = config.depot if config.depot is not None else config.start
                 what = "depot" if config.depot is not None else "start"
                 start_node = _snap(scene, graph, start, what) if start else None
+                if start_node is not None and access.enclosed_nodes[start_node]:
+                    _refuse_enclosed(graph, access, start_node, what)
                 tie_nodes = tuple(
                     (_snap(scene, graph, (lon, lat), "tie point"), m_t)
                     for lon, lat, m_t in config.tie_points
@@ -278,13 +291,17 @@ def plan(
                     graph.arcs,
                     graph.arc_edge,
                     graph.n_nodes,
-                    visibility.observes,
+                    access.walkable(visibility.observes, graph.edges),
                     weight,
                     graph.length,
                     tie_nodes=tie_nodes,
                     root=start_node,
                 )
                 reason = visibility.reason.astype(object)
+                if config.enclosed == "report":
+                    reason[enclosed] = ENCLOSED
+                else:  # planned as sessions of their own, like the other cut-off parts
+                    unreachable = np.union1d(unreachable, enclosed)
                 # a campaign without a depot gives the cut-off parts sessions of their own
                 covers_cut_off = limit is not None and config.depot is None
                 if not covers_cut_off:
@@ -292,7 +309,7 @@ def plan(
                     if len(unreachable):
                         _warn_unreachable(facades, unreachable, config)
                 reason = reason.astype(str)
-                _check_strict(config, reason)
+                _check_strict(config, reason, enclosed)
                 if not problem.cover:
                     raise InfeasiblePlanError(
                         "no façade segment can be seen from the navigation graph; lower l_grid or "
@@ -331,6 +348,7 @@ def plan(
                         cut_off=unreachable,
                         progress=progress,
                     )
+            sessions = _with_access(sessions, graph, access)
             if config.smooth:
                 with _timed(timings, "smoothing", bar):
                     sessions = smooth_sessions(
@@ -362,6 +380,7 @@ def plan(
         facades=facades,
         graph=graph,
         visibility=visibility,
+        access=access,
         result=result,
         sessions=sessions,
         segment_status=status.astype(str),
@@ -420,7 +439,60 @@ def _warn_unreachable(facades: Facades, segments: NDArray[np.int64], config: Pla
     )
 
 
-def _check_strict(config: PlanConfig, reason: NDArray[np.str_]) -> None:
+def _warn_enclosed(access: Access, facades: Facades, config: PlanConfig) -> None:
+    """Say in one line what the enclosed parts hold, and what the plan does with them."""
+    segments = access.enclosed_segments
+    what = (
+        "left out of the plan (--enclosed sessions plans them)"
+        if config.enclosed == "report"
+        else "planned as sessions marked access='not mapped'"
+    )
+    log.warning(
+        "%d enclosed parts (courtyards, light wells, yards) that no mapped way reaches hold %d "
+        "façade segments (%.1f m of façade): %s; they are in the layer 'enclosed'",
+        len(access.enclosures),
+        len(segments),
+        float(facades.length[segments].sum()),
+        what,
+    )
+
+
+def _refuse_enclosed(graph: NavGraph, access: Access, node: int, what: str) -> None:
+    """A depot or start in an enclosed part: name it and the nearest point a way reaches."""
+    here = graph.lonlat[node]
+    near = graph.lonlat[access.nearest_reached_node(graph, node)]
+    raise InfeasiblePlanError(
+        f"the {what} ({here[0]:.6f}, {here[1]:.6f}) lies in an enclosed part that no mapped way "
+        f"reaches (a courtyard or yard); move it to ({near[0]:.6f}, {near[1]:.6f}), the nearest "
+        "point a mapped way reaches"
+    )
+
+
+def _with_access(
+    sessions: tuple[Session, ...], graph: NavGraph, access: Access
+) -> tuple[Session, ...]:
+    """Mark every session with how it is reached: street, building passage, or not mapped."""
+    return tuple(
+        replace(
+            s,
+            access=access.session_access(
+                s.route.nodes, bool(graph.edge_passage[graph.arc_edge[s.route.arcs]].any())
+            ),
+        )
+        for s in sessions
+    )
+
+
+def _check_strict(
+    config: PlanConfig, reason: NDArray[np.str_], enclosed: NDArray[np.int64]
+) -> None:
+    if config.strict and len(enclosed):
+        raise UnobservableFacadesError(
+            f"{len(enclosed)} façade segments lie in enclosed parts that no mapped way reaches "
+            f"(strict mode): {', '.join(map(str, enclosed[:20]))}"
+            f"{' and more' if len(enclosed) > 20 else ''}; map a way in, or leave --strict out",
+            segment_ids=enclosed,
+        )
     bad = np.flatnonzero(reason != "")
     if config.strict and len(bad):
         listing = "; ".join(f"{s}: {reason[s]}" for s in bad[:20])

@@ -1,7 +1,10 @@
 """``map.png`` and ``Plan.plot``: buildings, obstacles, façade coverage and the tours.
 
 A campaign's sessions are drawn each in its colour (:func:`~.styles.session_colour`, as in
-QGIS), labelled ``Session k`` in the legend; a single tour keeps one colour.
+QGIS) and labelled with their number on the map; up to :data:`LEGEND_SESSIONS` sessions also
+get a legend line each (``Session k (… m)``), more get one line per platform instead, so the map
+stays one page whatever the number of sessions. Transfer walks between sessions are dashed,
+enclosed parts (no mapped way gets there) hatched; a single tour keeps one colour.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ if TYPE_CHECKING:
 __all__ = ["plot_plan", "write_map"]
 
 _COVERED, _UNOBSERVABLE, _ROUTE = "#1a9641", "#d7191c", "#2b83ba"
+_ENCLOSED, _TRANSFER = "#c80078", "#555555"
+#: Campaigns with more sessions than this get a legend line per platform, not per session.
+LEGEND_SESSIONS = 12
 
 
 def plot_plan(
@@ -40,6 +46,7 @@ def plot_plan(
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     if ax is None:
         _, ax = plt.subplots(figsize=(11, 8))
@@ -55,16 +62,16 @@ def plot_plan(
     ):
         if len(frame):
             frame.plot(ax=ax, **style)
+    enclosed = layers["enclosed"]
+    if len(enclosed):
+        enclosed.plot(ax=ax, facecolor="none", edgecolor=_ENCLOSED, hatch="///", linewidth=0.8)
     route = layers["route"].sort_values("session", kind="stable")
     several = len(route) > 1
-    handles = []
-    for row in route.itertuples():
-        colour = "#{:02x}{:02x}{:02x}".format(*session_colour(row.session)) if several else _ROUTE
-        _draw_tour(ax, shapely.get_coordinates(row.geometry), colour, max(1, arrows // len(route)))
-        label = f"Session {row.session}" if several else "tour"
-        handles.append(
-            Line2D([], [], color=colour, linewidth=2, label=f"{label} ({row.walked_m:.0f} m)")
-        )
+    handles = _draw_sessions(ax, route, max(1, arrows // len(route)))
+    legs = layers["route_legs"]
+    for leg in legs.geometry[legs.kind == "transfer"]:
+        xy = shapely.get_coordinates(leg)
+        ax.plot(xy[:, 0], xy[:, 1], color=_TRANSFER, linewidth=1.2, linestyle="--", zorder=4)
     points = field_points(layers)
     for start in points.geometry[points.kind == "start"]:
         ax.plot(start.x, start.y, marker="*", color="black", markersize=16, zorder=7)
@@ -79,6 +86,16 @@ def plot_plan(
         Line2D([], [], color="#ff7f00", marker="D", linestyle="", label="tie point"),
         Line2D([], [], color="#4d9221", linewidth=4, label="blocker"),
     ]
+    if (legs.kind == "transfer").any():
+        handles.append(
+            Line2D([], [], color=_TRANSFER, linestyle="--", label="transfer between sessions")
+        )
+    if len(enclosed):
+        handles.append(
+            Patch(
+                facecolor="none", edgecolor=_ENCLOSED, hatch="///", label="enclosed: no mapped way"
+            )
+        )
     ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
     first = route.iloc[0]
     if several:
@@ -95,6 +112,66 @@ def plot_plan(
     ax.set_aspect("equal")
     ax.set_axis_off()
     return ax
+
+
+def _draw_sessions(ax: Axes, route: gpd.GeoDataFrame, arrows: int) -> list[Any]:
+    """Draw every session's walk, number the sessions of a campaign; return legend handles."""
+    from matplotlib.lines import Line2D
+
+    several = len(route) > 1
+    colours = {
+        row.session: "#{:02x}{:02x}{:02x}".format(*session_colour(row.session))
+        if several
+        else _ROUTE
+        for row in route.itertuples()
+    }
+    for row in route.itertuples():
+        xy = shapely.get_coordinates(row.geometry)
+        _draw_tour(ax, xy, colours[row.session], arrows)
+        if several:
+            at = shapely.line_interpolate_point(row.geometry, 0.5, normalized=True)
+            ax.annotate(
+                str(row.session),
+                (at.x, at.y),
+                fontsize=7,
+                fontweight="bold",
+                ha="center",
+                color=colours[row.session],
+                zorder=8,
+                bbox={
+                    "boxstyle": "round,pad=0.15",
+                    "fc": "white",
+                    "ec": colours[row.session],
+                    "lw": 0.6,
+                },
+            )
+    if not several:
+        return [
+            Line2D(
+                [], [], color=_ROUTE, linewidth=2, label=f"tour ({route.walked_m.iloc[0]:.0f} m)"
+            )
+        ]
+    if len(route) <= LEGEND_SESSIONS:
+        return [
+            Line2D(
+                [],
+                [],
+                color=colours[row.session],
+                linewidth=2,
+                label=f"Session {row.session} ({row.walked_m:.0f} m)",
+            )
+            for row in route.itertuples()
+        ]
+    return [
+        Line2D(
+            [],
+            [],
+            color="black",
+            linewidth=2,
+            label=f"platform {p}: {len(rows)} sessions, {rows.walked_m.sum() / 1000:.1f} km walked",
+        )
+        for p, rows in route.groupby("platform")
+    ]
 
 
 def _draw_tour(ax: Axes, xy: np.ndarray, colour: str, arrows: int) -> None:

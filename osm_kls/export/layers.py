@@ -41,6 +41,7 @@ LAYERS: dict[str, str] = {
     "tie_points": "Point",
     "targets": "Polygon",
     "openings": "Point",
+    "enclosed": "MultiPolygon",
 }
 
 
@@ -78,6 +79,7 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
             crs=crs,
         ),
         "tie_points": _tie_points(plan),
+        "enclosed": _enclosed(plan),
     }
     return layers
 
@@ -104,10 +106,17 @@ def _sessions(plan: Plan) -> gpd.GeoDataFrame:
             "gap": [r.gap for r in results],
             "start_lon": [float(s.route.lonlat[0, 0]) for s in sessions],
             "start_lat": [float(s.route.lonlat[0, 1]) for s in sessions],
+            "access": [s.access for s in sessions],
         },
         geometry=[s.route.line() for s in sessions],
         crs=plan.scene.crs,
     )
+
+
+def _enclosed(plan: Plan) -> gpd.GeoDataFrame:
+    """The enclosed parts (:mod:`osm_kls.access`), and whether the plan walks them."""
+    layer = plan.access.layer(plan.scene, plan.graph, plan.facades.length)
+    return layer.assign(planned=plan.config.enclosed == "sessions")
 
 
 def _route(plan: Plan) -> gpd.GeoDataFrame:

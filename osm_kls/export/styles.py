@@ -51,10 +51,13 @@ _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = 
     "tie_points": ("marker", "255,127,0,255", 4.0, None),
     "targets": ("fill", "210,180,140,120", 0.6, None),
     "openings": ("marker", "160,0,160,255", 2.0, None),
+    "enclosed": ("fill", "200,0,120,255", 0.6, None),  # hatched: no mapped way gets there
 }
+#: Fill layers drawn hatched instead of solid.
+_HATCHED = frozenset({"enclosed"})
 
 
-def _symbol(kind: str, color: str, size: float, name: str) -> str:
+def _symbol(kind: str, color: str, size: float, name: str, brush: str = "solid") -> str:
     if kind == "line":
         props = f'<prop k="line_color" v="{color}"/><prop k="line_width" v="{size}"/>'
         layer = "SimpleLine"
@@ -66,7 +69,7 @@ def _symbol(kind: str, color: str, size: float, name: str) -> str:
     else:
         props = (
             f'<prop k="color" v="{color}"/><prop k="outline_color" v="60,60,60,255"/>'
-            f'<prop k="outline_width" v="{size}"/>'
+            f'<prop k="outline_width" v="{size}"/><prop k="style" v="{brush}"/>'
         )
         layer = "SimpleFill"
     return (
@@ -193,7 +196,7 @@ def layer_style(layer: str, frame: gpd.GeoDataFrame) -> str:
     elif categories is None:
         renderer = (
             '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'
-            f"{_symbol(kind, color, size, '0')}</symbols></renderer-v2>"
+            f"{_symbol(kind, color, size, '0', _brush(layer))}</symbols></renderer-v2>"
         )
     else:
         field, colours = categories
@@ -202,6 +205,11 @@ def layer_style(layer: str, frame: gpd.GeoDataFrame) -> str:
         "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>"
         f'<qgis version="3.34" styleCategories="Symbology">{renderer}</qgis>'
     )
+
+
+def _brush(layer: str) -> str:
+    """QGIS's fill style of a layer: ``b_diagonal`` hatching or ``solid``."""
+    return "b_diagonal" if layer in _HATCHED else "solid"
 
 
 def raster_style(maximum: float) -> str:

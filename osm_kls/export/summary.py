@@ -30,6 +30,17 @@ def _unreachable(plan: Plan) -> dict[str, float]:
     }
 
 
+def _enclosed(plan: Plan) -> dict[str, Any]:
+    """Parts of the free space with façades that no mapped way reaches, and what became of them."""
+    segments = plan.access.enclosed_segments
+    return {
+        "n_parts": len(plan.access.enclosures),
+        "n_segments": len(segments),
+        "facade_m": round(float(plan.facades.length[segments].sum()), 3),
+        "planned": plan.config.enclosed == "sessions",
+    }
+
+
 def _sessions(plan: Plan) -> list[dict[str, Any]]:
     """Per session: its id, platform, length (on the graph and walked), duration, solve, start."""
     single = len(plan.sessions) == 1
@@ -40,6 +51,7 @@ def _sessions(plan: Plan) -> list[dict[str, Any]]:
             "length_m": round(s.length_m, 3),
             "walked_m": round(s.walked_m, 3),
             "minutes": round(s.minutes, 3),
+            "access": s.access,
             "status": (plan.result if single else s.result).status,
             "gap": _number((plan.result if single else s.result).gap),
             "start": {
@@ -131,6 +143,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
             )
         },
         "unreachable": _unreachable(plan),
+        "enclosed": _enclosed(plan),
         "start": {"node": first.start, "lon": float(start[0]), "lat": float(start[1])},
         **_campaign(plan),
         "graph": {

@@ -1,0 +1,139 @@
+"""Enclosed parts: façades behind buildings that no mapped way reaches (osm_kls/access.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pyogrio
+import pytest
+import shapely
+from shapely.geometry import LineString, Polygon, box
+
+import osm_kls
+from osm_kls.access import ENCLOSED
+from osm_kls.cli import main
+
+from .scenes import CRS, at, make_scene
+
+# a block of 50 x 50 m around a courtyard of 24 x 24 m, and a street around it
+BLOCK = Polygon(box(0, 0, 50, 50).exterior.coords, [box(13, 13, 37, 37).exterior.coords[::-1]])
+COURTYARD = box(13, 13, 37, 37)
+STREET = LineString([(-8, -8), (58, -8), (58, 58), (-8, 58), (-8, -8)])
+FOOTWAY_IN_YARD = LineString([(16, 25), (34, 25)])
+
+
+def _ways(*lines: LineString) -> gpd.GeoDataFrame:
+    return gpd.GeoDataFrame(
+        {
+            "osm_id": [f"way/{900 + k}" for k in range(len(lines))],
+            "kind": ["footway"] * len(lines),
+            "passage": [False] * len(lines),
+        },
+        geometry=[at(line) for line in lines],
+        crs=CRS,
+    )
+
+
+def _block(*ways: LineString) -> osm_kls.Scene:
+    scene = make_scene([BLOCK], d_max=12.0)
+    return dataclasses.replace(scene, ways=_ways(*ways))
+
+
+def _config(**fields: object) -> osm_kls.PlanConfig:
+    base = {"l_grid": 3.0, "grid": "uniform", "d_max": 12.0, "time_limit": 20}
+    return osm_kls.PlanConfig(**{**base, **fields})
+
+
+def _courtyard_segments(plan: osm_kls.Plan) -> np.ndarray:
+    mid = shapely.line_interpolate_point(plan.facades.to_geodataframe().geometry, 0.5, True)
+    return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(COURTYARD)))
+
+
+def test_a_courtyard_no_way_reaches_is_reported_and_left_out(caplog):
+    plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
+    inside = _courtyard_segments(plan)
+    assert len(inside) >= 8
+    assert (plan.segment_status[inside] == "unobservable").all()
+    assert (plan.segment_reason[inside] == ENCLOSED).all()
+    outside = np.setdiff1d(np.arange(len(plan.facades)), inside)
+    assert (plan.segment_status[outside] == "covered").all()
+    assert not shapely.intersects(at(COURTYARD), plan.sessions[0].route.line())
+    summary = plan.summary()["enclosed"]
+    assert summary["n_parts"] == 1 and summary["n_segments"] == len(inside)
+    assert summary["facade_m"] == pytest.approx(float(plan.facades.length[inside].sum()), abs=1e-2)
+    assert "1 enclosed parts" in caplog.text and "left out of the plan" in caplog.text
+    layer = plan.to_geodataframes()["enclosed"]
+    assert len(layer) == 1 and not layer.planned.iloc[0]
+    assert layer.geometry.iloc[0].within(at(COURTYARD).buffer(0.01))
+    assert layer.geometry.iloc[0].area > 0.5 * COURTYARD.area
+
+
+def test_a_courtyard_with_a_mapped_footway_is_reached_not_enclosed():
+    config = _config(max_session_length=400, scheduler="in-process")
+    plan = osm_kls.plan(_block(STREET, FOOTWAY_IN_YARD), config=config, progress=False)
+    inside = _courtyard_segments(plan)
+    assert (plan.segment_status[inside] == "covered").all()
+    assert plan.summary()["enclosed"]["n_parts"] == 0
+    assert {s.access for s in plan.sessions} == {"street"}
+
+
+def test_enclosed_sessions_plans_the_courtyard_as_a_session_marked_not_mapped():
+    config = _config(max_session_length=400, scheduler="in-process", enclosed="sessions")
+    plan = osm_kls.plan(_block(STREET), config=config, progress=False)
+    inside = _courtyard_segments(plan)
+    assert (plan.segment_status[inside] == "covered").all()
+    in_yard = [s for s in plan.sessions if shapely.contains_xy(at(COURTYARD), *s.route.xy.T).all()]
+    assert [s.access for s in in_yard] == ["not mapped"]
+    assert {s.access for s in plan.sessions if s not in in_yard} == {"street"}
+    summary = plan.summary()
+    assert summary["enclosed"]["planned"] is True
+    assert sorted(s["access"] for s in summary["sessions"]).count("not mapped") == 1
+
+
+def test_a_scene_without_mapped_ways_says_nothing_about_access():
+    plan = osm_kls.plan(_block(), config=_config(max_session_length=400, scheduler="in-process"),
+                        progress=False)  # fmt: skip
+    assert plan.summary()["enclosed"]["n_parts"] == 0
+    assert (plan.segment_status[_courtyard_segments(plan)] == "covered").all()
+
+
+def test_strict_fails_on_an_enclosed_part():
+    with pytest.raises(osm_kls.UnobservableFacadesError, match="enclosed parts"):
+        osm_kls.plan(_block(STREET), config=_config(strict=True), progress=False)
+
+
+def test_a_depot_in_an_enclosed_part_names_the_nearest_reachable_point():
+    scene = _block(STREET)
+    lon, lat = scene.frame.to_lonlat(*at(shapely.Point(25, 20)).coords[0])
+    config = _config(max_session_length=400, scheduler="in-process", depot=(lon, lat))
+    with pytest.raises(osm_kls.InfeasiblePlanError, match="enclosed part") as caught:
+        osm_kls.plan(scene, config=config, progress=False)
+    assert "nearest point a mapped way reaches" in str(caught.value)
+
+
+def test_enclosed_sessions_needs_a_campaign_without_a_depot():
+    with pytest.raises(osm_kls.InvalidConfigError, match="session limit"):
+        osm_kls.PlanConfig(enclosed="sessions")
+
+
+@pytest.mark.parametrize("value", ["all", ""])
+def test_an_unknown_enclosed_value_is_exit_2(capsys, tmp_path: Path, value):
+    with pytest.raises(SystemExit) as exited:
+        main(["plan", "--area", "24.94,60.17,24.95,60.18", "--out", str(tmp_path / "o"),
+              "--enclosed", value])  # fmt: skip
+    assert exited.value.code == 2
+    assert "--enclosed: invalid choice" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_enclosed_layer_is_saved_hatched(tmp_path: Path):
+    plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
+    out = plan.save(tmp_path / "plan")
+    layer = gpd.read_file(out / "plan.gpkg", layer="enclosed")
+    assert len(layer) == 1 and layer.geometry.iloc[0].geom_type == "MultiPolygon"
+    styles = pyogrio.read_dataframe(out / "plan.gpkg", layer="layer_styles")
+    qml = styles.loc[styles.f_table_name == "enclosed", "styleQML"].iloc[0]
+    assert 'v="b_diagonal"' in qml
