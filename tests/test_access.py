@@ -43,12 +43,12 @@ def _block(*ways: LineString) -> osm_kls.Scene:
 
 
 def _config(**fields: object) -> osm_kls.PlanConfig:
-    base = {"l_grid": 3.0, "grid": "uniform", "d_max": 12.0, "time_limit": 20}
+    base = {"l_grid": 4.0, "grid": "uniform", "d_max": 12.0, "time_limit": 10, "smooth": False}
     return osm_kls.PlanConfig(**{**base, **fields})
 
 
 def _courtyard_segments(plan: osm_kls.Plan) -> np.ndarray:
-    mid = shapely.line_interpolate_point(plan.facades.to_geodataframe().geometry, 0.5, True)
+    mid = shapely.line_interpolate_point(plan.facades.to_geodataframe().geometry, 0.5, normalized=True)
     return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(COURTYARD)))
 
 

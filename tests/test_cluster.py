@@ -27,13 +27,14 @@ pytestmark = pytest.mark.slow
 
 def _started(*argv: object, log: Path) -> subprocess.Popen:
     """A process in a session of its own (so its solver children die with it)."""
-    return subprocess.Popen(
-        [str(a) for a in argv],
-        stdout=subprocess.DEVNULL,
-        stderr=log.open("w"),
-        start_new_session=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-    )
+    with log.open("w") as stderr:
+        return subprocess.Popen(
+            [str(a) for a in argv],
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+            start_new_session=True,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
 
 
 def _stop(process: subprocess.Popen) -> None:
@@ -111,12 +112,13 @@ def test_a_campaign_on_a_cluster_survives_a_killed_worker(cluster, tmp_path: Pat
             if "sessions: 1 of" in line:
                 _stop(workers[0])
                 break
-        rest, _ = plan.communicate(timeout=HANG)
+        _, rest = plan.communicate(timeout=HANG)
     finally:
         if plan.poll() is None:
             plan.kill()
     lines += rest.splitlines(keepends=True)
     assert any("sessions: 1 of" in line for line in lines), "".join(lines)
+    assert any("sessions: 2 of" in line for line in lines), "".join(lines)  # went on after it
     assert workers[0].poll() is not None
     if plan.returncode != 0:  # a clear failure is allowed: one line that says what happened
         errors = [line for line in lines if line.startswith("osm-kls:")]
