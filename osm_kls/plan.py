@@ -472,11 +472,13 @@ def _with_access(
     sessions: tuple[Session, ...], graph: NavGraph, access: Access
 ) -> tuple[Session, ...]:
     """Mark every session with how it is reached: street, building passage, or not mapped."""
+    through = graph.edge_passage
     return tuple(
         replace(
             s,
             access=access.session_access(
-                s.route.nodes, bool(graph.edge_passage[graph.arc_edge[s.route.arcs]].any())
+                s.route.nodes,
+                through is not None and bool(through[graph.arc_edge[s.route.arcs]].any()),
             ),
         )
         for s in sessions
