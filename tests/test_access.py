@@ -48,7 +48,9 @@ def _config(**fields: object) -> osm_kls.PlanConfig:
 
 
 def _courtyard_segments(plan: osm_kls.Plan) -> np.ndarray:
-    mid = shapely.line_interpolate_point(plan.facades.to_geodataframe().geometry, 0.5, normalized=True)
+    mid = shapely.line_interpolate_point(
+        plan.facades.to_geodataframe().geometry, 0.5, normalized=True
+    )
     return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(COURTYARD)))
 
 
@@ -137,3 +139,62 @@ def test_the_enclosed_layer_is_saved_hatched(tmp_path: Path):
     styles = pyogrio.read_dataframe(out / "plan.gpkg", layer="layer_styles")
     qml = styles.loc[styles.f_table_name == "enclosed", "styleQML"].iloc[0]
     assert 'v="b_diagonal"' in qml
+
+
+def _ring_block(*, passage: bool) -> osm_kls.Scene:
+    """Four buildings around a courtyard, a street around them, a passage through the south."""
+    from .test_passages import PASSAGE, RING
+
+    rows = [("building", "yes", "area", 0.0, at(b)) for b in RING]
+    rows.append(("way", "residential", "line", 0.0, at(STREET.buffer(4).exterior)))
+    if passage:
+        rows.append(("passage", "footway", "line", 1.5, at(PASSAGE)))
+    features = gpd.GeoDataFrame(
+        {
+            "osm_id": [f"way/{i}" for i in range(len(rows))],
+            "role": [r[0] for r in rows],
+            "kind": [r[1] for r in rows],
+            "shape": [r[2] for r in rows],
+            "half_width": [r[3] for r in rows],
+        },
+        geometry=[r[4] for r in rows],
+        crs=CRS,
+    ).to_crs(4326)
+    area = gpd.GeoSeries([at(box(0, 0, 60, 60))], crs=CRS).to_crs(4326).iloc[0]
+    return osm_kls.build_scene(features, area, crs=CRS, d_max=20.0, source="test")
+
+
+def _in_ring_courtyard(plan: osm_kls.Plan) -> np.ndarray:
+    mid = shapely.line_interpolate_point(
+        plan.facades.to_geodataframe().geometry, 0.5, normalized=True
+    )
+    return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(box(15, 15, 45, 45))))
+
+
+@pytest.mark.parametrize("enclosed", ["report", "sessions"])
+def test_a_courtyard_behind_a_building_passage_is_walked_through_it(enclosed):
+    config = _config(
+        l_grid=5.0, d_max=20.0, max_session_length=1000, scheduler="in-process", enclosed=enclosed
+    )
+    plan = osm_kls.plan(_ring_block(passage=True), config=config, progress=False)
+    inside = _in_ring_courtyard(plan)
+    assert len(inside) and (plan.segment_status == "covered").all()
+    assert plan.summary()["enclosed"]["n_parts"] == 0
+    assert len(plan.sessions) == 1  # one session covers the street and the courtyard
+    (session,) = plan.sessions
+    assert session.access == "passage"
+    assert shapely.contains_xy(at(box(15, 15, 45, 45)), *session.route.xy.T).any()
+    assert plan.graph.edge_passage is not None
+    assert plan.graph.edge_passage[plan.graph.arc_edge[session.route.arcs]].any()
+
+
+def test_the_same_courtyard_without_the_passage_is_enclosed_and_planned_only_when_asked():
+    base = {"l_grid": 5.0, "d_max": 20.0, "max_session_length": 1000, "scheduler": "in-process"}
+    scene = _ring_block(passage=False)
+    reported = osm_kls.plan(scene, config=_config(**base), progress=False)
+    inside = _in_ring_courtyard(reported)
+    assert len(inside) and (reported.segment_reason[inside] == ENCLOSED).all()
+    assert {s.access for s in reported.sessions} == {"street"}
+    planned = osm_kls.plan(scene, config=_config(**base, enclosed="sessions"), progress=False)
+    assert (planned.segment_status[inside] == "covered").all()
+    assert sorted(s.access for s in planned.sessions) == ["not mapped", "street"]
