@@ -238,6 +238,23 @@ def _build_parser() -> argparse.ArgumentParser:
         help="adjacent sessions need not pass a shared node (loop closure for registration)",
     )
     campaign.add_argument(
+        "--session-setup-minutes",
+        dest="session_setup_minutes",
+        type=float,
+        metavar="MIN",
+        help="setup of every session (unpack, initialise the scanner, static start), counted "
+        "in its minutes and the makespan; sessions shorter than it is worth join a neighbour "
+        f"(default: {defaults.session_setup_minutes})",
+    )
+    campaign.add_argument(
+        "--start-time",
+        dest="start_time",
+        metavar="ISO",
+        help="when each platform's first session starts walking, ISO 8601 with an offset "
+        "(2026-12-18T08:00:00+02:00), one for all or one per platform, comma separated; sets "
+        "the GPX times (default: 2000-01-01T00:00:00Z)",
+    )
+    campaign.add_argument(
         "--scheduler",
         metavar="ADDRESS",
         help="Dask scheduler (tcp://host:8786) for the session solves; 'in-process' for none "
@@ -269,7 +286,7 @@ def _config(args: argparse.Namespace) -> PlanConfig:
         "l_grid grid grid_refine l_seg l_eval l_safe d_min d_max min_incidence time_limit "
         "mip_gap weighting grid_alignment start formulation solver threads seed strict smooth "
         "max_session_length max_session_minutes walking_speed platforms depot session_overlap "
-        "scheduler workers"
+        "session_setup_minutes start_time scheduler workers"
     ).split()
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:

@@ -10,6 +10,7 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
@@ -21,6 +22,8 @@ Weighting = Literal["length", "vrf"]
 Formulation = Literal["flow", "cuts"]
 Solver = Literal["cbc", "highs", "scip"]
 Grid = Literal["seeing", "uniform"]
+#: The start of every platform when no ``start_time`` is given.
+_EPOCH = datetime(2000, 1, 1, tzinfo=UTC)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,6 +94,14 @@ class PlanConfig:
         starts at its own node, where the one before it ended.
     session_overlap
         Adjacent sessions pass a shared tie node (loop closure for registration).
+    session_setup_minutes
+        Setup of every session in the field (unpack, initialise the SLAM scanner, static
+        start), minutes >= 0: counted in each session's minutes and the makespan, and weighed
+        in the split, which therefore prefers fewer, fuller sessions (:mod:`osm_kls.campaign`).
+    start_time
+        ISO 8601 times with a UTC offset (``2026-12-18T08:00:00+02:00``) at which each
+        platform's first session starts walking: one for all platforms, or one per platform.
+        Empty: 2000-01-01T00:00:00Z, so that ``route.gpx`` does not depend on when it is made.
     scheduler
         Address of a Dask scheduler for the session solves; ``None``: a local cluster of
         :attr:`workers` processes; ``"in-process"``: no Dask.
@@ -126,6 +137,8 @@ class PlanConfig:
     platforms: int = 1
     depot: tuple[float, float] | None = None
     session_overlap: bool = True
+    session_setup_minutes: float = 10.0
+    start_time: tuple[str, ...] = ()
     scheduler: str | None = None
     workers: int = 0
 
@@ -185,6 +198,11 @@ class PlanConfig:
         _require(self.walking_speed > 0, f"walking_speed must be > 0, got {self.walking_speed}")
         _require(self.platforms >= 1, f"platforms must be >= 1, got {self.platforms}")
         _require(self.workers >= 0, f"workers must be >= 0, got {self.workers}")
+        _require(
+            self.session_setup_minutes >= 0,
+            f"session_setup_minutes must be >= 0, got {self.session_setup_minutes}",
+        )
+        object.__setattr__(self, "start_time", _start_times(self.start_time, self.platforms))
 
     @property
     def scanner(self) -> dict[str, float]:
@@ -200,6 +218,12 @@ class PlanConfig:
     def finest_grid_m(self) -> float:
         """The finest spacing of the navigation graph (m): near façades, on a seeing grid."""
         return self.l_grid / self.grid_refine if self.grid == "seeing" else self.l_grid
+
+    @property
+    def platform_start_times(self) -> tuple[datetime, ...]:
+        """When each platform's first session starts walking (UTC; default 2000-01-01)."""
+        times = [datetime.fromisoformat(t) for t in self.start_time] or [_EPOCH]
+        return tuple(t.astimezone(UTC) for t in times * (self.platforms // len(times)))
 
     @property
     def session_limit_m(self) -> float | None:
@@ -218,6 +242,7 @@ class PlanConfig:
         data["tie_points"] = [list(t) for t in self.tie_points]
         data["start"] = list(self.start) if self.start else None
         data["depot"] = list(self.depot) if self.depot else None
+        data["start_time"] = list(self.start_time)
         return data
 
     @classmethod
@@ -249,6 +274,30 @@ class PlanConfig:
             return cls(**data)
         except TypeError as exc:
             raise InvalidConfigError(f"bad value in {path}: {exc}") from None
+
+
+def _start_times(times: str | tuple[str, ...], platforms: int) -> tuple[str, ...]:
+    """Start times as ISO 8601 strings, checked: each with a UTC offset, 1 or one per platform."""
+    given = tuple(t.strip() for t in times.split(",")) if isinstance(times, str) else times
+    for text in given:
+        try:
+            moment = datetime.fromisoformat(str(text))
+        except ValueError:
+            moment = None
+        _require(
+            moment is not None,
+            f"start_time {text!r} is not an ISO 8601 time; give e.g. 2026-12-18T08:00:00+02:00",
+        )
+        _require(
+            moment is not None and moment.utcoffset() is not None,
+            f"start_time {text!r} has no UTC offset; add one, e.g. {text}+02:00 or {text}Z",
+        )
+    _require(
+        len(given) in (0, 1, platforms),
+        f"give one start_time for all platforms or one per platform ({platforms}), "
+        f"got {len(given)}",
+    )
+    return tuple(str(t) for t in given)
 
 
 def _is_lonlat(lon: float, lat: float) -> bool:

@@ -63,6 +63,8 @@ class Plan:
         How many traversed legs observe each segment.
     timings
         Seconds per pipeline step.
+    covering_length_m
+        Length of the covering tour of the whole area (m), which a campaign splits.
     """
 
     config: PlanConfig
@@ -78,6 +80,7 @@ class Plan:
     tie_nodes: tuple[tuple[int, int], ...]
     heuristic_length_m: float | None
     timings: dict[str, float] = field(default_factory=dict)
+    covering_length_m: float = float("nan")
 
     @property
     def route(self) -> Route:
@@ -312,7 +315,10 @@ def plan(
                 route = euler_route(graph, problem.arc_ids[result.arcs], start_node)
             if limit is None:
                 minutes = route.length / config.walking_speed / 60.0
-                sessions: tuple[Session, ...] = (Session(1, 1, route, result, minutes),)
+                setup = config.session_setup_minutes
+                sessions: tuple[Session, ...] = (
+                    Session(1, 1, route, result, minutes, setup_minutes=setup),
+                )
             else:
                 with _timed(timings, "sessions", bar):
                     sessions = plan_sessions(
@@ -328,6 +334,7 @@ def plan(
                         platforms=config.platforms,
                         options={**options, "threads": 1},
                         engine=workers,
+                        setup_minutes=config.session_setup_minutes,
                         cut_off=unreachable,
                         progress=progress,
                     )
@@ -370,6 +377,7 @@ def plan(
         tie_nodes=tie_nodes,
         heuristic_length_m=None if heuristic is None else float(problem.length[heuristic].sum()),
         timings=timings,
+        covering_length_m=route.length,
     )
 
 

@@ -255,7 +255,7 @@ def smooth_sessions(
             min_incidence=scanner["min_incidence"],
         )
         walked = replace(session, walk=walk)
-        smoothed.append(replace(walked, minutes=walked.walked_m / speed / 60.0))
+        smoothed.append(replace(walked, scan_minutes=walked.walked_m / speed / 60.0))
     log.info(
         "smoothing: %d sessions, %.1f m on the grid, %.1f m walked",
         len(sessions),

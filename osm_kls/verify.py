@@ -272,9 +272,11 @@ def _read_route_file(path: Path) -> gpd.GeoDataFrame:
     try:
         names = [str(row[0]) for row in pyogrio.list_layers(path)]
         suffix = path.suffix.lower()
-        if suffix == ".gpx":
-            return gpd.read_file(path, layer="tracks")
-        if suffix == ".kml":  # a Folder is a layer: one per session in our route.kml
+        if suffix == ".gpx":  # a transfer between sessions scans nothing: not a session
+            tracks = gpd.read_file(path, layer="tracks")
+            return tracks[~tracks.name.fillna("").str.startswith("Transfer ")]
+        if suffix == ".kml":  # a Folder is a layer: one per session (or transfer) in route.kml
+            names = [name for name in names if not name.startswith("Transfer ")]
             frames = [gpd.read_file(path, layer=name) for name in names]
             lines = pd.concat(frames, ignore_index=True)
             kept = lines[lines.geometry.geom_type.isin(["LineString", "MultiLineString"])]

@@ -22,7 +22,7 @@ LIMIT = 414.0
 
 def campaign_config(**changes) -> osm_kls.PlanConfig:
     base = osm_kls.PlanConfig(
-        time_limit=30, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
+        time_limit=90, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
     )
     return base.replace(**changes)
 
@@ -49,7 +49,8 @@ def test_sessions_from_a_depot_are_closed_within_the_limit_and_cover_it_all(camp
         assert np.array_equal(walked[:, 1], route.nodes[1:])
         assert session.length_m <= LIMIT
         assert session.result.status == "optimal"
-        assert session.minutes == pytest.approx(session.walked_m / 60.0)
+        assert session.scan_minutes == pytest.approx(session.walked_m / 60.0)
+        assert session.minutes == pytest.approx(session.scan_minutes + 10.0)  # the setup
     together = observed(campaign, campaign.legs)
     observable = campaign.segment_reason == ""
     assert together[observable].all()

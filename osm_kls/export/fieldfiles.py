@@ -1,6 +1,7 @@
 """``route.kml`` (Google Earth) and ``route.gpx`` (GPX 1.1 tracks for GNSS units), EPSG:4326.
 
-Both hold one tour per session: a KML Folder, a GPX track with timestamps.
+Both hold one tour per session (a KML Folder, a GPX track with timestamps) and, between a
+platform's sessions, the transfer walk from one to the next (a Folder, a track of its own).
 """
 
 from __future__ import annotations
@@ -17,13 +18,16 @@ from numpy.typing import NDArray
 
 from .styles import session_colour
 
-__all__ = ["EPOCH", "field_points", "session_times", "write_gpx", "write_kml"]
+__all__ = ["EPOCH", "field_points", "session_times", "transfers", "write_gpx", "write_kml"]
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 GPX_NS = "http://www.topografix.com/GPX/1/1"
 
-#: Time of the first track point of each platform's first session in ``route.gpx``.
+#: Time of the first track point of each platform's first session in ``route.gpx`` when the
+#: plan has no ``start_time``; every time is written as seconds after it.
 EPOCH = datetime(2000, 1, 1, tzinfo=UTC)
+#: KML colour (``aabbggrr``) of the transfer walks: grey.
+TRANSFER_KML_COLOUR = "ff808080"
 
 
 def _sessions(layers: dict[str, gpd.GeoDataFrame]) -> gpd.GeoDataFrame:
@@ -84,29 +88,68 @@ def _lonlat(frame: gpd.GeoDataFrame) -> NDArray[np.float64]:
     return shapely.get_coordinates(frame.to_crs(4326).geometry.to_numpy())
 
 
-def session_times(layers: dict[str, gpd.GeoDataFrame]) -> dict[int, NDArray[np.float64]]:
-    """Seconds after :data:`EPOCH` at every vertex of every session's tour.
+def _along(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Share of a polyline's length walked at each vertex (0 … 1)."""
+    walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    return walked / walked[-1] if walked[-1] > 0 else np.zeros(len(walked))
 
-    Each platform walks its sessions in session order, one right after the other, from
-    :data:`EPOCH`, at the plan's walking speed (the ``minutes`` of each ``route`` row over its
-    length), so the times do not depend on when the plan was made.
+
+def _begins(row: pd.Series) -> float:
+    """Seconds after :data:`EPOCH` at which a session's walk begins (its ``start_time``)."""
+    return (datetime.fromisoformat(row.start_time) - EPOCH).total_seconds()
+
+
+def session_times(layers: dict[str, gpd.GeoDataFrame]) -> dict[int, NDArray[np.float64]]:
+    """Seconds after :data:`EPOCH` at every vertex of every session's walk.
+
+    A session's walk begins at its ``start_time`` (the ``route`` layer: each platform's first
+    session at the platform's start time, every later one after the walk before it, the
+    transfer and its setup) and takes its ``scan_minutes``, at an even pace along its line.
 
     Returns
     -------
     dict
         Session id -> seconds, one per vertex of its ``route`` line.
     """
-    clock: dict[int, float] = {}
-    times = {}
-    for row in _sessions(layers).itertuples():
-        xy = shapely.get_coordinates(row.geometry)
-        walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-        seconds = row.minutes * 60.0
-        share = walked / walked[-1] if walked[-1] > 0 else np.zeros(len(walked))
-        begin = clock.get(row.platform, 0.0)
-        times[int(row.session)] = begin + seconds * share
-        clock[row.platform] = begin + seconds
-    return times
+    return {
+        int(row.session): _begins(row)
+        + row.scan_minutes * 60.0 * _along(shapely.get_coordinates(row.geometry))
+        for row in _sessions(layers).itertuples()
+    }
+
+
+def transfers(layers: dict[str, gpd.GeoDataFrame]) -> list[tuple[str, int, gpd.GeoDataFrame]]:
+    """Every transfer walk: its name, the session it leads to and its line (one row).
+
+    From the ``transfer`` rows of ``route_legs``; named ``Transfer j → k (platform p)``, j the
+    platform's session before k.
+    """
+    route = _sessions(layers)
+    legs = layers["route_legs"]
+    if "kind" not in legs:
+        return []
+    moves = legs[legs.kind == "transfer"]
+    found = []
+    for session, group in moves.groupby("session", sort=True):
+        row = route[route.session == session].iloc[0]
+        before = route[(route.platform == row.platform) & (route.session < session)]
+        xy = shapely.get_coordinates(group.sort_values("seq").geometry.to_numpy())
+        line = shapely.LineString(np.concatenate([xy[::2], xy[-1:]]))
+        name = f"Transfer {before.session.max()} → {session} (platform {row.platform})"
+        frame = gpd.GeoDataFrame(
+            {"session": [int(session)], "minutes": [row.transfer_minutes]},
+            geometry=[line],
+            crs=legs.crs,
+        )
+        found.append((name, int(session), frame))
+    return found
+
+
+def _transfer_times(frame: gpd.GeoDataFrame, session: pd.Series) -> NDArray[np.float64]:
+    """Seconds after :data:`EPOCH` at every vertex of the transfer to ``session``."""
+    seconds = frame.minutes.iloc[0] * 60.0
+    end = _begins(session) - session.setup_minutes * 60.0
+    return end - seconds + seconds * _along(shapely.get_coordinates(frame.geometry.iloc[0]))
 
 
 def _timestamp(seconds: float) -> str:
@@ -132,8 +175,8 @@ def _description(layers: dict[str, gpd.GeoDataFrame]) -> str:
 
 def _session_description(row: pd.Series) -> str:
     return (
-        f"{row.walked_m:.1f} m walked, {row.minutes:.1f} min, status {row.status}, "
-        f"gap {row.gap:.4f}"
+        f"{row.walked_m:.1f} m walked, {row.minutes:.1f} min ({row.setup_minutes:.0f} of them "
+        f"setup), status {row.status}, gap {row.gap:.4f}"
     )
 
 
@@ -168,11 +211,13 @@ def write_kml(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
     ET.SubElement(doc, f"{{{KML_NS}}}name").text = "osm_kls survey plan"
     ET.SubElement(doc, f"{{{KML_NS}}}description").text = _description(layers)
     sessions = _sessions(layers)
-    for session in sessions.session:
-        style = ET.SubElement(doc, f"{{{KML_NS}}}Style", id=f"session{session}")
+    styles = [(f"session{k}", _kml_colour(int(k)), "4") for k in sessions.session]
+    for name, colour, width in [*styles, ("transfer", TRANSFER_KML_COLOUR, "2")]:
+        style = ET.SubElement(doc, f"{{{KML_NS}}}Style", id=name)
         line_style = ET.SubElement(style, f"{{{KML_NS}}}LineStyle")
-        ET.SubElement(line_style, f"{{{KML_NS}}}color").text = _kml_colour(int(session))
-        ET.SubElement(line_style, f"{{{KML_NS}}}width").text = "4"
+        ET.SubElement(line_style, f"{{{KML_NS}}}color").text = colour
+        ET.SubElement(line_style, f"{{{KML_NS}}}width").text = width
+    moves = {session: (name, frame) for name, session, frame in transfers(layers)}
     points = field_points(layers)
     first = layers["waypoints"].groupby("node").session.min()  # the first session at a node
     points["folder"] = [
@@ -184,21 +229,17 @@ def write_kml(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
         (_lonlat(sessions.iloc[[k]]) for k in range(len(sessions))),
         strict=True,
     ):
+        if row.session in moves:
+            _kml_transfer(doc, *moves[row.session])
         folder = ET.SubElement(doc, f"{{{KML_NS}}}Folder")
         ET.SubElement(folder, f"{{{KML_NS}}}name").text = _session_name(row)
         ET.SubElement(folder, f"{{{KML_NS}}}description").text = _session_description(row)
-        mark = ET.SubElement(folder, f"{{{KML_NS}}}Placemark")
-        ET.SubElement(mark, f"{{{KML_NS}}}name").text = (
-            "Survey tour" if len(sessions) == 1 else f"Session {row.session} tour"
-        )
-        ET.SubElement(mark, f"{{{KML_NS}}}description").text = (
-            _description(layers) if len(sessions) == 1 else _session_description(row)
-        )
-        ET.SubElement(mark, f"{{{KML_NS}}}styleUrl").text = f"#session{row.session}"
-        line = ET.SubElement(mark, f"{{{KML_NS}}}LineString")
-        ET.SubElement(line, f"{{{KML_NS}}}tessellate").text = "1"
-        ET.SubElement(line, f"{{{KML_NS}}}coordinates").text = " ".join(
-            f"{lon:.8f},{lat:.8f},0" for lon, lat in lonlat
+        _kml_line(
+            folder,
+            "Survey tour" if len(sessions) == 1 else f"Session {row.session} tour",
+            _description(layers) if len(sessions) == 1 else _session_description(row),
+            f"session{row.session}",
+            lonlat,
         )
         for name, lon, lat in _named_points(points[points.folder == row.session]):
             point_mark = ET.SubElement(folder, f"{{{KML_NS}}}Placemark")
@@ -206,6 +247,33 @@ def write_kml(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
             point = ET.SubElement(point_mark, f"{{{KML_NS}}}Point")
             ET.SubElement(point, f"{{{KML_NS}}}coordinates").text = f"{lon:.8f},{lat:.8f},0"
     ET.ElementTree(kml).write(path, encoding="UTF-8", xml_declaration=True)
+
+
+def _kml_line(parent: ET.Element, name: str, text: str, style: str, lonlat: NDArray) -> None:
+    mark = ET.SubElement(parent, f"{{{KML_NS}}}Placemark")
+    ET.SubElement(mark, f"{{{KML_NS}}}name").text = name
+    ET.SubElement(mark, f"{{{KML_NS}}}description").text = text
+    ET.SubElement(mark, f"{{{KML_NS}}}styleUrl").text = f"#{style}"
+    line = ET.SubElement(mark, f"{{{KML_NS}}}LineString")
+    ET.SubElement(line, f"{{{KML_NS}}}tessellate").text = "1"
+    ET.SubElement(line, f"{{{KML_NS}}}coordinates").text = " ".join(
+        f"{lon:.8f},{lat:.8f},0" for lon, lat in lonlat
+    )
+
+
+def _transfer_description(frame: gpd.GeoDataFrame) -> str:
+    return (
+        f"{frame.geometry.iloc[0].length:.1f} m walked between sessions, "
+        f"{frame.minutes.iloc[0]:.1f} min; scans nothing"
+    )
+
+
+def _kml_transfer(doc: ET.Element, name: str, frame: gpd.GeoDataFrame) -> None:
+    """A Folder holding one transfer walk, in the transfer style."""
+    folder = ET.SubElement(doc, f"{{{KML_NS}}}Folder")
+    ET.SubElement(folder, f"{{{KML_NS}}}name").text = name
+    ET.SubElement(folder, f"{{{KML_NS}}}description").text = _transfer_description(frame)
+    _kml_line(folder, name, _transfer_description(frame), "transfer", _lonlat(frame))
 
 
 def write_gpx(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
@@ -230,14 +298,39 @@ def write_gpx(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
         ET.SubElement(wpt, f"{{{GPX_NS}}}name").text = name
     sessions = _sessions(layers)
     times = session_times(layers)
+    moves = {session: (name, frame) for name, session, frame in transfers(layers)}
     for k, (_, row) in enumerate(sessions.iterrows()):
-        trk = ET.SubElement(gpx, f"{{{GPX_NS}}}trk")
-        ET.SubElement(trk, f"{{{GPX_NS}}}name").text = _session_name(row)
-        ET.SubElement(trk, f"{{{GPX_NS}}}desc").text = _session_description(row)
-        ET.SubElement(trk, f"{{{GPX_NS}}}number").text = str(row.session)
-        segment = ET.SubElement(trk, f"{{{GPX_NS}}}trkseg")
-        lonlat = _lonlat(sessions.iloc[[k]])
-        for (lon, lat), seconds in zip(lonlat, times[int(row.session)], strict=True):
-            point = ET.SubElement(segment, f"{{{GPX_NS}}}trkpt", lat=f"{lat:.8f}", lon=f"{lon:.8f}")
-            ET.SubElement(point, f"{{{GPX_NS}}}time").text = _timestamp(float(seconds))
+        if row.session in moves:
+            name, frame = moves[row.session]
+            _gpx_track(
+                gpx,
+                (name, _transfer_description(frame), None),
+                _lonlat(frame),
+                _transfer_times(frame, row),
+            )
+        _gpx_track(
+            gpx,
+            (_session_name(row), _session_description(row), int(row.session)),
+            _lonlat(sessions.iloc[[k]]),
+            times[int(row.session)],
+        )
     ET.ElementTree(gpx).write(path, encoding="UTF-8", xml_declaration=True)
+
+
+def _gpx_track(
+    gpx: ET.Element,
+    label: tuple[str, str, int | None],
+    lonlat: NDArray[np.float64],
+    seconds: NDArray[np.float64],
+) -> None:
+    """One timed track: ``label`` is its name, description and number (``None``: none)."""
+    trk = ET.SubElement(gpx, f"{{{GPX_NS}}}trk")
+    name, description, number = label
+    ET.SubElement(trk, f"{{{GPX_NS}}}name").text = name
+    ET.SubElement(trk, f"{{{GPX_NS}}}desc").text = description
+    if number is not None:
+        ET.SubElement(trk, f"{{{GPX_NS}}}number").text = str(number)
+    segment = ET.SubElement(trk, f"{{{GPX_NS}}}trkseg")
+    for (lon, lat), at in zip(lonlat, seconds, strict=True):
+        point = ET.SubElement(segment, f"{{{GPX_NS}}}trkpt", lat=f"{lat:.8f}", lon=f"{lon:.8f}")
+        ET.SubElement(point, f"{{{GPX_NS}}}time").text = _timestamp(float(at))

@@ -8,6 +8,7 @@ objects they came from.
 
 from __future__ import annotations
 
+from datetime import datetime, timedelta
 from typing import TYPE_CHECKING
 
 import geopandas as gpd
@@ -19,7 +20,7 @@ import shapely
 from ..area import area_km2
 from ..facades import Facades
 from ..optimize import MilpResult
-from ..route import turns
+from ..route import Route, turns
 from ..scene import Scene
 
 if TYPE_CHECKING:
@@ -89,6 +90,40 @@ def _session_results(plan: Plan) -> list[MilpResult]:
     return [s.result for s in plan.sessions]
 
 
+def session_clock(plan: Plan) -> list[datetime]:
+    """When each session's walk begins (UTC), session after session.
+
+    Each platform's first session starts walking at its start time
+    (:attr:`~osm_kls.PlanConfig.platform_start_times`; its setup is done before); every later
+    one after the walk before it, the transfer and its own setup.
+    """
+    starts = plan.config.platform_start_times
+    clock: dict[int, datetime] = {}
+    begins = []
+    for s in plan.sessions:
+        if s.platform in clock:
+            wait = s.transfer_minutes + s.setup_minutes
+            clock[s.platform] += timedelta(minutes=wait)
+        else:
+            clock[s.platform] = starts[min(s.platform, len(starts)) - 1]
+        begins.append(clock[s.platform])
+        clock[s.platform] += timedelta(minutes=s.scan_minutes)
+    return begins
+
+
+def _timing_columns(plan: Plan) -> dict[str, list]:
+    """Minutes of every session: its own (setup and walk), and the transfer walked to it."""
+    sessions = plan.sessions
+    return {
+        "minutes": [s.minutes for s in sessions],
+        "scan_minutes": [s.scan_minutes for s in sessions],
+        "setup_minutes": [s.setup_minutes for s in sessions],
+        "transfer_m": [s.transfer_m for s in sessions],
+        "transfer_minutes": [s.transfer_minutes for s in sessions],
+        "start_time": [t.isoformat(timespec="milliseconds") for t in session_clock(plan)],
+    }
+
+
 def _sessions(plan: Plan) -> gpd.GeoDataFrame:
     """One row per session: who walks it, how long, its solve and the limit it must meet."""
     sessions, results = plan.sessions, _session_results(plan)
@@ -98,10 +133,11 @@ def _sessions(plan: Plan) -> gpd.GeoDataFrame:
             "session": [s.id for s in sessions],
             "platform": [s.platform for s in sessions],
             "length_m": [s.length_m for s in sessions],
-            "minutes": [s.minutes for s in sessions],
+            **_timing_columns(plan),
             "limit_m": [np.nan if limit is None else limit] * len(sessions),
             "status": [r.status for r in results],
             "gap": [r.gap for r in results],
+            "access": [s.access for s in sessions],
             "start_lon": [float(s.route.lonlat[0, 0]) for s in sessions],
             "start_lat": [float(s.route.lonlat[0, 1]) for s in sessions],
         },
@@ -122,7 +158,7 @@ def _route(plan: Plan) -> gpd.GeoDataFrame:
             "platform": [s.platform for s in sessions],
             "length_m": [s.length_m for s in sessions],
             "walked_m": [s.walked_m for s in sessions],
-            "minutes": [s.minutes for s in sessions],
+            **_timing_columns(plan),
             "weighting": [plan.config.weighting] * len(sessions),
             "objective": [r.objective for r in results],
             "bound": [r.bound for r in results],
@@ -135,40 +171,49 @@ def _route(plan: Plan) -> gpd.GeoDataFrame:
     )
 
 
+def _legs_frame(plan: Plan, session: int, kind: str, route: Route, vrf: np.ndarray) -> dict:
+    return {
+        "session": np.full(len(route.arcs), session),
+        "kind": np.full(len(route.arcs), kind, dtype=object),
+        "seq": np.arange(1, len(route.arcs) + 1),
+        "from_node": route.nodes[:-1],
+        "to_node": route.nodes[1:],
+        "length_m": route.leg_length,
+        "vrf": vrf[plan.graph.arc_edge[route.arcs]]
+        if kind == "scan"
+        else np.zeros(len(route.arcs)),
+        "geometry": shapely.linestrings(np.stack([route.xy[:-1], route.xy[1:]], axis=1)),
+    }
+
+
 def _route_legs(plan: Plan, vrf: np.ndarray) -> gpd.GeoDataFrame:
-    """Every leg of every session; ``seq`` counts from 1 within its session."""
-    routes = [s.route for s in plan.sessions]
-    return gpd.GeoDataFrame(
-        {
-            "session": np.concatenate(
-                [np.full(len(r.arcs), s.id) for s, r in zip(plan.sessions, routes, strict=True)]
-            ),
-            "seq": np.concatenate([np.arange(1, len(r.arcs) + 1) for r in routes]),
-            "from_node": np.concatenate([r.nodes[:-1] for r in routes]),
-            "to_node": np.concatenate([r.nodes[1:] for r in routes]),
-            "length_m": np.concatenate([r.leg_length for r in routes]),
-            "vrf": vrf[plan.graph.arc_edge[plan.legs]],
-        },
-        geometry=np.concatenate(
-            [shapely.linestrings(np.stack([r.xy[:-1], r.xy[1:]], axis=1)) for r in routes]
-        ),
-        crs=plan.scene.crs,
-    )
+    """Every leg walked, in walking order: ``kind`` ``scan`` (a session's tour) or ``transfer``.
+
+    A transfer's legs carry the session they lead to; ``seq`` counts from 1 within each
+    session's tour and within each transfer. A transfer scans nothing (``vrf`` 0).
+    """
+    parts = []
+    for s in plan.sessions:
+        if s.transfer is not None:
+            parts.append(_legs_frame(plan, s.id, "transfer", s.transfer, vrf))
+        parts.append(_legs_frame(plan, s.id, "scan", s.route, vrf))
+    columns = {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+    geometry = columns.pop("geometry")
+    return gpd.GeoDataFrame(columns, geometry=geometry, crs=plan.scene.crs)
 
 
 def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
     """Per session: its start, the tie nodes it passes and the turns of its walk, in visit order.
 
-    A node is a ``tie`` when it is a user tie point, or a loop-closure tie of the session or
-    of the session after it (:attr:`osm_kls.campaign.Session.ties`).
+    A node is a ``tie`` when it is a user tie point, or a loop-closure tie of any session
+    (:attr:`osm_kls.campaign.Session.ties`: the node two neighbouring sessions share).
     """
     user = {node for node, _ in plan.tie_nodes}
-    sessions = plan.sessions
+    shared = {node for s in plan.sessions for node in s.ties}
     frames = []
-    for k, session in enumerate(sessions):
+    for session in plan.sessions:
         route = session.route
-        following = sessions[k + 1].ties if k + 1 < len(sessions) else ()
-        tie = user | set(session.ties) | set(following)
+        tie = user | shared
         walk = session.walk_positions
         bends = set(walk[turns(route.xy[walk])].tolist())
         positions = [0] + [int(i) for i in walk[1:-1] if i in bends or int(route.nodes[i]) in tie]

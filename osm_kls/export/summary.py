@@ -32,6 +32,8 @@ def _unreachable(plan: Plan) -> dict[str, float]:
 
 def _sessions(plan: Plan) -> list[dict[str, Any]]:
     """Per session: its id, platform, length (on the graph and walked), duration, solve, start."""
+    from .layers import session_clock
+
     single = len(plan.sessions) == 1
     return [
         {
@@ -40,6 +42,13 @@ def _sessions(plan: Plan) -> list[dict[str, Any]]:
             "length_m": round(s.length_m, 3),
             "walked_m": round(s.walked_m, 3),
             "minutes": round(s.minutes, 3),
+            "scan_minutes": round(s.scan_minutes, 3),
+            "setup_minutes": round(s.setup_minutes, 3),
+            "transfer_m": round(s.transfer_m, 3),
+            "transfer_minutes": round(s.transfer_minutes, 3),
+            "start_time": begins.isoformat(timespec="milliseconds"),
+            "access": s.access,
+            "short_reason": s.short_reason,
             "status": (plan.result if single else s.result).status,
             "gap": _number((plan.result if single else s.result).gap),
             "start": {
@@ -48,7 +57,7 @@ def _sessions(plan: Plan) -> list[dict[str, Any]]:
                 "lat": float(s.route.lonlat[0, 1]),
             },
         }
-        for s in plan.sessions
+        for s, begins in zip(plan.sessions, session_clock(plan), strict=True)
     ]
 
 
@@ -63,25 +72,54 @@ _BOUND_NOTE = {
 }
 
 
+def _platforms(plan: Plan) -> list[dict[str, Any]]:
+    """Per platform: its sessions, scanning, transfer and setup (m and minutes), in all."""
+    rows = []
+    for p in range(1, plan.config.platforms + 1):
+        mine = [s for s in plan.sessions if s.platform == p]
+        scan, transfer = sum(s.scan_minutes for s in mine), sum(s.transfer_minutes for s in mine)
+        setup = sum(s.setup_minutes for s in mine)
+        rows.append(
+            {
+                "platform": p,
+                "n_sessions": len(mine),
+                "length_m": round(sum(s.length_m for s in mine), 3),
+                "transfer_m": round(sum(s.transfer_m for s in mine), 3),
+                "scan_minutes": round(scan, 3),
+                "transfer_minutes": round(transfer, 3),
+                "setup_minutes": round(setup, 3),
+                "minutes": round(scan + transfer + setup, 3),
+            }
+        )
+    return rows
+
+
 def _campaign(plan: Plan) -> dict[str, Any]:
-    """Totals of the sessions: length, the largest platform load and the bound."""
-    load_m: dict[int, float] = {}
-    load_minutes: dict[int, float] = {}
-    for s in plan.sessions:
-        load_m[s.platform] = load_m.get(s.platform, 0.0) + s.length_m
-        load_minutes[s.platform] = load_minutes.get(s.platform, 0.0) + s.minutes
+    """Totals of the sessions: length, the platforms' loads, the bound and the ratios."""
+    platforms = _platforms(plan)
     if len(plan.sessions) == 1:
         note = "single"
     else:
         note = "depot" if plan.config.depot is not None else "none"
+    bound = plan.campaign_bound
     return {
         "n_sessions": len(plan.sessions),
         "platforms": plan.config.platforms,
         "total_length_m": round(plan.length_m, 3),
-        "makespan_m": round(max(load_m.values()), 3),
-        "makespan_minutes": round(max(load_minutes.values()), 3),
-        "campaign_bound": _number(plan.campaign_bound),
+        "total_transfer_m": round(sum(s.transfer_m for s in plan.sessions), 3),
+        "covering_tour_m": _number(plan.covering_length_m, 3),
+        "campaign_ratio": _number(plan.length_m / plan.covering_length_m, 4),
+        "campaign_bound_ratio": None if not bound else _number(plan.length_m / bound, 4),
+        "makespan_m": round(max(p["length_m"] for p in platforms), 3),
+        "makespan_minutes": round(max(p["minutes"] for p in platforms), 3),
+        "platform_loads": platforms,
+        "campaign_bound": _number(bound),
         "campaign_bound_note": _BOUND_NOTE[note],
+        "short_sessions": [
+            {"id": s.id, "length_m": round(s.length_m, 3), "reason": s.short_reason}
+            for s in plan.sessions
+            if s.short_reason
+        ],
         "sessions": _sessions(plan),
     }
 
