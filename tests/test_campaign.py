@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 from pathlib import Path
 
@@ -109,6 +110,21 @@ def test_a_session_limit_below_what_a_facade_needs_names_it(capsys, tmp_path: Pa
         (("--max-session-minutes", "-5"), "max_session_minutes must be > 0"),
         (("--max-session-length", "400", "--platforms", "0"), "platforms must be >= 1"),
         (("--max-session-length", "400", "--walking-speed", "0"), "walking_speed must be > 0"),
+        (
+            ("--max-session-length", "400", "--session-setup-minutes", "-1"),
+            "session_setup_minutes must be >= 0, got -1.0",
+        ),
+        (("--start-time", "tomorrow 8am"), "start_time 'tomorrow 8am' is not an ISO 8601 time"),
+        (("--start-time", "2026-12-18T08:00:00"), "has no UTC offset; add one"),
+        (
+            (
+                "--platforms",
+                "2",
+                "--start-time",
+                "2026-12-18T08:00Z,2026-12-18T09:00Z,2026-12-18T10:00Z",
+            ),
+            "give one start_time for all platforms or one per platform (2), got 3",
+        ),
     ],
 )
 def test_bad_session_parameters_exit_2(capsys, tmp_path: Path, options, message):
@@ -116,6 +132,7 @@ def test_bad_session_parameters_exit_2(capsys, tmp_path: Path, options, message)
     code, err = plan_cli(capsys, out, *options)
     assert code == 2
     assert message in err
+    assert len(err.strip().splitlines()) == 1
     assert not out.exists()
 
 
@@ -232,3 +249,172 @@ def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(campai
     with multiprocessing.get_context("spawn").Pool(1) as pool:
         lengths = pool.apply(_campaign_lengths_in_this_process)
     assert lengths == pytest.approx([s.length_m for s in campaign.sessions])
+
+
+# --- walking order, transfers, setup and start times ----------------------------------------
+
+#: Two platforms, each with its own start (Helsinki time, UTC+2).
+STARTS = "2026-12-18T08:00:00+02:00,2026-12-18T09:30:00+02:00"
+SETUP = 2.0
+
+
+@pytest.fixture(scope="module")
+def walked_campaign(tmp_path_factory) -> tuple[dict, Path]:
+    """:data:`SMALL_BUILDING` as a campaign of 61 m sessions on 2 platforms, written by the CLI."""
+    import json
+
+    from .conftest import SMALL_BUILDING
+
+    out = tmp_path_factory.mktemp("out") / "walked"
+    argv = ["plan", "--area", ",".join(map(str, SMALL_BUILDING)), "--osm", str(PBF)]
+    argv += ["--out", str(out), "--time-limit", "20", "--scheduler", "in-process"]
+    argv += ["--max-session-length", "61", "--platforms", "2", "--start-time", STARTS]
+    assert main([*argv, "--session-setup-minutes", str(SETUP)]) == 0
+    return json.loads((out / "summary.json").read_text()), out
+
+
+def _layers(out: Path) -> dict:
+    import geopandas as gpd
+
+    names = ("sessions", "route", "route_legs", "targets", "buildings", "obstacles")
+    return {name: gpd.read_file(out / "plan.gpkg", layer=name) for name in names}
+
+
+def test_consecutive_sessions_of_a_platform_are_joined_by_a_transfer_clear_of_buildings(
+    walked_campaign,
+):
+    import shapely
+
+    summary, out = walked_campaign
+    layers = _layers(out)
+    legs, sessions = layers["route_legs"], layers["sessions"]
+    assert set(legs.kind) == {"scan", "transfer"}
+    scan, moves = legs[legs.kind == "scan"], legs[legs.kind == "transfer"]
+    start = scan[scan.seq == 1].set_index("session").from_node
+    footprints = np.concatenate(
+        [layers[n].geometry.to_numpy() for n in ("targets", "buildings", "obstacles")]
+    )
+    joined = 0
+    for _, mine in sessions.groupby("platform"):
+        ids = mine.session.sort_values().tolist()
+        assert not (moves.session == ids[0]).any()  # the first session needs no transfer
+        for before, after in itertools.pairwise(ids):
+            walk = moves[moves.session == after].sort_values("seq")
+            if start[before] == start[after]:
+                assert walk.empty
+                continue
+            assert walk.from_node.iloc[0] == start[before]  # a session ends where it starts
+            assert walk.to_node.iloc[-1] == start[after]
+            assert (walk.from_node.to_numpy()[1:] == walk.to_node.to_numpy()[:-1]).all()
+            line = shapely.line_merge(shapely.union_all(walk.geometry.to_numpy()))
+            assert not shapely.intersects(line, footprints).any()
+            joined += 1
+    assert joined >= 1
+    # a transfer scans nothing: the scanning length is that of the sessions' tours alone
+    assert summary["total_length_m"] == pytest.approx(scan.length_m.sum(), abs=1e-3)
+    assert summary["total_transfer_m"] == pytest.approx(moves.length_m.sum(), abs=1e-3)
+
+
+def test_the_makespan_is_scanning_plus_transfers_plus_setup(walked_campaign):
+    summary, out = walked_campaign
+    layers = _layers(out)
+    speed = summary["config"]["walking_speed"]
+    route, legs = layers["route"], layers["route_legs"]
+    loads = {}
+    for platform, mine in route.groupby("platform"):
+        scanning = mine.walked_m.sum() / speed / 60
+        moves = legs[(legs.kind == "transfer") & legs.session.isin(mine.session)]
+        loads[platform] = scanning + moves.length_m.sum() / speed / 60 + SETUP * len(mine)
+    assert summary["makespan_minutes"] == pytest.approx(max(loads.values()), abs=1e-2)
+    for entry in summary["platform_loads"]:
+        assert entry["minutes"] == pytest.approx(loads[entry["platform"]], abs=1e-2)
+        assert entry["setup_minutes"] == pytest.approx(SETUP * entry["n_sessions"])
+
+
+def test_gpx_times_begin_at_each_platforms_start_and_transfers_are_tracks(walked_campaign):
+    import xml.etree.ElementTree as ET
+    from datetime import datetime
+
+    import geopandas as gpd
+    from lxml import etree
+
+    summary, out = walked_campaign
+    gpx = "{http://www.topografix.com/GPX/1/1}"
+    schema = etree.XMLSchema(etree.parse(str(Path(__file__).parent / "gpx11.xsd")))
+    assert schema.validate(etree.parse(str(out / "route.gpx"))), schema.error_log
+    tracks = ET.parse(out / "route.gpx").getroot().findall(f"{gpx}trk")
+    names = [t.findtext(f"{gpx}name") for t in tracks]
+    assert any(re.fullmatch(r"Transfer \d+ → \d+ \(platform \d\)", n) for n in names)
+    first = tracks[0].find(f"{gpx}trkseg/{gpx}trkpt/{gpx}time").text
+    assert first == "2026-12-18T06:00:00.000Z"  # the first start, in UTC
+    by_platform: dict[int, list[datetime]] = {}
+    for track in tracks:
+        platform = int(re.search(r"platform (\d)", track.findtext(f"{gpx}name")).group(1))
+        stamps = [t.text for t in track.iter(f"{gpx}time")]
+        by_platform.setdefault(platform, []).extend(
+            datetime.fromisoformat(t.replace("Z", "+00:00")) for t in stamps
+        )
+    assert min(by_platform[2]).isoformat() == "2026-12-18T07:30:00+00:00"
+    for stamps in by_platform.values():  # each platform's clock never runs backwards
+        assert stamps == sorted(stamps)
+    read = gpd.read_file(out / "route.gpx", layer="tracks")
+    assert (
+        len(read)
+        == len(tracks)
+        == summary["n_sessions"] + sum(s["transfer_m"] > 0 for s in summary["sessions"])
+    )
+    assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.gpx")]) == 0
+    assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.kml")]) == 0
+
+
+def test_short_sessions_join_a_neighbour_unless_none_fits():
+    from scipy.sparse.csgraph import connected_components, dijkstra
+
+    from osm_kls import campaign
+    from osm_kls.campaign import merging
+    from osm_kls.engine import Engine
+
+    from .conftest import SMALL_BUILDING
+
+    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 122.4 m tour
+    graph, observes, weight = single.graph, single.visibility.observes, single.edge_weight
+    required = np.flatnonzero(single.segment_reason == "")
+    limit = 48.0
+    shares = campaign.split_tour(single.route, graph, observes, required, limit, depot=None)
+    options = {"time_limit": 20, "threads": 1}
+    tasks = [campaign.share_problem(graph, observes, weight, s, options) for s in shares]
+    tours = [
+        campaign.session_tour(graph, share, task, campaign.solve_share(task), limit)
+        for share, task in zip(shares, tasks, strict=True)
+    ]
+    threshold = merging.short_threshold_m(600.0, limit)  # half the limit
+    assert sum(route.length < threshold for route, _ in tours) >= 2  # short sessions to join
+    kept, kept_tours, reasons = merging.merged_short_sessions(
+        graph,
+        observes,
+        weight,
+        list(shares),
+        list(tours),
+        limit=limit,
+        threshold=threshold,
+        options=options,
+        engine=Engine(),
+    )
+    assert len(kept) < len(shares)
+    lengths = np.array([route.length for route, _ in kept_tours])
+    assert lengths.max() <= limit * (1 + 1e-9)
+    _, part = connected_components(graph.adjacency, directed=False)
+    for k, (route, _) in enumerate(kept_tours):
+        if route.length >= threshold:
+            assert reasons[k] == ""
+            continue
+        # kept short only when no session it can reach on foot fits with it in the limit
+        assert reasons[k] in (merging.ALONE, merging.NO_FIT)
+        reach = dijkstra(graph.adjacency, indices=np.unique(route.nodes), min_only=True)
+        for j, (other, _) in enumerate(kept_tours):
+            if j != k and part[other.start] == part[route.start]:
+                gap = reach[other.nodes].min()
+                assert route.length + other.length + 2 * gap > limit
+    arcs = np.concatenate([route.arcs for route, _ in kept_tours])
+    seen = np.asarray(observes[graph.arc_edge[arcs]].sum(axis=0)).ravel() > 0
+    assert seen[required].all()

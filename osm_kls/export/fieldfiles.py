@@ -94,9 +94,22 @@ def _along(xy: NDArray[np.float64]) -> NDArray[np.float64]:
     return walked / walked[-1] if walked[-1] > 0 else np.zeros(len(walked))
 
 
-def _begins(row: pd.Series) -> float:
-    """Seconds after :data:`EPOCH` at which a session's walk begins (its ``start_time``)."""
-    return (datetime.fromisoformat(row.start_time) - EPOCH).total_seconds()
+def _walk_begins(layers: dict[str, gpd.GeoDataFrame]) -> dict[int, float]:
+    """Seconds after :data:`EPOCH` at which each session's walk begins.
+
+    Each platform's first session at its ``start_time``; every later one after the walk
+    before it, the transfer to it and its setup (the ``route`` layer's minutes).
+    """
+    clock: dict[int, float] = {}
+    begins = {}
+    for row in _sessions(layers).itertuples():
+        if row.platform in clock:
+            clock[row.platform] += (row.transfer_minutes + row.setup_minutes) * 60.0
+        else:
+            clock[row.platform] = (datetime.fromisoformat(row.start_time) - EPOCH).total_seconds()
+        begins[int(row.session)] = clock[row.platform]
+        clock[row.platform] += row.scan_minutes * 60.0
+    return begins
 
 
 def session_times(layers: dict[str, gpd.GeoDataFrame]) -> dict[int, NDArray[np.float64]]:
@@ -111,8 +124,9 @@ def session_times(layers: dict[str, gpd.GeoDataFrame]) -> dict[int, NDArray[np.f
     dict
         Session id -> seconds, one per vertex of its ``route`` line.
     """
+    begins = _walk_begins(layers)
     return {
-        int(row.session): _begins(row)
+        int(row.session): begins[int(row.session)]
         + row.scan_minutes * 60.0 * _along(shapely.get_coordinates(row.geometry))
         for row in _sessions(layers).itertuples()
     }
@@ -145,11 +159,10 @@ def transfers(layers: dict[str, gpd.GeoDataFrame]) -> list[tuple[str, int, gpd.G
     return found
 
 
-def _transfer_times(frame: gpd.GeoDataFrame, session: pd.Series) -> NDArray[np.float64]:
-    """Seconds after :data:`EPOCH` at every vertex of the transfer to ``session``."""
+def _transfer_times(frame: gpd.GeoDataFrame, begins: float) -> NDArray[np.float64]:
+    """Seconds after :data:`EPOCH` at every vertex of a transfer that begins at ``begins``."""
     seconds = frame.minutes.iloc[0] * 60.0
-    end = _begins(session) - session.setup_minutes * 60.0
-    return end - seconds + seconds * _along(shapely.get_coordinates(frame.geometry.iloc[0]))
+    return begins + seconds * _along(shapely.get_coordinates(frame.geometry.iloc[0]))
 
 
 def _timestamp(seconds: float) -> str:
@@ -299,6 +312,7 @@ def write_gpx(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
     sessions = _sessions(layers)
     times = session_times(layers)
     moves = {session: (name, frame) for name, session, frame in transfers(layers)}
+    ended: dict[int, float] = {}  # when each platform's last walk ended
     for k, (_, row) in enumerate(sessions.iterrows()):
         if row.session in moves:
             name, frame = moves[row.session]
@@ -306,8 +320,9 @@ def write_gpx(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
                 gpx,
                 (name, _transfer_description(frame), None),
                 _lonlat(frame),
-                _transfer_times(frame, row),
+                _transfer_times(frame, ended[row.platform]),
             )
+        ended[row.platform] = float(times[int(row.session)][-1])
         _gpx_track(
             gpx,
             (_session_name(row), _session_description(row), int(row.session)),
