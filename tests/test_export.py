@@ -298,8 +298,9 @@ def test_campaign_layers_hold_every_session(saved_campaign):
     assert sessions.minutes.tolist() == pytest.approx([s.minutes for s in plan.sessions])
     assert {"minutes", "platform", "bound", "objective"} <= set(route.columns)
     assert np.allclose(sessions.geometry.length, sessions.length_m)
+    assert set(legs.kind) <= {"scan", "transfer"}
     for session in plan.sessions:  # seq restarts in every session, in visit order
-        mine = legs[legs.session == session.id]
+        mine = legs[(legs.session == session.id) & (legs.kind == "scan")]
         assert mine.seq.tolist() == list(range(1, len(session.route.arcs) + 1))
         assert mine.from_node.tolist() == session.route.nodes[:-1].tolist()
         assert mine.length_m.sum() == pytest.approx(session.length_m)
@@ -353,23 +354,31 @@ def test_campaign_gpx_has_one_timed_track_per_session(saved_campaign):
     plan, out = saved_campaign
     schema = etree.XMLSchema(etree.parse(str(HERE / "gpx11.xsd")))
     assert schema.validate(etree.parse(str(out / "route.gpx"))), schema.error_log
-    tracks = _tracks(out / "route.gpx")
+    every = _tracks(out / "route.gpx")
+    tracks = [t for t in every if not t.findtext(f"{GPX}name").startswith("Transfer ")]
     assert [t.findtext(f"{GPX}name") for t in tracks] == [
         f"Session {s.id} (platform {s.platform})" for s in plan.sessions
     ]
     speed = plan.config.walking_speed
-    clock = dict.fromkeys(range(1, plan.config.platforms + 1), 0.0)
+    clock: dict[int, float] = {}
     for session, track in zip(plan.sessions, tracks, strict=True):
         points = track.findall(f"{GPX}trkseg/{GPX}trkpt")
         assert len(points) == len(session.walk_xy)
         times = np.array([_seconds(p.findtext(f"{GPX}time")) for p in points])
-        # each platform walks its sessions back to back from the epoch, at the walking speed
-        assert times[0] == pytest.approx(clock[session.platform], abs=1e-3)
+        # each platform walks its sessions one after the other from the epoch, at the walking
+        # speed, with the transfer and the setup between them
+        wait = session.transfer_m / speed + session.setup_minutes * 60
+        begins = clock[session.platform] + wait if session.platform in clock else 0.0
+        assert times[0] == pytest.approx(begins, abs=2e-3)
         walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(session.walk_xy, axis=0).T))])
         assert times - times[0] == pytest.approx(walked / speed, abs=2e-3)
         clock[session.platform] = times[-1]
     tracks_read = gpd.read_file(out / "route.gpx", layer="tracks")
-    assert len(tracks_read) == len(plan.sessions)
+    assert (
+        len(tracks_read)
+        == len(every)
+        == len(plan.sessions) + sum(s.transfer is not None for s in plan.sessions)
+    )
 
 
 def test_gpx_times_do_not_depend_on_when_the_plan_is_saved(saved_campaign, tmp_path: Path):
@@ -406,7 +415,9 @@ def test_gpsbabel_reads_one_track_per_session(saved_campaign, tmp_path: Path):
     )
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""
-    tracks = _tracks(copy)
+    every = _tracks(copy)
+    assert len(every) == len(_tracks(out / "route.gpx"))  # the transfers too
+    tracks = [t for t in every if not t.findtext(f"{GPX}name").startswith("Transfer ")]
     assert [t.findtext(f"{GPX}name") for t in tracks] == [
         f"Session {s.id} (platform {s.platform})" for s in plan.sessions
     ]
@@ -418,7 +429,9 @@ def test_gpsbabel_reads_one_track_per_session(saved_campaign, tmp_path: Path):
 
 def test_campaign_kml_has_a_folder_per_session(saved_campaign):
     plan, out = saved_campaign
-    folders = ET.parse(out / "route.kml").getroot().findall("k:Document/k:Folder", KML)
+    every = ET.parse(out / "route.kml").getroot().findall("k:Document/k:Folder", KML)
+    folders = [f for f in every if f.findtext("k:name", namespaces=KML).startswith("Session ")]
+    assert len(every) == len(folders) + sum(s.transfer is not None for s in plan.sessions)
     assert [f.findtext("k:name", namespaces=KML) for f in folders] == [
         f"Session {s.id} (platform {s.platform})" for s in plan.sessions
     ]
@@ -434,7 +447,8 @@ def test_campaign_kml_has_a_folder_per_session(saved_campaign):
         assert style == f"#session{session.id}"
     # GDAL: one layer per Folder, its line and its start
     layers = pyogrio.list_layers(out / "route.kml")[:, 0].tolist()
-    assert layers == [f"Session {s.id} (platform {s.platform})" for s in plan.sessions]
+    sessions = [name for name in layers if not name.startswith("Transfer ")]
+    assert sessions == [f"Session {s.id} (platform {s.platform})" for s in plan.sessions]
     first = gpd.read_file(out / "route.kml", layer=layers[0])
     assert sorted(first.geometry.geom_type) == ["LineString", "Point"]
 
@@ -454,8 +468,15 @@ def test_campaign_summary_lists_the_sessions(saved_campaign):
     assert summary["total_length_m"] == summary["length_m"] == pytest.approx(total, abs=1e-3)
     loads = [sum(s.length_m for s in plan.sessions if s.platform == p) for p in (1, 2)]
     assert summary["makespan_m"] == pytest.approx(max(loads), abs=1e-3)
-    speed = plan.config.walking_speed  # minutes are those of the smoothed walks
-    walks = [sum(s.walked_m for s in plan.sessions if s.platform == p) for p in (1, 2)]
+    speed = plan.config.walking_speed  # the smoothed walks, the transfers and the setups
+    walks = [
+        sum(
+            s.walked_m + s.transfer_m + s.setup_minutes * 60 * speed
+            for s in plan.sessions
+            if s.platform == p
+        )
+        for p in (1, 2)
+    ]
     assert summary["makespan_minutes"] == pytest.approx(max(walks) / speed / 60, abs=1e-3)
     assert summary["n_legs"] == len(plan.legs)
     assert summary["campaign_bound"] is None  # no depot: no bound
