@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from . import __version__
+from ._campaign_cli import add_campaign_options, campaign_line
 from ._errors import (
     InfeasiblePlanError,
     InvalidAreaError,
@@ -199,70 +200,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="walk the tour on the grid as it is, without straightening it into any-angle legs",
     )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
-    campaign = plan.add_argument_group(
-        "campaign",
-        "split the survey into closed sessions (battery, SLAM drift), shared among platforms; "
-        "each session is solved exactly as its own task on Dask",
-    )
-    campaign.add_argument(
-        "--max-session-length", type=float, metavar="M", help="longest session, m"
-    )
-    campaign.add_argument(
-        "--max-session-minutes",
-        type=float,
-        metavar="MIN",
-        help="longest session in minutes at --walking-speed (instead of --max-session-length)",
-    )
-    campaign.add_argument(
-        "--walking-speed",
-        type=float,
-        metavar="M/S",
-        help="platform speed, for session minutes and GPX times "
-        f"(default: {defaults.walking_speed})",
-    )
-    campaign.add_argument(
-        "--platforms", type=int, metavar="K", help="teams or robots working at once (default: 1)"
-    )
-    campaign.add_argument(
-        "--depot",
-        type=_lonlat,
-        metavar="LON,LAT",
-        help="every session starts and ends here (e.g. the van); default: each session starts "
-        "where the one before it ended",
-    )
-    campaign.add_argument(
-        "--no-session-overlap",
-        dest="session_overlap",
-        action="store_false",
-        default=None,
-        help="adjacent sessions need not pass a shared node (loop closure for registration)",
-    )
-    campaign.add_argument(
-        "--session-setup-minutes",
-        dest="session_setup_minutes",
-        type=float,
-        metavar="MIN",
-        help="setup of every session (unpack, initialise the scanner, static start), counted "
-        "in its minutes and the makespan; sessions shorter than it is worth join a neighbour "
-        f"(default: {defaults.session_setup_minutes})",
-    )
-    campaign.add_argument(
-        "--start-time",
-        dest="start_time",
-        metavar="ISO",
-        help="when each platform's first session starts walking, ISO 8601 with an offset "
-        "(2026-12-18T08:00:00+02:00), one for all or one per platform, comma separated; sets "
-        "the GPX times (default: 2000-01-01T00:00:00Z)",
-    )
-    campaign.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="Dask scheduler (tcp://host:8786) for the session solves; 'in-process' for none "
-        "(default: a local cluster of --workers processes)",
-    )
-    campaign.add_argument(
-        "--workers", type=int, metavar="N", help="local cluster processes, 0 = one per core"
-    )
+    add_campaign_options(plan, defaults, _lonlat)
 
     verify = commands.add_parser(
         "verify",
@@ -332,24 +270,9 @@ def _run_plan(args: argparse.Namespace) -> int:
         f"{s['n_selected_edges']} edges ({_proof(s)}), {s['n_covered']}/{s['n_segments']} façade "
         f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
         if s["n_sessions"] == 1
-        else _campaign_line(s) + f"; written to {args.out}"
+        else campaign_line(s, _walked(s)) + f"; written to {args.out}"
     )
     return EXIT_OK
-
-
-def _campaign_line(summary: dict) -> str:
-    """The campaign in one line: sessions, total, makespan, bound, coverage."""
-    proven = sum(session["status"] == "optimal" for session in summary["sessions"])
-    bound = summary["campaign_bound"]
-    return (
-        f"{summary['n_sessions']} sessions ({proven} proven optimal), "
-        f"{summary['total_length_m']:.1f} m in all{_walked(summary)}, longest platform "
-        f"{summary['makespan_m']:.1f} m ({summary['makespan_minutes']:.0f} min) on "
-        f"{summary['platforms']} platform(s), "
-        + ("no bound without a depot" if bound is None else f"bound {bound:.1f}")
-        + f", {summary['n_covered']}/{summary['n_segments']} façade segments covered, "
-        f"{summary['n_unobservable']} unobservable"
-    )
 
 
 def _walked(summary: dict) -> str:

@@ -207,16 +207,18 @@ def _kml_colour(session: int) -> str:
 
 
 def write_kml(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
-    """Write one KML Folder per session: its line, its start and the tie points it passes first.
+    """Write one KML Folder per session and one per transfer walk, in walking order.
 
     Parameters
     ----------
     layers
-        The plan's layers (``route``, ``waypoints``, ``tie_points``), in any CRS.
+        The plan's layers (``route``, ``route_legs``, ``waypoints``, ``tie_points``), any CRS.
     path
         The KML 2.2 file to write (EPSG:4326). Each session's Folder holds its tour as a
         LineString in its session colour, the placemark of its start and those of the tie
         points it is the first session to pass (a tie point no session passes: session 1).
+        The transfer to a session comes just before it, a Folder
+        ``Transfer j → k (platform p)`` holding its line in grey.
     """
     ET.register_namespace("", KML_NS)
     kml = ET.Element(f"{{{KML_NS}}}kml")
@@ -290,16 +292,18 @@ def _kml_transfer(doc: ET.Element, name: str, frame: gpd.GeoDataFrame) -> None:
 
 
 def write_gpx(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
-    """Write one GPX 1.1 track per session (points in visit order, timed) with waypoints.
+    """Write one GPX 1.1 track per session and per transfer (points in visit order, timed).
 
     Parameters
     ----------
     layers
-        The plan's layers (``route``, ``waypoints``, ``tie_points``), in any CRS.
+        The plan's layers (``route``, ``route_legs``, ``waypoints``, ``tie_points``), any CRS.
     path
-        The GPX file to write (EPSG:4326). Track ``Session k (platform p)`` holds session k;
-        every track point has a ``<time>`` (:func:`session_times`); the session starts and the
-        tie points are waypoints.
+        The GPX file to write (EPSG:4326). Track ``Session k (platform p)`` holds session k,
+        track ``Transfer j → k (platform p)`` (just before it) the walk to it from the
+        platform's session before; every track point has a ``<time>`` (:func:`session_times`;
+        a transfer starts when the walk before it ends); the session starts and the tie points
+        are waypoints.
     """
     ET.register_namespace("", GPX_NS)
     gpx = ET.Element(f"{{{GPX_NS}}}gpx", version="1.1", creator="osm_kls")

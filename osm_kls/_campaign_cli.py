@@ -1,0 +1,100 @@
+"""The campaign part of the ``osm-kls plan`` command: its options and its closing line."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from typing import Any
+
+from .config import PlanConfig
+
+__all__ = ["add_campaign_options", "campaign_line"]
+
+
+def add_campaign_options(
+    plan: argparse.ArgumentParser, defaults: PlanConfig, lonlat: Callable[[str], Any]
+) -> None:
+    """Add the campaign options (sessions, platforms, setup, start times, Dask) to ``plan``."""
+    campaign = plan.add_argument_group(
+        "campaign",
+        "split the survey into closed sessions (battery, SLAM drift), shared among platforms; "
+        "each session is solved exactly as its own task on Dask",
+    )
+    valued = (
+        ("--max-session-length", float, "M", "longest session, m"),
+        (
+            "--max-session-minutes",
+            float,
+            "MIN",
+            "longest session in minutes at --walking-speed (instead of --max-session-length)",
+        ),
+        (
+            "--walking-speed",
+            float,
+            "M/S",
+            f"platform speed, for minutes and GPX times (default: {defaults.walking_speed})",
+        ),
+        ("--platforms", int, "K", "teams or robots working at once (default: 1)"),
+        (
+            "--depot",
+            lonlat,
+            "LON,LAT",
+            "every session starts and ends here (e.g. the van); default: each session starts "
+            "where the one before it ended",
+        ),
+        (
+            "--session-setup-minutes",
+            float,
+            "MIN",
+            "setup of every session (unpack, initialise the scanner, static start), counted in "
+            "its minutes and the makespan; sessions shorter than it is worth join a neighbour "
+            f"(default: {defaults.session_setup_minutes})",
+        ),
+        (
+            "--start-time",
+            str,
+            "ISO",
+            "when each platform's first session starts walking, ISO 8601 with an offset "
+            "(2026-12-18T08:00:00+02:00), one for all or one per platform, comma separated; "
+            "sets the GPX times (default: 2000-01-01T00:00:00Z)",
+        ),
+        (
+            "--scheduler",
+            str,
+            "ADDRESS",
+            "Dask scheduler (tcp://host:8786) for the session solves; 'in-process' for none "
+            "(default: a local cluster of --workers processes)",
+        ),
+        ("--workers", int, "N", "local cluster processes, 0 = one per core"),
+    )
+    for flag, kind, metavar, text in valued:
+        campaign.add_argument(flag, type=kind, metavar=metavar, help=text)
+    campaign.add_argument(
+        "--no-session-overlap",
+        dest="session_overlap",
+        action="store_false",
+        default=None,
+        help="adjacent sessions need not pass a shared node (loop closure for registration)",
+    )
+
+
+def campaign_line(summary: dict[str, Any], walked: str) -> str:
+    """The campaign in one line: sessions, total, makespan, bound, coverage, short sessions.
+
+    ``walked`` says how far the smoothed walks are (or is empty).
+    """
+    proven = sum(session["status"] == "optimal" for session in summary["sessions"])
+    bound = summary["campaign_bound"]
+    short = summary["short_sessions"]
+    kept = "; ".join(f"session {s['id']} ({s['length_m']:.0f} m): {s['reason']}" for s in short)
+    return (
+        f"{summary['n_sessions']} sessions ({proven} proven optimal), "
+        f"{summary['total_length_m']:.1f} m in all{walked} "
+        f"({summary['campaign_ratio']:.2f} x the covering tour), busiest platform "
+        f"{summary['makespan_minutes']:.0f} min with transfers and setup on "
+        f"{summary['platforms']} platform(s), "
+        + ("no bound without a depot" if bound is None else f"bound {bound:.1f}")
+        + f", {summary['n_covered']}/{summary['n_segments']} façade segments covered, "
+        f"{summary['n_unobservable']} unobservable"
+        + (f"; {len(short)} short sessions kept: {kept}" if short else "")
+    )
