@@ -30,6 +30,8 @@ log = logging.getLogger(__name__)
 
 #: Stands in for "no walk joins them" when ordering (m): longer than any walk on the graph.
 _FAR = 1e9
+#: Session starts whose distances are computed in one Dijkstra call.
+_BATCH = 32
 
 
 def assign_platforms(minutes: NDArray[np.float64], platforms: int) -> NDArray[np.int64]:
@@ -99,6 +101,14 @@ def path_route(graph: NavGraph, nodes: list[int]) -> Route:
     return Route(nodes=path, arcs=arcs, xy=graph.xy[path], lonlat=graph.lonlat[path])
 
 
+def _transfer(graph: NavGraph, source: int, target: int, distance: float) -> Route:
+    """The shortest walk on the graph from ``source`` to ``target`` (``distance`` m away)."""
+    _, pred = dijkstra(
+        graph.adjacency, indices=source, return_predecessors=True, limit=distance * (1 + 1e-9)
+    )
+    return path_route(graph, shortest_path_nodes(pred, source, target))
+
+
 def platform_orders(
     graph: NavGraph, starts: NDArray[np.int64], platform: NDArray[np.int64]
 ) -> tuple[list[int], dict[int, Route | None]]:
@@ -120,8 +130,14 @@ def platform_orders(
         (``None``: a platform's first session, the same start, or no walk joins them).
     """
     nodes, where = np.unique(starts, return_inverse=True)
-    distance, pred = dijkstra(graph.adjacency, indices=nodes, return_predecessors=True)
-    between = distance[:, nodes]
+    between = np.concatenate(
+        [
+            dijkstra(graph.adjacency, indices=nodes[k : k + _BATCH]).reshape(-1, graph.n_nodes)[
+                :, nodes
+            ]
+            for k in range(0, len(nodes), _BATCH)
+        ]
+    )
     order: list[int] = []
     transfers: dict[int, Route | None] = {}
     for p in np.unique(platform):
@@ -130,7 +146,7 @@ def platform_orders(
         walk = mine[walking_order(np.where(np.isfinite(local), local, _FAR))]
         for before, after in itertools.pairwise(walk):
             a, b = int(where[before]), int(where[after])
-            if a == b or not np.isfinite(distance[a, nodes[b]]):
+            if a == b or not np.isfinite(between[a, b]):
                 if a != b:
                     log.warning(
                         "no walk on the navigation graph joins the start of a session to the "
@@ -139,9 +155,7 @@ def platform_orders(
                     )
                 transfers[int(after)] = None
                 continue
-            transfers[int(after)] = path_route(
-                graph, shortest_path_nodes(pred[a], int(nodes[a]), int(nodes[b]))
-            )
+            transfers[int(after)] = _transfer(graph, int(nodes[a]), int(nodes[b]), between[a, b])
         transfers[int(walk[0])] = None
         order += walk.tolist()
     return order, transfers
