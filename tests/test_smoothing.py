@@ -53,7 +53,7 @@ def check_walks(plan: osm_kls.Plan) -> None:
         for node in user_ties | set(session.ties):  # every pass of a tie is kept
             assert set(np.flatnonzero(route.nodes == node)) <= set(walk.tolist())
         assert session.walked_m <= session.length_m + 1e-9
-        assert session.minutes == pytest.approx(session.walked_m / config.walking_speed / 60)
+        assert session.scan_minutes == pytest.approx(session.walked_m / config.walking_speed / 60)
         legs = walk_graph(plan, session)
         assert passable_edges(plan.scene, legs.xy, legs.edges, config.l_safe).all()
         seen = compute_visibility(plan.scene, plan.facades, legs, **config.scanner).observes
