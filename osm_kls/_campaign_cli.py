@@ -86,7 +86,10 @@ def campaign_line(summary: dict[str, Any], walked: str) -> str:
     proven = sum(session["status"] == "optimal" for session in summary["sessions"])
     bound = summary["campaign_bound"]
     short = summary["short_sessions"]
-    kept = "; ".join(f"session {s['id']} ({s['length_m']:.0f} m): {s['reason']}" for s in short)
+    by_reason: dict[str, list[str]] = {}
+    for session in short:
+        by_reason.setdefault(session["reason"], []).append(str(session["id"]))
+    kept = "; ".join(f"{', '.join(ids)}: {reason}" for reason, ids in by_reason.items())
     return (
         f"{summary['n_sessions']} sessions ({proven} proven optimal), "
         f"{summary['total_length_m']:.1f} m in all{walked} "
@@ -96,5 +99,5 @@ def campaign_line(summary: dict[str, Any], walked: str) -> str:
         + ("no bound without a depot" if bound is None else f"bound {bound:.1f}")
         + f", {summary['n_covered']}/{summary['n_segments']} façade segments covered, "
         f"{summary['n_unobservable']} unobservable"
-        + (f"; {len(short)} short sessions kept: {kept}" if short else "")
+        + (f"; {len(short)} short sessions kept (sessions {kept})" if short else "")
     )

@@ -133,9 +133,25 @@ def merged_short_sessions(
         trials, reasons = _joins(graph, shares, tours, part, limit=limit, threshold=threshold)
         for first, second, _ in trials:
             reasons[first if tours[first][0].length < threshold else second] = NO_FIT
-    for k in np.flatnonzero(reasons):
-        log.warning("short session of %.1f m kept: %s", tours[k][0].length, reasons[k])
+    _warn_kept(reasons, [route.length for route, _ in tours])
     return shares, tours, reasons
+
+
+def _warn_kept(reasons: list[str], lengths: list[float]) -> None:
+    """One warning line for the short sessions kept, by reason."""
+    kept = [k for k, reason in enumerate(reasons) if reason]
+    if not kept:
+        return
+    counts = {r: sum(reasons[k] == r for k in kept) for r in (ALONE, NO_FIT)}
+    log.warning(
+        "%d short sessions kept (%.0f m in all): %d because %s; %d because %s",
+        len(kept),
+        sum(lengths[k] for k in kept),
+        counts[ALONE],
+        ALONE,
+        counts[NO_FIT],
+        NO_FIT,
+    )
 
 
 def _joins(
