@@ -310,6 +310,7 @@ def test_consecutive_sessions_of_a_platform_are_joined_by_a_transfer_clear_of_bu
             assert not shapely.intersects(line, footprints).any()
             joined += 1
     assert joined >= 1
+    assert summary["n_transfers_not_walkable"] == 0  # one connected graph: every one walked
     # a transfer scans nothing: the scanning length is that of the sessions' tours alone
     assert summary["total_length_m"] == pytest.approx(scan.length_m.sum(), abs=1e-3)
     assert summary["total_transfer_m"] == pytest.approx(moves.length_m.sum(), abs=1e-3)

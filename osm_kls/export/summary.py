@@ -94,6 +94,17 @@ def _platforms(plan: Plan) -> list[dict[str, Any]]:
     return rows
 
 
+def _transfers_not_walkable(plan: Plan) -> int:
+    """Sessions that no walk on the graph joins to their platform's session before."""
+    last: dict[int, int] = {}
+    count = 0
+    for s in plan.sessions:
+        before = last.get(s.platform)
+        count += before is not None and s.transfer is None and before != s.route.start
+        last[s.platform] = s.route.start
+    return count
+
+
 def _campaign(plan: Plan) -> dict[str, Any]:
     """Totals of the sessions: length, the platforms' loads, the bound and the ratios."""
     platforms = _platforms(plan)
@@ -107,6 +118,7 @@ def _campaign(plan: Plan) -> dict[str, Any]:
         "platforms": plan.config.platforms,
         "total_length_m": round(plan.length_m, 3),
         "total_transfer_m": round(sum(s.transfer_m for s in plan.sessions), 3),
+        "n_transfers_not_walkable": _transfers_not_walkable(plan),
         "covering_tour_m": _number(plan.covering_length_m, 3),
         "campaign_ratio": _number(plan.length_m / plan.covering_length_m, 4),
         "campaign_bound_ratio": None if not bound else _number(plan.length_m / bound, 4),
