@@ -68,7 +68,7 @@ def plot_plan(
     route = layers["route"].sort_values("session", kind="stable")
     several = len(route) > 1
     handles = _draw_sessions(ax, route, max(1, arrows // len(route)))
-    legs = layers["route_legs"].assign(kind=layers["route_legs"].get("kind", "scan"))
+    legs = layers["route_legs"]
     for leg in legs.geometry[legs.kind == "transfer"]:
         xy = shapely.get_coordinates(leg)
         ax.plot(xy[:, 0], xy[:, 1], color=_TRANSFER, linewidth=1.2, linestyle="--", zorder=4)
