@@ -111,6 +111,24 @@ class Access:
         keep = sp.diags((~self.enclosed_edges(edges)).astype(np.float64))
         return sp.csr_matrix(keep @ observes)
 
+    @property
+    def entrance_nodes(self) -> NDArray[np.int64]:
+        """Nodes next to an OSM entrance of an enclosed part (where its sessions start)."""
+        return np.array(
+            [e.entrance_node for e in self.enclosures if e.entrance_node >= 0], dtype=np.int64
+        )
+
+    def entrance_at(self, graph: NavGraph, node: int) -> str:
+        """``osm_id`` of the entrance of an enclosed part next to ``node`` (``""``: none).
+
+        Next to: ``node`` lies in that part within two grid steps of its entrance node.
+        """
+        for e in self.enclosures:
+            if e.part == self.part[node] and e.entrance_node >= 0:
+                gap = np.hypot(*(graph.xy[node] - graph.xy[e.entrance_node]))
+                return e.entrance if gap <= 2 * graph.spacing else ""
+        return ""
+
     def session_access(self, nodes: NDArray[np.int64], passage: bool) -> SessionAccess:
         """How a session that walks ``nodes`` is reached (``passage``: it walks a passage)."""
         if self.enclosed_nodes[nodes].any():

@@ -355,6 +355,7 @@ def plan(
                         engine=workers,
                         setup_minutes=config.session_setup_minutes,
                         cut_off=unreachable,
+                        entrances=access.entrance_nodes,
                         progress=progress,
                     )
             sessions = _with_access(sessions, graph, access)
@@ -487,6 +488,7 @@ def _with_access(
                 s.route.nodes,
                 through is not None and bool(through[graph.arc_edge[s.route.arcs]].any()),
             ),
+            entrance=access.entrance_at(graph, s.route.start),
         )
         for s in sessions
     )

@@ -198,3 +198,19 @@ def test_the_same_courtyard_without_the_passage_is_enclosed_and_planned_only_whe
     planned = osm_kls.plan(scene, config=_config(**base, enclosed="sessions"), progress=False)
     assert (planned.segment_status[inside] == "covered").all()
     assert sorted(s.access for s in planned.sessions) == ["not mapped", "street"]
+
+
+def test_an_enclosed_part_with_an_osm_entrance_is_started_there(tmp_path: Path):
+    door = at(shapely.Point(25, 13))  # on the courtyard's south wall
+    entrances = gpd.GeoDataFrame({"osm_id": ["node/77"], "kind": ["yes"]}, geometry=[door], crs=CRS)
+    scene = dataclasses.replace(_block(STREET), entrances=entrances)
+    config = _config(max_session_length=400, scheduler="in-process", enclosed="sessions")
+    plan = osm_kls.plan(scene, config=config, progress=False)
+    (inside,) = [s for s in plan.sessions if s.access == "not mapped"]
+    assert inside.entrance == "node/77"
+    assert np.hypot(*(inside.route.xy[0] - np.array(door.coords[0]))) <= 2 * plan.graph.spacing
+    assert plan.summary()["enclosed"]["n_parts"] == 1
+    out = plan.save(tmp_path / "plan")
+    names = gpd.read_file(out / "route.gpx", layer="waypoints").name.tolist()
+    assert f"Start of session {inside.id} (entrance node/77)" in names
+    assert "(entrance node/77)" in (out / "route.kml").read_text()

@@ -83,6 +83,7 @@ def plan_sessions(
     engine: Engine,
     setup_minutes: float = 0.0,
     cut_off: NDArray[np.int64] = _NONE,
+    entrances: NDArray[np.int64] = _NONE,
     progress: bool = False,
 ) -> tuple[Session, ...]:
     """Split covering tours into sessions of at most ``limit`` metres and solve each share.
@@ -92,7 +93,9 @@ def plan_sessions(
     of its own, solved on the engine, and is split in the same way). ``options`` are the
     keyword arguments of :func:`osm_kls.optimize.solve` for every task (one thread each: the
     tasks run side by side on the engine's workers). ``setup_minutes`` is the setup of every
-    session, counted in its minutes and weighed in the split at ``speed`` (m/s).
+    session, counted in its minutes and weighed in the split at ``speed`` (m/s). A cut-off
+    part's tour starts at its node nearest one of the ``entrances`` (nodes next to OSM
+    entrances), when one lies within two grid steps of it.
     """
     setup_m = setup_minutes * 60.0 * speed
     tours = [(tour, required)]
@@ -101,7 +104,7 @@ def plan_sessions(
         log.info("%d parts of the graph cut off from the main one get tours", len(parts))
         solved_parts = engine.map(solve_share, [t for t, _ in parts], progress=progress)
         tours += [
-            (euler_route(graph, arcs), mine)
+            (euler_route(graph, arcs, _entry(graph, arcs, entrances)), mine)
             for (_, mine), (_, arcs) in zip(parts, solved_parts, strict=True)
         ]
     shares = [
@@ -166,6 +169,18 @@ def _scheduled(
         )
         for k, i in enumerate(order)
     )
+
+
+def _entry(graph: NavGraph, arcs: NDArray[np.int64], entrances: NDArray[np.int64]) -> int | None:
+    """The node of a tour nearest an entrance node, within two grid steps (``None``: none)."""
+    if len(entrances) == 0:
+        return None
+    nodes = np.unique(graph.arcs[arcs])
+    gap = np.hypot(
+        *(graph.xy[nodes][:, None, :] - graph.xy[entrances][None, :, :]).transpose(2, 0, 1)
+    )
+    best = np.unravel_index(np.argmin(gap), gap.shape)
+    return int(nodes[best[0]]) if gap[best] <= 2 * graph.spacing else None
 
 
 def _minutes(route: Route | None, speed: float) -> float:

@@ -70,6 +70,8 @@ class Session:
         Duration of :attr:`transfer` at the walking speed.
     access
         How its start is reached: one of :data:`ACCESS`.
+    entrance
+        ``osm_id`` of the OSM entrance it starts at (an enclosed part's), or ``""``.
     short_reason
         Why it is kept although its walk is shorter than it is worth (:mod:`.merging`);
         ``""`` when it is not short.
@@ -87,6 +89,7 @@ class Session:
     transfer_minutes: float = 0.0
     access: str = "street"
     short_reason: str = ""
+    entrance: str = ""
 
     @property
     def minutes(self) -> float:

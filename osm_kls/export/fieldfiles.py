@@ -53,18 +53,21 @@ def field_points(layers: dict[str, gpd.GeoDataFrame]) -> gpd.GeoDataFrame:
     geopandas.GeoDataFrame
         ``name``, ``kind`` (``start`` or ``tie``), ``session`` (of a start; 0 for a tie
         point) and ``node``: one start per distinct start node (``Start`` for a single tour, else
-        ``Start of session 2`` or, at a depot, ``Start of sessions 1, 2, 3``), then the tie
-        points.
+        ``Start of session 2``, ``Start of session 4 (entrance node/123)`` at the OSM entrance of
+        an enclosed part, or, at a depot, ``Start of sessions 1, 2, 3``), then the tie points.
     """
     waypoints = layers["waypoints"]
     at_node = dict(zip(waypoints.node, waypoints.geometry, strict=False))
     starts = waypoints[waypoints.role == "start"]
     single = len(starts) == 1
+    entrance = dict(zip(layers["sessions"].session, layers["sessions"].entrance, strict=True))
     rows = []
     for node, group in starts.groupby("node", sort=False):
         ids = group.session.tolist()
         label = "s " + ", ".join(map(str, ids)) if len(ids) > 1 else f" {ids[0]}"
-        rows.append(("Start" if single else f"Start of session{label}", "start", ids[0], node))
+        at = f" (entrance {entrance[ids[0]]})" if entrance[ids[0]] else ""
+        name = "Start" if single else f"Start of session{label}{at}"
+        rows.append((name, "start", ids[0], node))
     rows += [
         (f"Tie point {k} (pass {m_t}x)", "tie", 0, node)
         for k, (m_t, node) in enumerate(

@@ -142,6 +142,7 @@ def _sessions(plan: Plan) -> gpd.GeoDataFrame:
             "status": [r.status for r in results],
             "gap": [r.gap for r in results],
             "access": [s.access for s in sessions],
+            "entrance": [s.entrance for s in sessions],
             "start_lon": [float(s.route.lonlat[0, 0]) for s in sessions],
             "start_lat": [float(s.route.lonlat[0, 1]) for s in sessions],
         },
