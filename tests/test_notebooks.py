@@ -114,6 +114,7 @@ def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
     assert per_session[0].split("<tbody>")[1].count("<tr>") == n_sessions  # a row per session
     assert any("makespan_m" in t and "campaign_bound" in t for t in tables)  # campaign totals
     assert "campaign_bound: " in printed  # with its note
+    assert re.search(r"enclosed parts: \{'n_parts': [1-9]", printed), printed  # reported
     scale = [t for t in tables if "whole extract" in t]
     assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 3  # 1 and 4 tiles, extract
     assert sum("image/png" in o.get("data", {}) for o in results) >= 2
