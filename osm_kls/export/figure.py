@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 __all__ = ["plot_plan", "write_map"]
 
 _COVERED, _UNOBSERVABLE, _ROUTE = "#1a9641", "#d7191c", "#2b83ba"
-_ENCLOSED, _TRANSFER = "#c80078", "#555555"
+_ENCLOSED, _ENCLOSED_FILL, _TRANSFER = "#c80078", "#c8007840", "#555555"
 #: Campaigns with more sessions than this get a legend line per platform, not per session.
 LEGEND_SESSIONS = 12
 
@@ -64,7 +64,14 @@ def plot_plan(
             frame.plot(ax=ax, **style)
     enclosed = layers["enclosed"]
     if len(enclosed):
-        enclosed.plot(ax=ax, facecolor="none", edgecolor=_ENCLOSED, hatch="///", linewidth=0.8)
+        enclosed.plot(
+            ax=ax,
+            facecolor=_ENCLOSED_FILL,
+            edgecolor=_ENCLOSED,
+            hatch="///",
+            linewidth=0.8,
+            zorder=4,
+        )
     route = layers["route"].sort_values("session", kind="stable")
     several = len(route) > 1
     handles = _draw_sessions(ax, route, max(1, arrows // len(route)))
@@ -74,7 +81,9 @@ def plot_plan(
         ax.plot(xy[:, 0], xy[:, 1], color=_TRANSFER, linewidth=1.2, linestyle="--", zorder=4)
     points = field_points(layers)
     for start in points.geometry[points.kind == "start"]:
-        ax.plot(start.x, start.y, marker="*", color="black", markersize=16, zorder=7)
+        ax.plot(
+            start.x, start.y, marker="*", color="black", markersize=9 if several else 16, zorder=7
+        )
     for tie in points.geometry[points.kind == "tie"]:
         ax.plot(tie.x, tie.y, marker="D", color="#ff7f00", markersize=9, zorder=7)
     _scale_bar(ax)
@@ -93,7 +102,10 @@ def plot_plan(
     if len(enclosed):
         handles.append(
             Patch(
-                facecolor="none", edgecolor=_ENCLOSED, hatch="///", label="enclosed: no mapped way"
+                facecolor=_ENCLOSED_FILL,
+                edgecolor=_ENCLOSED,
+                hatch="///",
+                label="enclosed: no mapped way",
             )
         )
     ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
