@@ -183,18 +183,21 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
         tiny_problem(graph, vis, "length", tie_nodes=((0, 3),))
 
 
-def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
-    campus_problem, monkeypatch, caplog
-):
-    from osm_kls.optimize import _isolated
+def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(campus_problem, caplog):
+    from .solver_kill import SolverKiller
 
     problem = campus_problem  # its root bound proves no tour: the first incumbent is unproven
-    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
-    result, heuristic = solve(problem, formulation="cuts", time_limit=5)
+    # the test kills the real solver process (SIGKILL) once it has reported its first tour,
+    # and every solver process started after it (the next formulations)
+    with SolverKiller() as killer:
+        result, heuristic = solve(
+            problem, formulation="cuts", time_limit=10, progress=killer.report
+        )
+    assert killer.killed
     assert result.status == "feasible"
     assert "the cuts formulation failed (the solver process died (signal SIGKILL))" in caplog.text
-    # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour and
-    # was the start of flow, which found nothing better (and died too, or found no tour)
+    # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour, and
+    # no later formulation lived to find a better one
     assert result.formulation == "cuts"
     assert result.objective < problem.weight[heuristic].sum() - 1.0
     assert result.objective == pytest.approx(problem.weight[result.arcs].sum())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -200,16 +201,23 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
         osm_kls.plan(scene, config=config.replace(strict=True), progress=False)
 
 
-def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(
-    tmp_path: Path, monkeypatch
-):
-    from osm_kls.optimize import _isolated
+def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(tmp_path: Path, caplog):
+    from .solver_kill import SolverKiller
 
-    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
-    out = tmp_path / "plan"
-    # the trees scene: its first incumbent (the tour rounded from the root LP) is not proven
-    code = plan_cli(TREES, out, "--time-limit", "10", "--no-progress")
-    assert code == 0
+    # the plan logs the solver's progress (logger osm_kls.plan): the killer reads it there and
+    # kills the real solver process (SIGKILL) after its first tour, and every one after it
+    caplog.set_level(logging.INFO, logger="osm_kls.plan")
+    plan_log = logging.getLogger("osm_kls.plan")
+    config = osm_kls.PlanConfig(time_limit=10)
+    with SolverKiller() as killer:
+        plan_log.addHandler(killer)
+        try:
+            # the trees scene: its first incumbent (the tour rounded from the root LP) is unproven
+            plan = osm_kls.plan(TREES, source=PBF, config=config, progress=True)
+        finally:
+            plan_log.removeHandler(killer)
+    assert killer.killed
+    out = plan.save(tmp_path / "plan")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "feasible"
     assert summary["gap"] > 0

@@ -1,11 +1,11 @@
 """Run a solve in a child process, so that a solver crash or hang cannot end the caller's.
 
-CBC has been seen to abort (SIGABRT), exit with code 12 and ignore its time limit
-(SOLVER_NOTES.md). The child sends its progress reports, every better tour it finds (an
-:class:`Incumbent`) and its result back through a pipe; the parent relays the reports, keeps
-the last incumbent, and stops the child if it outlives its time limit by more than
-:func:`grace` seconds. Any way the child ends without a result becomes a
-:class:`SolverProcessError` that carries the best incumbent, so no tour found is lost.
+CBC has been seen to abort (SIGABRT), to exit with code 12 and to ignore its time limit. The
+child sends its progress reports, every better tour it finds (an :class:`Incumbent`) and its
+result back through a pipe; the parent relays the reports, keeps the last incumbent, and stops
+the child if it outlives its time limit by more than :func:`grace` seconds. Any way the child
+ends without a result becomes a :class:`SolverProcessError` that carries the best incumbent, so
+no tour found is lost.
 
 Ctrl-C reaches the child too (the terminal signals the whole process group): the child ignores
 it, and the parent, on its KeyboardInterrupt, stops the child and raises
@@ -17,7 +17,6 @@ from __future__ import annotations
 import gc
 import logging
 import multiprocessing
-import os
 import pickle
 import signal
 import time
@@ -46,10 +45,6 @@ log = logging.getLogger(__name__)
 
 #: Seconds between two checks of the child while it is silent.
 _POLL = 0.2
-
-#: Test hook: when true, the solver child kills itself (SIGKILL) right after it has sent its
-#: first incumbent. Set it before the solve; the forked child inherits the value.
-kill_after_first_incumbent = False
 
 #: What a formulation calls with every better tour it finds: its arcs, its objective and the
 #: best lower bound known at that moment.
@@ -106,8 +101,6 @@ def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: 
 
     def found(arcs: NDArray[np.int64], objective: float, bound: float) -> None:
         connection.send(("incumbent", Incumbent(np.asarray(arcs, np.int64), objective, bound)))
-        if kill_after_first_incumbent:
-            os.kill(os.getpid(), signal.SIGKILL)
 
     try:
         result = function(progress=report, incumbent=found, **kwargs)
