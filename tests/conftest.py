@@ -18,8 +18,8 @@ XML = DATA / "kaisaniemi.osm"
 CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
 TREES = (24.94721, 60.17358, 24.94982, 60.17497)
 HEDGES = (24.94054, 60.17635, 24.94316, 60.17774)
-# DESIGN.md names 24.93736,60.17540,24.93989,60.17814 as the dense block, but the bundled extract
-# holds only 8 detached buildings there; the shared-wall blocks with courtyards lie further south.
+# the dense block: shared-wall blocks with courtyards (24.93736,60.17540,24.93989,60.17814, the
+# first choice, holds only 8 detached buildings in the bundled extract)
 DENSE = (24.93600, 60.16700, 24.93950, 60.16900)
 CAMPUS_PLACE = "Kaisaniemi botanic garden test campus"
 

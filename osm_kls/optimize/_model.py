@@ -27,7 +27,7 @@ STATUS_NAMES = {
 }
 
 #: Absolute gap (objective units) at which a tour counts as optimal: distinct grid tours differ
-#: by at least ~0.05 m (SOLVER_NOTES.md), so this never hides a shorter tour.
+#: by at least ~0.05 m, so this never hides a shorter tour.
 ABSOLUTE_GAP = 0.01
 #: Most that the tie-breaking perturbation of the edge model's weights adds to any tour.
 TIE_BREAK = ABSOLUTE_GAP / 2
@@ -100,7 +100,8 @@ def new_model(name: str, *, seed: int, threads: int | None, solver: str) -> mip.
     """An empty minimisation model, quiet, seeded, on ``threads`` cores (0: all).
 
     ``threads=None`` leaves the solver's default: CBC then searches without threads, the one
-    mode in which its constraint callbacks are safe (SOLVER_NOTES.md).
+    mode in which its constraint callbacks are safe (with `threads` set, even to 1, CBC switches
+    to its threaded search, which aborted with heap corruption and then hung).
     """
     model = mip.Model(name=name, sense=mip.MINIMIZE, solver_name=SOLVERS[solver])
     model.verbose = 0

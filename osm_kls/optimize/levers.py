@@ -19,23 +19,20 @@ class Levers:
     ----------
     exact_parity
         Separate parity cuts exactly (Padberg-Rao odd cuts on a Gomory-Hu tree), not only on the
-        nodes and the sets the connectivity separation finds. On by default: on the 16 bench
-        instances at 30 s (one run each) SCIP proved 9 with it and 7 without (trees 7.5 m
-        length and dense 10 m vrf besides), CBC 7 both ways; it costs 6 to 20 ms per round on
-        campus 5 to 10 m.
+        nodes and the sets the connectivity separation finds. On by default: it proved more of
+        the bench instances within the time limit, at a few milliseconds per separation round.
     reduced_cost_fixing
         Close the edges whose root-LP reduced cost proves them absent from every tour cheaper
         than the incumbent (:mod:`.fixing`). Off by default: an edge closes only when its
-        reduced cost exceeds the gap; on the bench's open instances at 30 s it closed no edge
-        under the length weighting (gaps of metres to hundreds of metres, reduced costs below
-        an edge's length) and 104 of 1264 on dense 7.5 m vrf (blind edges), where neither the
-        tour nor the bound changed.
+        reduced cost exceeds the gap, and on the bench's open instances it changed neither the
+        tour nor the bound.
     lns
         Improve the incumbent by large-neighbourhood search: re-optimise windows of the tour
-        exactly with the rest fixed (:mod:`.lns`). On by default: at 120 s it shortened the
-        campus tour at 10, 7.5 and 5 m by 2.2, 5.1 and 1.5 %, and at 30 s it was better or
-        equal on every bench instance left unproven; instances proven in the final MILP take
-        up to 30 % of the time limit longer.
+        exactly with the rest fixed (:mod:`.lns`). On by default: it shortened the tours left
+        unproven, at the price of a longer time to proof on instances the final MILP proves.
+
+    The measurements behind each default are in ``benchmarks/results.md`` (sections "Levers of
+    the cuts search" and "Window search"), dated and with the machine's load.
     """
 
     exact_parity: bool = True
