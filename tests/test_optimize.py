@@ -555,4 +555,27 @@ def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_
     )
     assert len(pieces(problem, arcs)) == 1
     assert all(np.isin(row, arcs).any() for row in problem.cover)
-    assert (exact >= times).all()  # every edge of the walk is still walked
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_exact_t_join_adds_the_cheapest_set_of_edges_that_evens_every_node(seed):
+    from dataclasses import replace
+
+    from osm_kls.optimize.heuristic import evened
+
+    rng = np.random.default_rng(seed)
+    grid = grid_problem(3)  # 9 nodes, 12 edges: every edge set can be tried
+    n_edges = len(grid.arc_ids) // 2
+    problem = replace(grid, weight=np.tile(rng.uniform(1.0, 5.0, n_edges), 2))
+    times = rng.integers(0, 2, len(problem.edge_arcs))
+    edge_weight = problem.weight[problem.edge_arcs[:, 0]]
+    incidence = np.zeros((len(times), problem.n_nodes), dtype=np.int64)
+    np.add.at(incidence, (np.repeat(np.arange(len(times)), 2), problem.edge_ends.ravel()), 1)
+    odd = (times @ incidence) % 2
+    # brute force: of all edge sets whose nodes of odd degree are those of the walk, the lightest
+    subsets = (np.arange(2 ** len(times))[:, None] >> np.arange(len(times))) & 1
+    joins = subsets[((subsets @ incidence) % 2 == odd).all(axis=1)]
+    cheapest = (joins @ edge_weight).min()
+    exact = evened(problem, times)
+    assert ((exact @ incidence) % 2 == 0).all()
+    assert edge_weight @ exact == pytest.approx(edge_weight @ times + cheapest)
