@@ -1,6 +1,6 @@
-"""The optimum of a tiny survey by enumerating every subset of the graph's arcs.
+"""Oracles by enumeration: the optimum of a tiny survey, the best split of sessions.
 
-It starts from the raw observability matrix and the whole graph, not from the presolved
+The survey's optimum enumerates every subset of the graph's arcs. It starts from the raw observability matrix and the whole graph, not from the presolved
 :class:`~osm_kls.optimize.SurveyProblem` (no component chosen, no dominated row dropped), so it
 also checks the presolve.
 """
@@ -57,3 +57,11 @@ def brute_force_optimum(
         if nx.is_connected(graph):
             best = float(cost[i])
     return best
+
+
+def best_makespan(lengths: NDArray[np.float64], platforms: int) -> float:
+    """The shortest longest platform over every assignment of sessions to platforms."""
+    assignments = np.stack(np.meshgrid(*[range(platforms)] * len(lengths)), -1)
+    assignments = assignments.reshape(-1, len(lengths))
+    loads = np.stack([(assignments == k) @ lengths for k in range(platforms)], axis=1)
+    return float(loads.max(axis=1).min())

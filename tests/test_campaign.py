@@ -11,6 +11,7 @@ import pytest
 import osm_kls
 from osm_kls.cli import main
 
+from .brute_force import best_makespan
 from .conftest import PBF
 
 #: The main building of the botanic garden: its single tour is 552.1 m, proven optimal.
@@ -66,12 +67,16 @@ def test_adjacent_sessions_pass_a_shared_tie_node(campaign):
         assert node in first.route.nodes and node in second.route.nodes
 
 
-def test_two_platforms_finish_no_later_than_one_walking_everything(campaign):
+def test_two_platforms_share_the_sessions_within_four_thirds_of_the_best_split(campaign):
     load = {1: 0.0, 2: 0.0}
     for session in campaign.sessions:
         load[session.platform] += session.length_m
-    assert all(load.values())  # both platforms work
-    assert max(load.values()) <= campaign.length_m
+    makespan = max(load.values())
+    assert campaign.summary()["makespan_m"] == pytest.approx(makespan, abs=1e-3)
+    # longest first to the least loaded platform is within 4/3 of the best assignment
+    best = best_makespan(np.array([s.length_m for s in campaign.sessions]), 2)
+    assert best - 1e-9 <= makespan <= 4 / 3 * best + 1e-9
+    assert makespan < campaign.length_m  # both platforms work
 
 
 def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(campaign):

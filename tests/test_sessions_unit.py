@@ -238,6 +238,21 @@ def test_sessions_of_the_rim_are_closed_tours_within_the_limit_observing_every_s
         assert not any(ties)
 
 
+@pytest.mark.parametrize("platforms", [2, 3])
+@pytest.mark.parametrize("seed", range(4))
+def test_platforms_finish_within_the_lpt_bound_of_the_best_assignment(seed, platforms):
+    from osm_kls.campaign import assign_platforms
+
+    from .brute_force import best_makespan
+
+    lengths = np.random.default_rng(seed).uniform(50.0, 400.0, 7)
+    platform = assign_platforms(lengths, platforms)
+    assert set(platform.tolist()) == set(range(1, platforms + 1))
+    makespan = max(lengths[platform == k].sum() for k in range(1, platforms + 1))
+    best = best_makespan(lengths, platforms)
+    assert best - 1e-9 <= makespan <= (4 / 3 - 1 / (3 * platforms)) * best + 1e-9
+
+
 def test_a_session_limit_in_minutes_is_minutes_times_speed_and_no_session_is_longer():
     from shapely.geometry import box
 
