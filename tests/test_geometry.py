@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import shapely
@@ -13,10 +11,10 @@ from scipy.sparse import csgraph
 from shapely.geometry import LineString, box
 
 import osm_kls
-from osm_kls.facades import ring_edges, segment_facades
+from osm_kls.facades import segment_facades
 from osm_kls.navgraph import OPENING_INDEX, build_navgraph, seeing_band
 from osm_kls.optimize import build_problem
-from osm_kls.visibility import REASONS, compute_visibility, observability_reference
+from osm_kls.visibility import compute_visibility, observability_reference
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
 from .scenes import L_SHAPE, ORIGIN, SQUARE, graph_through, make_scene
@@ -121,23 +119,27 @@ def test_courtyard_rings_are_facades_with_normals_into_the_courtyard():
     assert np.all(np.hypot(*(mid + facades.normal[court] - 15).T) < np.hypot(*(mid - 15).T))
 
 
-def test_grid_follows_the_longest_facade(campus_scene):
-    walls = ring_edges(campus_scene.targets)
-    longest = int(np.argmax(walls.length))
-    dx, dy = walls.end[longest] - walls.start[longest]
-    expected = math.degrees(math.atan2(dy, dx)) % 90
-    graph = build_navgraph(campus_scene, 10.0, 1.0)
-    assert graph.angle_deg == pytest.approx(expected, abs=0.1)
+@pytest.mark.parametrize(("turn", "expected"), [(27.0, 27.0), (117.0, 27.0), (-20.0, 70.0)])
+def test_grid_follows_the_longest_facade(turn, expected):
+    # a 30 x 8 m block turned by `turn` beside a 12 x 6 m one turned by 60°: the longest façade
+    # is the long block's, at `turn`, which the grid takes modulo 90°
+    long_block = shapely.affinity.rotate(box(0, 0, 30, 8), turn, origin=(0, 0))
+    small = shapely.affinity.translate(
+        shapely.affinity.rotate(box(0, 0, 12, 6), 60.0, origin=(0, 0)), 45, 0
+    )
+    scene = make_scene([long_block, small], d_max=10.0)
+    graph = build_navgraph(scene, 5.0, 1.0)
+    assert graph.angle_deg == pytest.approx(expected, abs=0.01)
     on_grid = (graph.grid_ij[graph.edges] != OPENING_INDEX).all(axis=(1, 2))
-    assert on_grid.sum() > 0.95 * len(graph.edges)  # the rest join gate nodes
     edges = graph.edges[on_grid]
+    assert len(edges) > 0.95 * len(graph.edges)
     d = graph.xy[edges[:, 1]] - graph.xy[edges[:, 0]]
     edge_angle = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     # axis edges run at the façade angle (+90°), diagonals at +45°: all ≡ angle (mod 45°)
     offset = (edge_angle - expected) % 45
     assert np.all(np.minimum(offset, 45 - offset) < 0.1)
-    north = build_navgraph(campus_scene, 10.0, 1.0, "north")
-    assert north.angle_deg == 0.0
+    assert build_navgraph(scene, 5.0, 1.0, "north").angle_deg == 0.0
+    assert build_navgraph(scene, 5.0, 1.0, 100.0).angle_deg == pytest.approx(10.0)
 
 
 def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
@@ -212,7 +214,10 @@ def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     open_front = ~shapely.intersects(front, blocked)
     assert open_front.sum() > len(facades) // 2
     assert vis.observable[open_front].all()
-    assert set(vis.reason[~vis.observable]) <= set(REASONS)
+    # a segment is observable exactly when some edge sees it, and has a reason exactly when not
+    assert np.array_equal(vis.observable, np.asarray(vis.observes.sum(axis=0)).ravel() > 0)
+    assert np.array_equal(vis.reason == "", vis.observable)
+    assert "occluded" in set(vis.reason)  # walls behind the campus' other buildings and fences
 
 
 @st.composite
@@ -259,4 +264,4 @@ def test_unobservable_reasons_name_the_cause():
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)
     assert set(vis.reason[south]) == {"occluded"}
-    assert isinstance(osm_kls.PlanConfig().l_seg, float)
+    assert vis.observable[(facades.ring == 0) & ~south].all()  # the fence hides only the south
