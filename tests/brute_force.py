@@ -1,4 +1,5 @@
-"""Oracles by enumeration: the optimum of a tiny survey, the best split of sessions.
+"""Oracles: the optimum of a tiny survey and the best split of sessions by enumeration, and a
+tour's objective recomputed from its legs by the README's rule.
 
 The survey's optimum enumerates every subset of the graph's arcs. It starts from the raw observability matrix and the whole graph, not from the presolved
 :class:`~osm_kls.optimize.SurveyProblem` (no component chosen, no dominated row dropped), so it
@@ -65,3 +66,21 @@ def best_makespan(lengths: NDArray[np.float64], platforms: int) -> float:
     assignments = assignments.reshape(-1, len(lengths))
     loads = np.stack([(assignments == k) @ lengths for k in range(platforms)], axis=1)
     return float(loads.max(axis=1).min())
+
+
+def tour_objective(
+    leg_length: NDArray[np.float64],
+    leg_vrf: NDArray[np.float64],
+    edge_vrf: NDArray[np.float64],
+    weighting: str,
+) -> float:
+    """The objective of a tour from its legs' lengths and VRFs, as the README defines it.
+
+    ``length``: the metres walked. ``vrf``: every leg's length / VRF, where a blind leg (VRF 0)
+    weighs as if its VRF were the smallest positive one among the graph's edges (``edge_vrf``)
+    divided by 100.
+    """
+    if weighting == "length":
+        return float(leg_length.sum())
+    blind = edge_vrf[edge_vrf > 0].min() / 100.0
+    return float((leg_length / np.where(leg_vrf > 0, leg_vrf, blind)).sum())

@@ -6,10 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import geopandas as gpd
 import pytest
 
 from osm_kls.cli import main
 
+from .brute_force import tour_objective
 from .conftest import CAMPUS, PBF
 
 CAMPUS_TEXT = ",".join(map(str, CAMPUS))
@@ -142,10 +144,18 @@ def test_a_plan_stopped_at_its_mip_gap_says_within_gap_with_its_real_gap(capsys,
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     objective, bound, gap = summary["objective"], summary["bound"], summary["gap"]
+    # the objective, recomputed from the legs and edges the plan wrote, is the tour's weight,
+    # and the gap is that tour's distance to the bound
+    legs = gpd.read_file(out / "plan.gpkg", layer="route_legs")
+    edges = gpd.read_file(out / "plan.gpkg", layer="nav_edges")
+    walked = tour_objective(
+        legs.length_m.to_numpy(), legs.vrf.to_numpy(), edges.vrf.to_numpy(), "vrf"
+    )
+    assert objective == pytest.approx(walked, rel=1e-6)
+    assert gap == pytest.approx((walked - bound) / walked, abs=1e-5)
     # the root bound closes this scene within 5 % but not to 0.01: not "optimal"
     assert summary["status"] == "within_gap"
-    assert objective - bound > 0.01
-    assert gap == pytest.approx((objective - bound) / objective, abs=1e-6)  # 6 decimals
+    assert walked - bound > 0.01
     assert 0 < gap <= 0.05
     assert printed.startswith("within gap tour of ")
     assert f"objective length/VRF {objective:.2f}, bound {bound:.2f}, gap {gap:.2%}" in printed

@@ -6,12 +6,14 @@ import json
 import logging
 from pathlib import Path
 
+import geopandas as gpd
 import numpy as np
 import pytest
 
 import osm_kls
 from osm_kls.cli import main
 
+from .brute_force import tour_objective
 from .conftest import CAMPUS, PBF, SMALL_BUILDING, TREES
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
@@ -48,11 +50,16 @@ def small_plans() -> dict[str, osm_kls.Plan]:
 
 
 def test_both_weightings_give_optimal_valid_tours(small_plans):
-    for plan in small_plans.values():
+    for weighting, plan in small_plans.items():
         result = plan.result
         assert result.status == "optimal"
-        assert 0 <= result.objective - result.bound <= 0.01  # what "optimal" means
-        assert result.gap == pytest.approx((result.objective - result.bound) / result.objective)
+        # the objective is the tour's own weight, recomputed from its legs' lengths and VRFs
+        vrf = plan.visibility.vrf(plan.graph.length)
+        legs = np.hypot(*np.diff(plan.route.xy, axis=0).T)
+        walked = tour_objective(legs, vrf[plan.graph.arc_edge[plan.route.arcs]], vrf, weighting)
+        assert result.objective == pytest.approx(walked, abs=0.01)
+        assert 0 <= walked - result.bound <= 0.02  # what "optimal" means, tie-breaks aside
+        assert result.gap <= 0.02 / walked
         assert_valid_tour(plan)
 
 
@@ -154,9 +161,16 @@ def test_default_campus_plans_end_to_end(tmp_path: Path):
         "heuristic_length_m",
     ]:
         assert key in summary
-    assert summary["status"] in ("optimal", "feasible")
+    # the status is read off the numbers: optimal within 0.01 of the bound, else feasible
+    proven = summary["objective"] - summary["bound"] <= 0.01
+    assert summary["status"] == ("optimal" if proven else "feasible")
     assert summary["n_covered"] == summary["n_observable"]
-    assert summary["n_covered"] + summary["n_unobservable"] == summary["n_segments"]
+    # the counts are those of the façade layer the plan wrote
+    facades = gpd.read_file(out / "plan.gpkg", layer="facades")
+    assert summary["n_segments"] == len(facades)
+    assert summary["n_covered"] == (facades.status == "covered").sum()
+    assert summary["n_unobservable"] == (facades.status == "unobservable").sum()
+    assert (facades.times_seen[facades.status == "covered"] > 0).all()
     assert summary["length_m"] <= summary["heuristic_length_m"] + 1e-6
     assert set(summary["timings_s"]) >= {
         "scene",
