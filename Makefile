@@ -11,7 +11,7 @@ OUT    ?= out/plan
 TIME_LIMIT ?= 120
 ARGS   ?=
 
-.PHONY: plan info test lint bench notebook clean qgis
+.PHONY: plan info test test-fast lint bench notebook clean qgis
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +45,13 @@ test: $(STAMP) qgis
 	$(BIN)/ruff check osm_kls tests benchmarks
 	$(BIN)/mypy
 	$(BIN)/python -m pytest $(ARGS)
+
+## test-fast: lint, type-check and the tests not marked slow: tiny and synthetic scenes, no full
+## plan of a real area, no notebook, no QGIS (under 3 minutes)
+test-fast: $(STAMP)
+	$(BIN)/ruff check osm_kls tests benchmarks
+	$(BIN)/mypy
+	$(BIN)/python -m pytest -m "not slow" $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check osm_kls tests benchmarks

@@ -24,6 +24,29 @@ DENSE = (24.93600, 60.16700, 24.93950, 60.16900)
 CAMPUS_PLACE = "Kaisaniemi botanic garden test campus"
 
 
+#: Fixtures that plan or solve a real area (seconds to minutes each): their tests are slow
+#: (``make test`` runs them, ``make test-fast`` does not).
+PLANNING_FIXTURES = frozenset(
+    {
+        "saved",
+        "saved_untied",
+        "saved_campaign",
+        "saved_depot_campaign",
+        "small_plans",
+        "campaign",
+        "hedges",
+        "hedges_problem",
+    }
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``slow`` every test that uses a fixture of :data:`PLANNING_FIXTURES`."""
+    for item in items:
+        if PLANNING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def campus_scene() -> osm_kls.Scene:
     return osm_kls.load_scene(CAMPUS, source=PBF)

@@ -95,6 +95,7 @@ def plan_cli(capsys, out: Path, *options: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_session_limit_below_what_a_facade_needs_names_it(capsys, tmp_path: Path):
     depot = ",".join(map(str, DEPOT))
     out = tmp_path / "plan"
@@ -144,6 +145,7 @@ def test_an_unreachable_scheduler_exits_2_before_any_work(capsys, tmp_path: Path
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_path: Path):
     import json
 
@@ -162,6 +164,7 @@ def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_p
     assert printed[-2].endswith("by all sessions together") and printed[-1] == "OK"
 
 
+@pytest.mark.slow
 def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
     import shapely
     from shapely.geometry import LineString, box
@@ -186,6 +189,7 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
         assert session.length_m <= 400
 
 
+@pytest.mark.slow
 def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     from osm_kls import campaign
     from osm_kls.engine import Engine

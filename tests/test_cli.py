@@ -131,6 +131,7 @@ def test_console_script_help_teaches_units_and_defaults():
         assert expected in text
 
 
+@pytest.mark.slow
 def test_a_plan_stopped_at_its_mip_gap_says_within_gap_with_its_real_gap(capsys, tmp_path: Path):
     import json
 

@@ -177,7 +177,14 @@ def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[se
 
 
 @pytest.mark.parametrize(
-    "area", [CAMPUS, TREES, HEDGES, DENSE], ids=["campus", "trees", "hedges", "dense"]
+    "area",
+    [
+        pytest.param(CAMPUS, id="campus"),
+        *(
+            pytest.param(area, id=name, marks=pytest.mark.slow)
+            for area, name in ((TREES, "trees"), (HEDGES, "hedges"), (DENSE, "dense"))
+        ),
+    ],
 )
 def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_coarse_walk(area):
     scene = osm_kls.load_scene(area, source=PBF)

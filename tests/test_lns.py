@@ -125,6 +125,7 @@ def test_a_window_over_the_whole_graph_gives_the_brute_force_optimum(tiny):
     assert problem.weight[tour].sum() < problem.weight[every_edge_both_ways].sum()
 
 
+@pytest.mark.slow
 def test_solve_runs_the_window_search_with_the_lns_lever(campus_scene):
     problem = real_problem(campus_scene, 10.0)
     messages: list[str] = []

@@ -24,6 +24,9 @@ NOTEBOOKS = ROOT / "notebooks"
 PLAIN = ROOT / ".venv-plain"
 KERNEL = "osm_kls-plain"
 
+#: Minutes: a virtualenv of its own, a kernel, and plans of the district.
+pytestmark = pytest.mark.slow
+
 
 def plain_python() -> Path:
     """The Python of ``.venv-plain``, (re)built when ``pyproject.toml`` changed."""

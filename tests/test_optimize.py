@@ -68,9 +68,13 @@ def tiny_problem(graph, vis, weighting, **kwargs):
     return problem
 
 
+#: The solvers besides the default CBC, for the slow lane only (``make test``).
+OTHER_SOLVERS = [pytest.param(name, marks=pytest.mark.slow) for name in ("highs", "scip")]
+
+
 @pytest.mark.parametrize("root", [None, 4], ids=["no-start", "start"])
-@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
-@pytest.mark.parametrize("formulation", ["cuts", "flow"])
+@pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
+@pytest.mark.parametrize("formulation", ["cuts", pytest.param("flow", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
 def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, root):
     graph, vis = tiny
@@ -83,7 +87,7 @@ def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, r
     assert result.bound <= result.objective + 1e-6
 
 
-@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
+@pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
 def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver, monkeypatch):
     # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
@@ -405,6 +409,7 @@ def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
     assert result.objective <= hedges_problem.weight[heuristic].sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     # at 7.5 m the hedges split the seeing edges into two islands, each with façades only it

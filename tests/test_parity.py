@@ -137,7 +137,9 @@ def random_survey(seed: int) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix, np.
 
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize(
+    "seed", [0, 1, *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(2, 8))]
+)
 def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver):
     arcs, arc_edge, observes, weight = random_survey(seed)
     problem, _ = build_problem(arcs, arc_edge, 7, observes, weight, weight)

@@ -63,6 +63,7 @@ def test_both_weightings_give_optimal_valid_tours(small_plans):
         assert_valid_tour(plan)
 
 
+@pytest.mark.slow
 def test_main_building_plans_optimally_around_every_open_facade():
     plan = osm_kls.plan(
         MAIN_BUILDING, source=PBF, config=osm_kls.PlanConfig(time_limit=120), progress=False
@@ -91,6 +92,7 @@ def test_vrf_weighting_is_longer_and_sees_more_per_metre(small_plans):
     assert vrf["mean_vrf"] > length["mean_vrf"]
 
 
+@pytest.mark.slow
 def test_start_and_tie_point_are_honoured():
     first = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
     graph = first.graph
@@ -136,6 +138,7 @@ def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_default_campus_plans_end_to_end(tmp_path: Path):
     out = tmp_path / "campus"
     code = plan_cli(CAMPUS, out, "--time-limit", "30", "--no-progress")
@@ -215,6 +218,7 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
         osm_kls.plan(scene, config=config.replace(strict=True), progress=False)
 
 
+@pytest.mark.slow
 def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(tmp_path: Path, caplog):
     from .solver_kill import SolverKiller
 

@@ -23,6 +23,9 @@ from osm_kls.export.styles import layer_style
 SYSTEM_PYTHON = "/usr/bin/python3"
 CHECKER = Path(__file__).resolve().parent / "qgis_check.py"
 
+#: QGIS stays out of the fast lane (`make test-fast`); `make test` installs and runs it.
+pytestmark = pytest.mark.slow
+
 
 def _has_pyqgis() -> bool:
     try:

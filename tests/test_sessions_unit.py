@@ -324,13 +324,18 @@ def cli_plan(out: Path, *options: str) -> int:
     return main([*argv, *options])
 
 
-def test_the_cli_reads_its_config_file_and_its_flags_win(tmp_path: Path, capsys):
+@pytest.mark.slow
+def test_the_cli_reads_its_config_file_and_its_flags_win(tmp_path: Path):
     path = tmp_path / "plan.toml"
     path.write_text("[plan]\nl_grid = 7.5\nl_seg = 4.0\ntime_limit = 5\n")
     out = tmp_path / "plan"
     assert cli_plan(out, "--config", str(path), "--l-grid", "6") == 0
     written = json.loads((out / "summary.json").read_text())["config"]
     assert (written["l_grid"], written["l_seg"], written["time_limit"]) == (6.0, 4.0, 5)
+
+
+def test_a_misspelt_field_in_the_cli_config_exits_2_with_one_line(tmp_path: Path, capsys):
+    path = tmp_path / "plan.toml"
     path.write_text("[plan]\nl_grid = 7.5\nl_gird = 5\n")
     bad = tmp_path / "bad"
     assert cli_plan(bad, "--config", str(path)) == 2

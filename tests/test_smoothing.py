@@ -71,6 +71,7 @@ coordinate = st.integers(0, 30)
 size = st.integers(3, 12)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=10,
     deadline=None,
@@ -135,6 +136,7 @@ def test_smoothing_shortens_a_tour_around_a_building_and_can_be_turned_off(saved
     assert np.array_equal(grid.sessions[0].walk_xy, grid.route.xy)
 
 
+@pytest.mark.slow
 def test_cli_reports_the_walk_and_no_smoothing_turns_it_off(capsys, tmp_path: Path):
     argv = ["plan", "--area", ",".join(map(str, SMALL_BUILDING)), "--osm", str(PBF)]
     assert main([*argv, "--out", str(tmp_path / "smooth")]) == 0
@@ -159,6 +161,7 @@ def test_campaign_sessions_are_smoothed_and_keep_their_ties(saved_campaign):
     assert verify_route(out / "plan.gpkg", out / "route.gpx").ok
 
 
+@pytest.mark.slow
 def test_campus_walk_is_shorter_than_the_grid_tour_and_verifies(
     campus_scene, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ):
