@@ -72,7 +72,9 @@ def tiny_problem(graph, vis, weighting, **kwargs):
 OTHER_SOLVERS = [pytest.param(name, marks=pytest.mark.slow) for name in ("highs", "scip")]
 
 
-@pytest.mark.parametrize("root", [None, 4], ids=["no-start", "start"])
+@pytest.mark.parametrize(
+    "root", [pytest.param(None, id="no-start"), pytest.param(4, id="start", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
 @pytest.mark.parametrize("formulation", ["cuts", pytest.param("flow", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
@@ -88,7 +90,7 @@ def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, r
 
 
 @pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
-@pytest.mark.parametrize("weighting", ["length", "vrf"])
+@pytest.mark.parametrize("weighting", ["length", pytest.param("vrf", marks=pytest.mark.slow)])
 def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver, monkeypatch):
     # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
     # loop on CBC and HiGHS, the constraint handler inside SCIP's search (the root loop
