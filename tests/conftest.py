@@ -18,10 +18,33 @@ XML = DATA / "kaisaniemi.osm"
 CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
 TREES = (24.94721, 60.17358, 24.94982, 60.17497)
 HEDGES = (24.94054, 60.17635, 24.94316, 60.17774)
-# DESIGN.md names 24.93736,60.17540,24.93989,60.17814 as the dense block, but the bundled extract
-# holds only 8 detached buildings there; the shared-wall blocks with courtyards lie further south.
+# the dense block: shared-wall blocks with courtyards (24.93736,60.17540,24.93989,60.17814, the
+# first choice, holds only 8 detached buildings in the bundled extract)
 DENSE = (24.93600, 60.16700, 24.93950, 60.16900)
 CAMPUS_PLACE = "Kaisaniemi botanic garden test campus"
+
+
+#: Fixtures that plan or solve a real area (seconds to minutes each): their tests are slow
+#: (``make test`` runs them, ``make test-fast`` does not).
+PLANNING_FIXTURES = frozenset(
+    {
+        "saved",
+        "saved_untied",
+        "saved_campaign",
+        "saved_depot_campaign",
+        "small_plans",
+        "campaign",
+        "hedges",
+        "hedges_problem",
+    }
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``slow`` every test that uses a fixture of :data:`PLANNING_FIXTURES`."""
+    for item in items:
+        if PLANNING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

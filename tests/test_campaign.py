@@ -12,6 +12,7 @@ import pytest
 import osm_kls
 from osm_kls.cli import main
 
+from .brute_force import best_makespan
 from .conftest import PBF
 
 #: The main building of the botanic garden: its single tour is 552.1 m, proven optimal.
@@ -68,12 +69,16 @@ def test_adjacent_sessions_pass_a_shared_tie_node(campaign):
         assert node in first.route.nodes and node in second.route.nodes
 
 
-def test_two_platforms_finish_no_later_than_one_walking_everything(campaign):
+def test_two_platforms_share_the_sessions_within_four_thirds_of_the_best_split(campaign):
     load = {1: 0.0, 2: 0.0}
     for session in campaign.sessions:
         load[session.platform] += session.length_m
-    assert all(load.values())  # both platforms work
-    assert max(load.values()) <= campaign.length_m
+    makespan = max(load.values())
+    assert campaign.summary()["makespan_m"] == pytest.approx(makespan, abs=1e-3)
+    # longest first to the least loaded platform is within 4/3 of the best assignment
+    best = best_makespan(np.array([s.length_m for s in campaign.sessions]), 2)
+    assert best - 1e-9 <= makespan <= 4 / 3 * best + 1e-9
+    assert makespan < campaign.length_m  # both platforms work
 
 
 def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(campaign):
@@ -92,6 +97,7 @@ def plan_cli(capsys, out: Path, *options: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_session_limit_below_what_a_facade_needs_names_it(capsys, tmp_path: Path):
     depot = ",".join(map(str, DEPOT))
     out = tmp_path / "plan"
@@ -157,6 +163,7 @@ def test_an_unreachable_scheduler_exits_2_before_any_work(capsys, tmp_path: Path
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_path: Path):
     import json
 
@@ -175,6 +182,7 @@ def test_the_cli_writes_a_campaign_and_verify_checks_every_session(capsys, tmp_p
     assert printed[-2].endswith("by all sessions together") and printed[-1] == "OK"
 
 
+@pytest.mark.slow
 def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
     import shapely
     from shapely.geometry import LineString, box
@@ -199,6 +207,7 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
         assert session.length_m <= 400
 
 
+@pytest.mark.slow
 def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     from osm_kls import campaign
     from osm_kls.engine import Engine

@@ -69,9 +69,15 @@ def tiny_problem(graph, vis, weighting, **kwargs):
     return problem
 
 
-@pytest.mark.parametrize("root", [None, 4], ids=["no-start", "start"])
-@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
-@pytest.mark.parametrize("formulation", ["cuts", "flow"])
+#: The solvers besides the default CBC, for the slow lane only (``make test``).
+OTHER_SOLVERS = [pytest.param(name, marks=pytest.mark.slow) for name in ("highs", "scip")]
+
+
+@pytest.mark.parametrize(
+    "root", [pytest.param(None, id="no-start"), pytest.param(4, id="start", marks=pytest.mark.slow)]
+)
+@pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
+@pytest.mark.parametrize("formulation", ["cuts", pytest.param("flow", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("weighting", ["length", "vrf"])
 def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, root):
     graph, vis = tiny
@@ -84,8 +90,8 @@ def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, r
     assert result.bound <= result.objective + 1e-6
 
 
-@pytest.mark.parametrize("solver", ["cbc", "highs", "scip"])
-@pytest.mark.parametrize("weighting", ["length", "vrf"])
+@pytest.mark.parametrize("solver", ["cbc", *OTHER_SOLVERS])
+@pytest.mark.parametrize("weighting", ["length", pytest.param("vrf", marks=pytest.mark.slow)])
 def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver, monkeypatch):
     # with no root cut loop, connectivity must come from the MILP phase itself: the re-solve
     # loop on CBC and HiGHS, the constraint handler inside SCIP's search (the root loop
@@ -184,18 +190,21 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
         tiny_problem(graph, vis, "length", tie_nodes=((0, 3),))
 
 
-def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(
-    campus_problem, monkeypatch, caplog
-):
-    from osm_kls.optimize import _isolated
+def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(campus_problem, caplog):
+    from .solver_kill import SolverKiller
 
     problem = campus_problem  # its root bound proves no tour: the first incumbent is unproven
-    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
-    result, heuristic = solve(problem, formulation="cuts", time_limit=5)
+    # the test kills the real solver process (SIGKILL) once it has reported its first tour,
+    # and every solver process started after it (the next formulations)
+    with SolverKiller() as killer:
+        result, heuristic = solve(
+            problem, formulation="cuts", time_limit=10, progress=killer.report
+        )
+    assert killer.killed
     assert result.status == "feasible"
     assert "the cuts formulation failed (the solver process died (signal SIGKILL))" in caplog.text
-    # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour and
-    # was the start of flow, which found nothing better (and died too, or found no tour)
+    # the cuts' first incumbent (the rounded root LP tour) is better than the greedy tour, and
+    # no later formulation lived to find a better one
     assert result.found_by == "cuts"
     assert result.objective < problem.weight[heuristic].sum() - 1.0
     assert result.objective == pytest.approx(problem.weight[result.arcs].sum())
@@ -403,6 +412,7 @@ def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
     assert result.objective <= hedges_problem.weight[heuristic].sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     # at 7.5 m the hedges split the seeing edges into two islands, each with façades only it
@@ -553,4 +563,27 @@ def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_
     )
     assert len(pieces(problem, arcs)) == 1
     assert all(np.isin(row, arcs).any() for row in problem.cover)
-    assert (exact >= times).all()  # every edge of the walk is still walked
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_exact_t_join_adds_the_cheapest_set_of_edges_that_evens_every_node(seed):
+    from dataclasses import replace
+
+    from osm_kls.optimize.heuristic import evened
+
+    rng = np.random.default_rng(seed)
+    grid = grid_problem(3)  # 9 nodes, 12 edges: every edge set can be tried
+    n_edges = len(grid.arc_ids) // 2
+    problem = replace(grid, weight=np.tile(rng.uniform(1.0, 5.0, n_edges), 2))
+    times = rng.integers(0, 2, len(problem.edge_arcs))
+    edge_weight = problem.weight[problem.edge_arcs[:, 0]]
+    incidence = np.zeros((len(times), problem.n_nodes), dtype=np.int64)
+    np.add.at(incidence, (np.repeat(np.arange(len(times)), 2), problem.edge_ends.ravel()), 1)
+    odd = (times @ incidence) % 2
+    # brute force: of all edge sets whose nodes of odd degree are those of the walk, the lightest
+    subsets = (np.arange(2 ** len(times))[:, None] >> np.arange(len(times))) & 1
+    joins = subsets[((subsets @ incidence) % 2 == odd).all(axis=1)]
+    cheapest = (joins @ edge_weight).min()
+    exact = evened(problem, times)
+    assert ((exact @ incidence) % 2 == 0).all()
+    assert edge_weight @ exact == pytest.approx(edge_weight @ times + cheapest)

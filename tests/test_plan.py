@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
+import geopandas as gpd
 import numpy as np
 import pytest
 
 import osm_kls
 from osm_kls.cli import main
 
+from .brute_force import tour_objective
 from .conftest import CAMPUS, PBF, SMALL_BUILDING, TREES
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
@@ -47,14 +50,20 @@ def small_plans() -> dict[str, osm_kls.Plan]:
 
 
 def test_both_weightings_give_optimal_valid_tours(small_plans):
-    for plan in small_plans.values():
+    for weighting, plan in small_plans.items():
         result = plan.result
         assert result.status == "optimal"
-        assert 0 <= result.objective - result.bound <= 0.01  # what "optimal" means
-        assert result.gap == pytest.approx((result.objective - result.bound) / result.objective)
+        # the objective is the tour's own weight, recomputed from its legs' lengths and VRFs
+        vrf = plan.visibility.vrf(plan.graph.length)
+        legs = np.hypot(*np.diff(plan.route.xy, axis=0).T)
+        walked = tour_objective(legs, vrf[plan.graph.arc_edge[plan.route.arcs]], vrf, weighting)
+        assert result.objective == pytest.approx(walked, abs=0.01)
+        assert 0 <= walked - result.bound <= 0.02  # what "optimal" means, tie-breaks aside
+        assert result.gap <= 0.02 / walked
         assert_valid_tour(plan)
 
 
+@pytest.mark.slow
 def test_main_building_plans_optimally_around_every_open_facade():
     plan = osm_kls.plan(
         MAIN_BUILDING, source=PBF, config=osm_kls.PlanConfig(time_limit=120), progress=False
@@ -83,6 +92,7 @@ def test_vrf_weighting_is_longer_and_sees_more_per_metre(small_plans):
     assert vrf["mean_vrf"] > length["mean_vrf"]
 
 
+@pytest.mark.slow
 def test_start_and_tie_point_are_honoured():
     first = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
     graph = first.graph
@@ -128,6 +138,7 @@ def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_default_campus_plans_end_to_end(tmp_path: Path):
     out = tmp_path / "campus"
     code = plan_cli(CAMPUS, out, "--time-limit", "30", "--no-progress")
@@ -153,9 +164,16 @@ def test_default_campus_plans_end_to_end(tmp_path: Path):
         "heuristic_length_m",
     ]:
         assert key in summary
-    assert summary["status"] in ("optimal", "feasible")
+    # the status is read off the numbers: optimal within 0.01 of the bound, else feasible
+    proven = summary["objective"] - summary["bound"] <= 0.01
+    assert summary["status"] == ("optimal" if proven else "feasible")
     assert summary["n_covered"] == summary["n_observable"]
-    assert summary["n_covered"] + summary["n_unobservable"] == summary["n_segments"]
+    # the counts are those of the façade layer the plan wrote
+    facades = gpd.read_file(out / "plan.gpkg", layer="facades")
+    assert summary["n_segments"] == len(facades)
+    assert summary["n_covered"] == (facades.status == "covered").sum()
+    assert summary["n_unobservable"] == (facades.status == "unobservable").sum()
+    assert (facades.times_seen[facades.status == "covered"] > 0).all()
     assert summary["length_m"] <= summary["heuristic_length_m"] + 1e-6
     assert set(summary["timings_s"]) >= {
         "scene",
@@ -200,16 +218,24 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
         osm_kls.plan(scene, config=config.replace(strict=True), progress=False)
 
 
-def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(
-    tmp_path: Path, monkeypatch
-):
-    from osm_kls.optimize import _isolated
+@pytest.mark.slow
+def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(tmp_path: Path, caplog):
+    from .solver_kill import SolverKiller
 
-    monkeypatch.setattr(_isolated, "kill_after_first_incumbent", True)  # inherited by the fork
-    out = tmp_path / "plan"
-    # the trees scene: its first incumbent (the tour rounded from the root LP) is not proven
-    code = plan_cli(TREES, out, "--time-limit", "10", "--no-progress")
-    assert code == 0
+    # the plan logs the solver's progress (logger osm_kls.plan): the killer reads it there and
+    # kills the real solver process (SIGKILL) after its first tour, and every one after it
+    caplog.set_level(logging.INFO, logger="osm_kls.plan")
+    plan_log = logging.getLogger("osm_kls.plan")
+    config = osm_kls.PlanConfig(time_limit=10)
+    with SolverKiller() as killer:
+        plan_log.addHandler(killer)
+        try:
+            # the trees scene: its first incumbent (the tour rounded from the root LP) is unproven
+            plan = osm_kls.plan(TREES, source=PBF, config=config, progress=True)
+        finally:
+            plan_log.removeHandler(killer)
+    assert killer.killed
+    out = plan.save(tmp_path / "plan")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "feasible"
     assert summary["gap"] > 0

@@ -17,7 +17,6 @@ from __future__ import annotations
 import gc
 import logging
 import multiprocessing
-import os
 import pickle
 import signal
 import time
@@ -45,10 +44,6 @@ log = logging.getLogger(__name__)
 
 #: Seconds between two checks of the child while it is silent.
 _POLL = 0.2
-
-#: Test hook: when true, the solver child kills itself (SIGKILL) right after it has sent its
-#: first incumbent. Set it before the solve; the forked child inherits the value.
-kill_after_first_incumbent = False
 
 #: What the parent calls with every incumbent the child sends.
 Found = Callable[[Incumbent], object]
@@ -85,8 +80,6 @@ def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: 
 
     def found(arcs: NDArray[np.int64], objective: float, bound: float) -> None:
         connection.send(("incumbent", Incumbent(np.asarray(arcs, np.int64), objective, bound)))
-        if kill_after_first_incumbent:
-            os.kill(os.getpid(), signal.SIGKILL)
 
     try:
         result = function(progress=report, incumbent=found, **kwargs)
