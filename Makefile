@@ -27,17 +27,18 @@ plan: $(STAMP)
 info: $(STAMP)
 	$(BIN)/osm-kls info --area "$(or $(AREA),$(CAMPUS))" $(if $(OSM),--osm "$(OSM)") $(ARGS)
 
-## qgis: install PyQGIS for the system Python (apt, root only) so tests/test_qgis.py runs
+## qgis: install the programs the tests open outputs in, for the system (apt, root only):
+## PyQGIS for tests/test_qgis.py, GDAL's tools, gpsbabel for the GPX test
 qgis:
-	@if /usr/bin/python3 -c 'import qgis.core' 2>/dev/null; then :; \
+	@if /usr/bin/python3 -c 'import qgis.core' 2>/dev/null && command -v gpsbabel >/dev/null; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-		echo "installing python3-qgis (apt-get) for tests/test_qgis.py"; \
+		echo "installing python3-qgis, gdal-bin and gpsbabel (apt-get) for the output tests"; \
 		export DEBIAN_FRONTEND=noninteractive; \
-		apt-get install -y -q --no-install-recommends python3-qgis gdal-bin \
-		|| { apt-get update -q && apt-get install -y -q --no-install-recommends python3-qgis gdal-bin; } \
-		|| echo "WARNING: python3-qgis could not be installed: tests/test_qgis.py will be skipped"; \
+		apt-get install -y -q --no-install-recommends python3-qgis gdal-bin gpsbabel \
+		|| { apt-get update -q && apt-get install -y -q --no-install-recommends python3-qgis gdal-bin gpsbabel; } \
+		|| echo "WARNING: python3-qgis or gpsbabel could not be installed: their tests will be skipped"; \
 	else \
-		echo "PyQGIS missing and not root: tests/test_qgis.py will be skipped"; \
+		echo "PyQGIS or gpsbabel missing and not root: their tests will be skipped"; \
 	fi
 
 ## test: lint and type-check, then the whole offline test suite (with QGIS when installable)
