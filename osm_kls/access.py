@@ -24,9 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from .graphs import components
 from .navgraph import NavGraph
 from .scene import Scene
 
@@ -183,8 +183,7 @@ def access_of(scene: Scene, graph: NavGraph, observes: sp.csr_matrix) -> Access:
     observes
         Observability matrix (edges x segments).
     """
-    _, part = connected_components(graph.adjacency, directed=False)
-    part = part.astype(np.int64)
+    part = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
     n_parts = int(part.max()) + 1 if len(part) else 0
     if len(scene.ways) == 0:
         return Access(part, np.ones(n_parts, dtype=bool), ())

@@ -35,6 +35,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from itertools import pairwise
 
 import geopandas as gpd
 import numpy as np
@@ -42,12 +43,13 @@ import pyproj
 import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
-from scipy.sparse import csgraph
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from . import tags
 from .config import PlanConfig
 from .facades import Facades, ring_edges
+from .graphs import adjacency, components, predecessor_path
 from .passages import centre_lines, chain_points, open_corridors, through_corridors
 from .scene import Scene
 from .sight import seeing_band
@@ -128,10 +130,9 @@ class NavGraph:
     @cached_property
     def adjacency(self) -> sp.csr_matrix:
         """Symmetric ``(n_nodes, n_nodes)`` matrix of edge lengths (m), for shortest paths."""
-        u, v = self.edges.T
-        n = self.n_nodes
-        both = np.concatenate([self.length, self.length])
-        return sp.csr_matrix((both, (np.r_[u, v], np.r_[v, u])), shape=(n, n))
+        return adjacency(
+            self.n_nodes, self.edges[:, 0], self.edges[:, 1], self.length, both_ways=True
+        )
 
     def lines(self) -> NDArray[np.object_]:
         """Undirected edges as shapely LineStrings."""
@@ -309,12 +310,9 @@ def _bridges(
     n = len(xy)
     every = np.concatenate([chosen, spare])
     length = np.hypot(*(xy[every[:, 1]] - xy[every[:, 0]]).T)
-    graph = sp.csr_matrix(
-        (np.r_[length, length], (np.r_[every[:, 0], every[:, 1]], np.r_[every[:, 1], every[:, 0]])),
-        shape=(n, n),
-    )
-    whole = csgraph.connected_components(graph, directed=False)[1]
-    piece = _pieces_of(n, chosen)
+    graph = adjacency(n, every[:, 0], every[:, 1], length, both_ways=True)
+    whole = components(n, every[:, 0], every[:, 1])
+    piece = components(n, chosen[:, 0], chosen[:, 1])
     touched = np.unique(chosen)
     sizes = np.bincount(piece[touched], minlength=n)
     # the largest chosen piece within each whole piece is the main one
@@ -325,27 +323,16 @@ def _bridges(
     others = np.setdiff1d(np.unique(piece[touched]), piece[sources])
     if not len(others):
         return np.zeros((0, 2), dtype=np.int64)
-    distance, before, _ = csgraph.dijkstra(
-        graph, indices=sources, min_only=True, return_predecessors=True
-    )
+    distance, before, _ = dijkstra(graph, indices=sources, min_only=True, return_predecessors=True)
     steps: list[tuple[int, int]] = []
     for other in others:
         members = touched[piece[touched] == other]
-        node = int(members[np.argmin(distance[members])])
-        while not main[node] and before[node] >= 0:
-            steps.append((int(before[node]), node))
-            node = int(before[node])
+        steps += pairwise(predecessor_path(before, int(members[np.argmin(distance[members])])))
     if not steps:
         return np.zeros((0, 2), dtype=np.int64)
     path = np.unique(np.sort(np.array(steps, dtype=np.int64), axis=1), axis=0)
     spare_sorted = np.sort(spare, axis=1)
     return spare_sorted[np.isin(spare_sorted @ np.array([n, 1]), path @ np.array([n, 1]))]
-
-
-def _pieces_of(n: int, edges: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Connected piece of every node of the graph of ``edges`` (an untouched node: its own)."""
-    graph = sp.csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    return csgraph.connected_components(graph, directed=False)[1]
 
 
 def _pieces_kept(

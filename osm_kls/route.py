@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 from shapely.geometry import LineString
 
 from .navgraph import NavGraph
-from .optimize.graph import euler_circuit
+from .optimize.euler import euler_circuit
 
 __all__ = ["Route", "euler_route", "turns"]
 

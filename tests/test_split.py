@@ -17,9 +17,9 @@ from osm_kls.campaign.schedule import path_route
 from osm_kls.campaign.split import (
     first_sightings,
     nearest_loops,
-    shortest_path_nodes,
     single_segment_shares,
 )
+from osm_kls.graphs import predecessor_path
 from osm_kls.navgraph import NavGraph
 
 from .conftest import CAMPUS, PBF
@@ -62,8 +62,8 @@ def greedy_split(route, graph, observes, required, limit, *, depot, overlap=True
         nodes = route.nodes[begin : end + 2].tolist()
         start = entry if depot is None else depot
         if depot is not None:
-            nodes = shortest_path_nodes(home_pred, depot, entry)[:-1] + nodes
-        nodes = nodes + shortest_path_nodes(back_pred, start, int(heads[end]))[::-1][1:]
+            nodes = predecessor_path(home_pred, entry)[:-1] + nodes
+        nodes = nodes + predecessor_path(back_pred, int(heads[end]))[::-1][1:]
         segments = required[(first >= begin) & (first <= end)]
         shares.append(Share(segments, np.array(nodes), start))
         position += int(fits[-1]) + 1
@@ -101,7 +101,7 @@ def random_tour(graph: NavGraph, steps: int, rng: np.random.Generator):
     for _ in range(steps):
         walk.append(int(rng.choice(adjacency[walk[-1]])))
     _, pred = dijkstra(graph.adjacency, indices=start, return_predecessors=True)
-    walk += shortest_path_nodes(pred, start, walk[-1])[::-1][1:]
+    walk += predecessor_path(pred, walk[-1])[::-1][1:]
     return path_route(graph, walk)
 
 

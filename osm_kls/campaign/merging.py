@@ -20,14 +20,14 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 
 from ..engine import Engine
+from ..graphs import components, predecessor_path
 from ..navgraph import NavGraph
 from ..optimize import MilpResult
 from ..route import Route
 from .shares import session_tour, share_problem, solve_share, spliced
-from .split import shortest_path_nodes
 from .types import Share
 
 __all__ = ["ALONE", "NO_FIT", "joined", "merged_short_sessions", "short_threshold_m"]
@@ -63,7 +63,7 @@ def joined(graph: NavGraph, first: Share, second: Share) -> Share:
     k = int(np.argmin(distance[first.walk]))
     a = int(first.walk[k])
     b = int(source[a])
-    path = shortest_path_nodes(pred, b, a)  # b ... a
+    path = predecessor_path(pred, a)  # b ... a
     q = int(np.flatnonzero(second.walk == b)[0])
     rotated = np.concatenate([second.walk[q:], second.walk[1 : q + 1]])
     walk = np.concatenate(
@@ -109,7 +109,7 @@ def merged_short_sessions(
     limit when their lengths and the path there and back do, and its solve is never longer.
     Returns the shares, their tours and, per session, why it stays short (``""`` if not).
     """
-    _, part = connected_components(graph.adjacency, directed=False)
+    part = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
     for _ in range(_ROUNDS):
         trials, reasons = _joins(graph, shares, tours, part, limit=limit, threshold=threshold)
         if not trials:

@@ -16,13 +16,12 @@ import itertools
 import logging
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
+from ..graphs import edge_between, predecessor_path
 from ..navgraph import NavGraph
 from ..route import Route
-from .split import shortest_path_nodes
 
 __all__ = ["assign_platforms", "path_route", "platform_orders", "walking_order"]
 
@@ -91,13 +90,9 @@ def walking_order(distance: NDArray[np.float64]) -> list[int]:
 def path_route(graph: NavGraph, nodes: list[int]) -> Route:
     """A walk along consecutive graph nodes as a :class:`Route` (its arcs looked up)."""
     path = np.asarray(nodes, dtype=np.int64)
-    n, m = graph.n_nodes, len(graph.edges)
-    u, v = graph.edges.T
-    edge_at = sp.csr_matrix((np.arange(1, m + 1), (u, v)), shape=(n, n))
-    edge_at = edge_at + edge_at.T
     tail, head = path[:-1], path[1:]
-    edge = np.asarray(edge_at[tail, head]).ravel() - 1
-    arcs = np.where(graph.edges[edge, 0] == tail, edge, edge + m)
+    edge = edge_between(graph.n_nodes, graph.edges, tail, head)
+    arcs = np.where(graph.edges[edge, 0] == tail, edge, edge + len(graph.edges))
     return Route(nodes=path, arcs=arcs, xy=graph.xy[path], lonlat=graph.lonlat[path])
 
 
@@ -106,7 +101,7 @@ def _transfer(graph: NavGraph, source: int, target: int, distance: float) -> Rou
     _, pred = dijkstra(
         graph.adjacency, indices=source, return_predecessors=True, limit=distance * (1 + 1e-9)
     )
-    return path_route(graph, shortest_path_nodes(pred, source, target))
+    return path_route(graph, predecessor_path(pred, target))
 
 
 def platform_orders(

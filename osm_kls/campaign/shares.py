@@ -17,12 +17,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 
 from ..engine import Engine
+from ..graphs import capped_passes, components, edge_between
 from ..navgraph import NavGraph
 from ..optimize import MilpResult, SurveyProblem, build_problem, solve
-from ..optimize.problem import arcs_for_passes, capped_passes
+from ..optimize.problem import arcs_for_passes
 from ..route import Route, euler_route
 from .types import Share
 
@@ -104,7 +105,7 @@ def cut_off_tasks(
     ``segments`` are those only such parts observe; each goes to the first part (by node
     order) that observes it. Returns each part's task and the segment ids it must observe.
     """
-    _, label = connected_components(graph.adjacency, directed=False)
+    label = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
     seen = sp.csc_matrix(observes)[:, segments].tocoo()
     owner = np.full(len(segments), graph.n_nodes, dtype=np.int64)
     np.minimum.at(owner, seen.col, label[graph.edges[seen.row, 0]])
@@ -130,11 +131,7 @@ def _walk_arcs(
     problem: SurveyProblem, graph: NavGraph, graph_arc: NDArray[np.int64], walk: NDArray[np.int64]
 ) -> NDArray[np.int64]:
     """A closed walk as arcs of ``problem``, every edge walked at most twice, parity kept."""
-    n = graph.n_nodes
-    low, high = np.sort(graph.edges, axis=1).T
-    edge_at = sp.csr_matrix((np.arange(1, len(low) + 1), (low, high)), shape=(n, n))
-    steps = np.sort(np.column_stack([walk[:-1], walk[1:]]), axis=1)
-    walked = np.asarray(edge_at[steps[:, 0], steps[:, 1]]).ravel() - 1
+    walked = edge_between(graph.n_nodes, graph.edges, walk[:-1], walk[1:])
     row = np.full(len(graph.edges), -1)
     row[graph.arc_edge[graph_arc[problem.edge_arcs[:, 0]]]] = np.arange(len(problem.edge_arcs))
     passes = np.bincount(row[walked], minlength=len(problem.edge_arcs))

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import InfeasiblePlanError
+from ..graphs import predecessor_path
 from ..navgraph import NavGraph
 from ..route import Route
 from .types import Share
@@ -34,14 +35,6 @@ __all__ = ["first_sightings", "nearest_loops", "shares_cost", "single_segment_sh
 
 #: Cut points whose distance rows are computed together (bounded Dijkstra, one batch).
 _BATCH = 32
-
-
-def shortest_path_nodes(predecessors: NDArray[np.int64], source: int, target: int) -> list[int]:
-    """Nodes of the shortest path source → target from a Dijkstra predecessor row."""
-    nodes = [target]
-    while nodes[-1] != source:
-        nodes.append(int(predecessors[nodes[-1]]))
-    return nodes[::-1]
 
 
 def first_sightings(
@@ -296,8 +289,8 @@ def _closed_share(
     start = entry if cuts.depot is None else cuts.depot
     _, pred = dijkstra(cuts.graph.adjacency, indices=start, return_predecessors=True)
     if cuts.depot is not None:
-        nodes = shortest_path_nodes(pred, start, entry)[:-1] + nodes
-    nodes = nodes + shortest_path_nodes(pred, start, exit_)[::-1][1:]
+        nodes = predecessor_path(pred, entry)[:-1] + nodes
+    nodes = nodes + predecessor_path(pred, exit_)[::-1][1:]
     return Share(segments, np.array(nodes, dtype=np.int64), start, ties)
 
 
@@ -329,6 +322,6 @@ def single_segment_shares(
         if depot is None:
             shares.append(Share(np.array(group), np.array([u, v, u]), u))
             continue
-        walk = shortest_path_nodes(pred, depot, u) + shortest_path_nodes(pred, depot, v)[::-1]
+        walk = predecessor_path(pred, u) + predecessor_path(pred, v)[::-1]
         shares.append(Share(np.array(group), np.array(walk, dtype=np.int64), depot))
     return shares

@@ -24,7 +24,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError
-from .graph import components, euler_circuit
+from ..graphs import adjacency, components
+from .euler import euler_circuit
 
 __all__ = [
     "ArcArray",
@@ -40,7 +41,6 @@ __all__ = [
     "SurveyProblem",
     "arcs_for_passes",
     "build_problem",
-    "capped_passes",
     "pieces",
 ]
 
@@ -146,7 +146,7 @@ class SurveyProblem:
     @cached_property
     def adjacency(self) -> sp.csr_matrix:
         """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their weights (for csgraph)."""
-        return sp.csr_matrix((self.weight, (self.tail, self.head)), shape=(self.n_nodes,) * 2)
+        return adjacency(self.n_nodes, self.tail, self.head, self.weight)
 
     def undirected_graph(self) -> nx.Graph:
         """A new networkx graph of the edges, each with its weight and forward ``arc``."""
@@ -193,15 +193,6 @@ def arcs_for_passes(problem: SurveyProblem, passes: NDArray[np.int64]) -> ArcArr
     walked = [problem.edge_arcs[single[i], 0 if forwards else 1] for i, forwards in steps]
     chosen = np.concatenate([problem.edge_arcs[passes == 2].ravel(), np.array(walked, np.int64)])
     return np.sort(chosen).astype(np.int64)
-
-
-def capped_passes(passes: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Passes per edge above two dropped by two until at most two: every degree keeps its parity.
-
-    A walk that passes an edge three or more times is no shorter than one that passes it once or
-    twice (the same parity), and walks the same edges.
-    """
-    return np.where(passes > 2, 2 - passes % 2, passes)
 
 
 def pieces(problem: SurveyProblem, arcs: ArcArray) -> list[NodeArray]:
@@ -305,8 +296,8 @@ def build_problem(
 
 
 def _chosen_component(
-    label: NDArray[np.int32],
-    edge_label: NDArray[np.int32],
+    label: NDArray[np.int64],
+    edge_label: NDArray[np.int64],
     observes: sp.csr_matrix,
     tie_nodes: tuple[tuple[int, int], ...],
     root: int | None,

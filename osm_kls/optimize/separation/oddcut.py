@@ -23,10 +23,10 @@ links of positive weight is then T-odd itself (a cut of weight 0) or has its own
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.csgraph import breadth_first_order
 
+from ...graphs import adjacency, components
 from .mincut import gomory_hu_tree
 
 __all__ = ["odd_cut_sets"]
@@ -70,7 +70,7 @@ def odd_cut_sets(
     owner, tail, head, capacity, odd = _contracted(
         n_nodes, tail, head, capacity, odd, limit * scale
     )
-    _, piece = connected_components(_adjacency(len(odd), tail, head), directed=False)
+    piece = components(len(odd), tail, head)
     odd_in_piece = np.bincount(piece, weights=odd)
     sets = []
     for k in np.flatnonzero(odd_in_piece):
@@ -100,11 +100,6 @@ def _split_graph(
     return tail, head, np.concatenate([odd_cost, even_cost]), odd
 
 
-def _adjacency(n: int, tail: NDArray[np.int64], head: NDArray[np.int64]) -> sp.csr_matrix:
-    """The links as a sparse matrix (for connected pieces)."""
-    return sp.csr_matrix((np.ones(len(tail)), (tail, head)), shape=(n, n))
-
-
 def _contracted(
     n_nodes: int,
     tail: NDArray[np.int64],
@@ -124,19 +119,17 @@ def _contracted(
     n = len(odd)
     while True:
         link = tail != head
-        merged = sp.coo_matrix(
-            (capacity[link], (np.minimum(tail, head)[link], np.maximum(tail, head)[link])),
-            shape=(n, n),
-        ).tocsr()
+        merged = adjacency(
+            n, np.minimum(tail, head)[link], np.maximum(tail, head)[link], capacity[link]
+        )
         merged.eliminate_zeros()
         links = merged.tocoo()
         tail, head, capacity = links.row.astype(np.int64), links.col.astype(np.int64), links.data
         contract = capacity >= heavy
         if not contract.any():
             return owner, tail, head, capacity, odd
-        n, label = connected_components(
-            _adjacency(n, tail[contract], head[contract]), directed=False
-        )
+        label = components(n, tail[contract], head[contract])
+        n = int(label.max()) + 1
         owner, tail, head = label[owner], label[tail], label[head]
         odd = np.bincount(label, weights=odd, minlength=n) % 2 == 1
 
@@ -156,9 +149,7 @@ def _tree_cuts(
     ends = np.column_stack([local[tail[inside]], local[head[inside]]])
     parent, value = gomory_hu_tree(len(nodes), ends, capacity[inside])
     child = np.flatnonzero(parent >= 0)
-    tree = sp.csr_matrix(
-        (np.ones(len(child)), (parent[child], child)), shape=(len(nodes), len(nodes))
-    )
+    tree = adjacency(len(nodes), parent[child], child)
     below = odd[nodes].astype(np.int64)  # odd nodes in every subtree
     for v in breadth_first_order(tree, 0, return_predecessors=False)[:0:-1]:
         below[parent[v]] += below[v]

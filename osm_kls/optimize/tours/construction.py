@@ -12,10 +12,9 @@ import logging
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import minimum_spanning_tree
 
-from ..graph import components
+from ...graphs import adjacency, components
 from ..problem import (
     ArcArray,
     ArcPos,
@@ -183,9 +182,8 @@ def _joined(problem: SurveyProblem, edges: EdgeArray, anchors: set[int]) -> Edge
     low, high = np.minimum(u, v), np.maximum(u, v)
     # the cheapest crossing of every pair of regions (crossings come cheapest first)
     _, cheapest_of_pair = np.unique(low * n_pieces + high, return_index=True)
-    pair_graph = csr_matrix(
-        (cost[cheapest_of_pair], (low[cheapest_of_pair], high[cheapest_of_pair])),
-        shape=(n_pieces, n_pieces),
+    pair_graph = adjacency(
+        n_pieces, low[cheapest_of_pair], high[cheapest_of_pair], cost[cheapest_of_pair]
     )
     tree = minimum_spanning_tree(pair_graph).tocoo()
     by_pair = dict(

@@ -27,9 +27,10 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
+from ... import graphs
 from ..backend import Progress
 from ..edge_model import EdgeModel
-from ..graph import euler_circuit
+from ..euler import euler_circuit
 from ..incumbent import Record
 from ..problem import ArcArray, NodeArray, NodeId, SurveyProblem
 from ..separation import Separator
@@ -105,7 +106,7 @@ def _sweeps(
 ) -> None:
     """The sweeps of :func:`window_search`, wider after each that found nothing cheaper."""
     problem = milp.problem
-    adjacency = _length_adjacency(problem)
+    adjacency = graphs.adjacency(problem.n_nodes, problem.tail, problem.head, problem.length)
     radius = first_radius(problem) if radius is None else radius
     window = 0
     while record.arcs is not None:
@@ -125,13 +126,6 @@ def _sweeps(
                 return
         if not improved:
             radius *= _GROWTH
-
-
-def _length_adjacency(problem: SurveyProblem) -> sp.csr_matrix:
-    """The arcs as a sparse ``(n_nodes, n_nodes)`` matrix of their lengths (metres)."""
-    return sp.csr_matrix(
-        (problem.length, (problem.tail, problem.head)), shape=(problem.n_nodes,) * 2
-    )
 
 
 def _centres(problem: SurveyProblem, tour: ArcArray, radius: float) -> NodeArray:

@@ -10,13 +10,15 @@ shorten it further.
 from __future__ import annotations
 
 import logging
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from ..graph import euler_circuit
-from ..problem import ArcArray, ArcPos, SurveyProblem, arcs_for_passes, capped_passes
+from ...graphs import capped_passes, predecessor_path
+from ..euler import euler_circuit
+from ..problem import ArcArray, ArcPos, SurveyProblem, arcs_for_passes
 
 __all__ = ["improved_tour"]
 
@@ -192,12 +194,10 @@ def _walk(
         if passes[k] >= 0:
             steps.append((int(start), int(end)))
         following = tail[(k + 1) % n] if not flipped[(k + 1) % n] else head[(k + 1) % n]
-        path = [int(following)]
-        while path[-1] != end:
-            path.append(int(predecessor[row[end], path[-1]]))
-            if path[-1] < 0:
-                raise ValueError("the tour's parts are not connected")
-        steps += [(path[i + 1], path[i]) for i in range(len(path) - 1)][::-1]
+        path = predecessor_path(predecessor[row[end]], int(following))
+        if path[0] != end:
+            raise ValueError("the tour's parts are not connected")
+        steps += pairwise(path)
     return steps
 
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ...graphs import predecessor_path
 from ..problem import EdgeArray, EdgePos, NodeArray, NodeId, SurveyProblem
 
 __all__ = ["crossings", "nearest_source", "path_edges"]
@@ -26,13 +29,8 @@ def path_edges(
     problem: SurveyProblem, predecessor: NDArray[np.int32], node: NodeId
 ) -> list[EdgePos]:
     """Edges of the shortest path from ``node`` back to its nearest source."""
-    edges = []
-    while predecessor[node] >= 0:
-        edges.append(
-            EdgePos(int(problem.edge_of_arc[problem.arc_of[(int(predecessor[node]), node)]]))
-        )
-        node = NodeId(int(predecessor[node]))
-    return edges
+    steps = pairwise(predecessor_path(predecessor, node))
+    return [EdgePos(int(problem.edge_of_arc[problem.arc_of[step]])) for step in steps]
 
 
 def crossings(

@@ -7,7 +7,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from ..problem import NodeArray, NodeId, SurveyProblem, capped_passes
+from ...graphs import capped_passes
+from ..problem import NodeArray, NodeId, SurveyProblem
 from .paths import crossings, nearest_source, path_edges
 
 __all__ = ["EXACT_T_JOIN", "pair_odd_nodes"]

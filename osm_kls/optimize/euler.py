@@ -1,25 +1,18 @@
-"""Graph algorithms on node pairs that every step shares: connected pieces, Euler circuits.
+"""Euler circuits through links given by their end nodes, whatever they index.
 
-The links are given as two arrays of end nodes (``tail[i]``, ``head[i]``), whatever they index:
-the arcs of a :class:`~.problem.SurveyProblem`, its undirected edges, or the arcs of the
-navigation graph (:func:`osm_kls.route.euler_route`).
+The links are two arrays of end nodes (``tail[i]``, ``head[i]``): the arcs of a
+:class:`~.problem.SurveyProblem`, its undirected edges, or the arcs of the navigation graph
+(:func:`osm_kls.route.euler_route`). The other small graph algorithms (adjacency, connected
+pieces, paths, passes) are in :mod:`osm_kls.graphs`.
 """
 
 from __future__ import annotations
 
 import networkx as nx
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 
-__all__ = ["components", "euler_circuit"]
-
-
-def components(n_nodes: int, tail: NDArray[np.int64], head: NDArray[np.int64]) -> NDArray[np.int32]:
-    """The label of the connected piece of every node, the links taken as undirected."""
-    matrix = sp.csr_matrix((np.ones(len(tail)), (tail, head)), shape=(n_nodes, n_nodes))
-    return connected_components(matrix, directed=False)[1]
+__all__ = ["euler_circuit"]
 
 
 def euler_circuit(
