@@ -146,7 +146,7 @@ def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
     """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     band = seeing_band(facades, PAPER)
-    return build_navgraph(scene, l_grid, 1.0, band=band, refine=2)
+    return build_navgraph(scene, l_grid, 1.0, grid="seeing", band=band, refine=2)
 
 
 @pytest.mark.parametrize("kind", ["uniform 10 m", "uniform 5 m", "seeing 10 m"])

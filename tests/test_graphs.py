@@ -1,4 +1,5 @@
-"""The small graph algorithms of osm_kls.graphs, on graphs small enough to check by hand."""
+"""The small graph algorithms of osm_kls.graphs, on graphs small enough to check by hand, and
+the entry points that choose a navigation graph builder (osm_kls.navgraph) on a drawn block."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
+import osm_kls
+from osm_kls.facades import segment_facades
 from osm_kls.graphs import (
     adjacency,
     capped_passes,
@@ -13,6 +16,10 @@ from osm_kls.graphs import (
     edge_between,
     predecessor_path,
 )
+from osm_kls.navgraph import build_navgraph, navigation_graph, seeing_graph, uniform_graph
+from osm_kls.sight import seeing_band
+
+from .test_passages import block_scene
 
 # two pieces: a square 0-1-2-3 with the diagonal 0-2, and the edge 4-5; node 6 alone
 EDGES = np.array([[0, 1], [1, 2], [2, 3], [0, 3], [0, 2], [4, 5]])
@@ -57,3 +64,32 @@ def test_edge_between_finds_an_edge_either_way_round_and_minus_one_for_none() ->
 @pytest.mark.parametrize(("passes", "capped"), [(0, 0), (1, 1), (2, 2), (3, 1), (4, 2), (7, 1)])
 def test_capped_passes_keep_the_parity_and_at_most_two(passes: int, capped: int) -> None:
     assert capped_passes(np.array([passes])).tolist() == [capped]
+
+
+def test_each_entry_point_builds_the_kind_it_is_asked_for() -> None:
+    scene = block_scene(passage=True)
+    facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
+    config = osm_kls.PlanConfig(grid="seeing", grid_refine=2)
+    band = seeing_band(facades, config.scanner)
+    seeing = seeing_graph(scene, band, 10.0, 1.0, refine=2)
+    uniform = uniform_graph(scene, 10.0, 1.0)
+    assert seeing.n_nodes > uniform.n_nodes  # 5 m in the band, 10 m elsewhere
+    for graph, same in [
+        (navigation_graph(scene, facades, config), seeing),
+        (navigation_graph(scene, facades, osm_kls.PlanConfig(grid="uniform")), uniform),
+        (build_navgraph(scene, 10.0, 1.0, grid="seeing", band=band), seeing),
+        (build_navgraph(scene, 10.0, 1.0), uniform),
+    ]:
+        assert np.array_equal(graph.xy, same.xy) and np.array_equal(graph.edges, same.edges)
+    assert seeing.edge_passage.any() and uniform.edge_passage.any()  # both open the passage
+
+
+def test_build_navgraph_refuses_a_band_without_the_seeing_kind_and_the_kind_without_it() -> None:
+    scene = block_scene(passage=False)
+    band = seeing_band(
+        segment_facades(scene.targets, 5.0, scene.neighbour_walls), osm_kls.PlanConfig().scanner
+    )
+    with pytest.raises(ValueError, match="grid='seeing'"):
+        build_navgraph(scene, 10.0, 1.0, band=band)
+    with pytest.raises(ValueError, match="needs its band"):
+        build_navgraph(scene, 10.0, 1.0, grid="seeing")

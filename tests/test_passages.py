@@ -118,7 +118,7 @@ def test_a_three_metre_passage_joins_courtyard_and_street_with_one_metre_clearan
         if band
         else None
     )
-    graph = build_navgraph(scene, 10.0, 1.0, band=seeing)
+    graph = build_navgraph(scene, 10.0, 1.0, grid="seeing" if band else "uniform", band=seeing)
     pieces = _pieces(graph)
     inside = shapely.contains_xy(at(COURTYARD), graph.xy[:, 0], graph.xy[:, 1])
     outside = ~shapely.contains_xy(at(box(0, 0, 60, 60)), graph.xy[:, 0], graph.xy[:, 1])

@@ -1,0 +1,121 @@
+"""The navigation graph's type: nodes, undirected edges and what the steps after it read.
+
+Every builder (:mod:`.grid`, :mod:`.seeing`) ends in :func:`osm_kls.navgraph.openings.opened`,
+which makes a :class:`NavGraph`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import geopandas as gpd
+import numpy as np
+import pyproj
+import scipy.sparse as sp
+import shapely
+from numpy.typing import NDArray
+
+from ..graphs import adjacency
+
+__all__ = ["OPENING_INDEX", "PASSAGE_INDEX", "NavGraph", "edge_lengths", "edge_lines"]
+
+#: ``grid_ij`` of the extra nodes placed at gates and entrances.
+OPENING_INDEX = -(10**9)
+#: ``grid_ij`` of the extra nodes placed along passages.
+PASSAGE_INDEX = -(10**9) + 1
+
+
+def edge_lines(xy: NDArray[np.float64], edges: NDArray[np.int64]) -> NDArray[np.object_]:
+    """The edges ``(m, 2)`` between points ``xy`` as shapely LineStrings."""
+    return shapely.linestrings(np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1))
+
+
+def edge_lengths(xy: NDArray[np.float64], edges: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The lengths of the edges ``(m, 2)`` between points ``xy``."""
+    return np.hypot(*(xy[edges[:, 1]] - xy[edges[:, 0]]).T)
+
+
+@dataclass(frozen=True)
+class NavGraph:
+    """Grid nodes and undirected edges; every edge stands for both directed arcs.
+
+    Attributes
+    ----------
+    xy
+        Node coordinates ``(n, 2)`` in the local CRS.
+    lonlat
+        Node coordinates ``(n, 2)`` in EPSG:4326.
+    grid_ij
+        Grid indices of each node.
+    edges
+        Undirected edges ``(m, 2)`` as node index pairs ``u < v``.
+    angle_deg
+        Grid orientation, degrees counter-clockwise from the local x axis (east).
+    crs
+        The local CRS.
+    edge_passage
+        Per edge: it runs through a building inside a passage's corridor. ``None``: no edge
+        does.
+    """
+
+    xy: NDArray[np.float64]
+    lonlat: NDArray[np.float64]
+    grid_ij: NDArray[np.int64]
+    edges: NDArray[np.int64]
+    angle_deg: float
+    spacing: float
+    crs: pyproj.CRS
+    edge_passage: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.edge_passage is None:
+            object.__setattr__(self, "edge_passage", np.zeros(len(self.edges), dtype=bool))
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes."""
+        return len(self.xy)
+
+    @property
+    def length(self) -> NDArray[np.float64]:
+        """Edge lengths (m)."""
+        return edge_lengths(self.xy, self.edges)
+
+    @property
+    def arcs(self) -> NDArray[np.int64]:
+        """Directed arcs ``(2m, 2)``: every edge forwards, then every edge backwards."""
+        return np.concatenate([self.edges, self.edges[:, ::-1]])
+
+    @property
+    def arc_edge(self) -> NDArray[np.int64]:
+        """Undirected edge of every arc of :attr:`arcs`."""
+        return np.tile(np.arange(len(self.edges)), 2)
+
+    @cached_property
+    def adjacency(self) -> sp.csr_matrix:
+        """Symmetric ``(n_nodes, n_nodes)`` matrix of edge lengths (m), for shortest paths."""
+        return adjacency(
+            self.n_nodes, self.edges[:, 0], self.edges[:, 1], self.length, both_ways=True
+        )
+
+    def lines(self) -> NDArray[np.object_]:
+        """Undirected edges as shapely LineStrings."""
+        return edge_lines(self.xy, self.edges)
+
+    def nearest_node(self, x: float, y: float) -> int:
+        """Index of the node nearest a local point."""
+        return int(np.argmin(np.hypot(self.xy[:, 0] - x, self.xy[:, 1] - y)))
+
+    def to_geodataframe(self) -> gpd.GeoDataFrame:
+        """Undirected edges as a GeoDataFrame (``edge_id, from_node, to_node, length_m``)."""
+        return gpd.GeoDataFrame(
+            {
+                "edge_id": np.arange(len(self.edges)),
+                "from_node": self.edges[:, 0],
+                "to_node": self.edges[:, 1],
+                "length_m": self.length,
+            },
+            geometry=self.lines(),
+            crs=self.crs,
+        )
