@@ -11,9 +11,8 @@ import osm_kls
 from osm_kls.optimize import Levers, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.incumbent import Record
-from osm_kls.optimize.problem import ArcArray, SurveyProblem
-from osm_kls.optimize.problem import arcs_for_passes as oriented
-from osm_kls.optimize.root_lp import root_loop as _root_loop
+from osm_kls.optimize.problem import ArcArray, SurveyProblem, arcs_for_passes
+from osm_kls.optimize.root_lp import root_loop
 from osm_kls.optimize.separation import Separator
 from osm_kls.optimize.tours import lns
 
@@ -36,7 +35,7 @@ def cut_model(problem: SurveyProblem) -> tuple[EdgeModel, Separator]:
     """The MILP that ``solve_cuts`` hands to the window search: the edge model with the cuts
     of the root LP loop (run until no cut is violated or the bound stalls)."""
     lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
-    _root_loop(lp, Separator(lp), math.inf, lambda message: None)
+    root_loop(lp, Separator(lp), math.inf, lambda message: None)
     milp = EdgeModel(problem, seed=0, threads=1)
     milp.add(lp.cut_rows)
     return milp, Separator(milp)
@@ -80,7 +79,9 @@ def test_windows_improve_the_greedy_tour_to_the_optimum_of_a_real_scene(hedges):
     before = float(hedges.weight[start].sum())
     tour, lines, offered = searched(hedges, start, radius=30.0, windows=25)
     assert_closed_covering_tour(hedges, tour)
-    assert np.array_equal(tour, oriented(hedges, np.isin(hedges.edge_arcs, tour).sum(axis=1)))
+    assert np.array_equal(
+        tour, arcs_for_passes(hedges, np.isin(hedges.edge_arcs, tour).sum(axis=1))
+    )
     # small windows along the tour reach the optimum, which the greedy tour misses by 14 %
     assert before > 1.1 * HEDGES_OPTIMUM
     assert hedges.weight[tour].sum() == pytest.approx(HEDGES_OPTIMUM, abs=1e-3)

@@ -302,7 +302,7 @@ def test_ctrl_c_ends_the_search_and_keeps_the_best_tour(hedges_problem, caplog):
 
 
 def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
-    from osm_kls.optimize.problem import arcs_for_passes as oriented
+    from osm_kls.optimize.problem import arcs_for_passes
 
     graph, vis = tiny
     problem = tiny_problem(graph, vis, "length")
@@ -313,7 +313,7 @@ def test_edge_model_tour_walks_doubled_edges_both_ways(tiny):
         if {int(problem.tail[a]), int(problem.head[a])} in ({0, 1}, {1, 2})
     ]
     times[ring] = 2
-    arcs = oriented(problem, times)
+    arcs = arcs_for_passes(problem, times)
     assert len(arcs) == 4
     out = np.bincount(problem.tail[arcs], minlength=graph.n_nodes)
     into = np.bincount(problem.head[arcs], minlength=graph.n_nodes)
@@ -542,8 +542,8 @@ def campus_problem(campus_scene) -> SurveyProblem:
 def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_greedy(
     campus_problem, seed
 ):
-    from osm_kls.optimize.problem import arcs_for_passes as oriented
-    from osm_kls.optimize.tours.t_join import pair_odd_nodes as evened
+    from osm_kls.optimize.problem import arcs_for_passes
+    from osm_kls.optimize.tours.t_join import pair_odd_nodes
 
     problem = campus_problem
     tour = greedy_tour(problem)
@@ -553,10 +553,10 @@ def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_
     nodes = np.unique(problem.tail[tour])
     touching = np.flatnonzero(np.isin(problem.edge_ends, nodes).any(axis=1) & (times == 0))
     times[np.random.default_rng(seed).choice(touching, 30, replace=False)] = 1
-    exact, greedy = evened(problem, times), evened(problem, times, exact=False)
+    exact, greedy = pair_odd_nodes(problem, times), pair_odd_nodes(problem, times, exact=False)
     edge_weight = problem.weight[problem.edge_arcs[:, 0]]
     assert edge_weight @ exact <= edge_weight @ greedy + 1e-9
-    arcs = oriented(problem, exact)
+    arcs = arcs_for_passes(problem, exact)
     assert np.array_equal(
         np.bincount(problem.tail[arcs], minlength=problem.n_nodes),
         np.bincount(problem.head[arcs], minlength=problem.n_nodes),
@@ -569,7 +569,7 @@ def test_the_exact_t_join_gives_a_closed_connected_covering_tour_no_longer_than_
 def test_the_exact_t_join_adds_the_cheapest_set_of_edges_that_evens_every_node(seed):
     from dataclasses import replace
 
-    from osm_kls.optimize.heuristic import evened
+    from osm_kls.optimize.tours.t_join import pair_odd_nodes
 
     rng = np.random.default_rng(seed)
     grid = grid_problem(3)  # 9 nodes, 12 edges: every edge set can be tried
@@ -584,6 +584,6 @@ def test_the_exact_t_join_adds_the_cheapest_set_of_edges_that_evens_every_node(s
     subsets = (np.arange(2 ** len(times))[:, None] >> np.arange(len(times))) & 1
     joins = subsets[((subsets @ incidence) % 2 == odd).all(axis=1)]
     cheapest = (joins @ edge_weight).min()
-    exact = evened(problem, times)
+    exact = pair_odd_nodes(problem, times)
     assert ((exact @ incidence) % 2 == 0).all()
     assert edge_weight @ exact == pytest.approx(edge_weight @ times + cheapest)

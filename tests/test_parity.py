@@ -151,7 +151,7 @@ def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver
 
 
 def test_exact_parity_lifts_the_root_bound_where_stars_and_cutsets_miss_a_parity_cut():
-    from osm_kls.optimize.root_lp import root_loop as _root_loop
+    from osm_kls.optimize.root_lp import root_loop
 
     arcs, arc_edge, observes, weight = random_survey(6)
     problem, _ = build_problem(arcs, arc_edge, 7, observes, weight, weight)
@@ -159,6 +159,6 @@ def test_exact_parity_lifts_the_root_bound_where_stars_and_cutsets_miss_a_parity
     for exact in (False, True):
         lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
         until = time.perf_counter() + 30
-        bounds.append(_root_loop(lp, Separator(lp, exact_parity=exact), until, lambda _: None))
+        bounds.append(root_loop(lp, Separator(lp, exact_parity=exact), until, lambda _: None))
     optimum = brute_force_optimum(arcs, arc_edge, observes, weight)
     assert bounds[0] + 1 < bounds[1] <= optimum + 1e-6

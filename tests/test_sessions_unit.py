@@ -225,15 +225,15 @@ def test_sessions_of_the_rim_are_closed_tours_within_the_limit_observing_every_s
     for session in sessions:
         assert session.route.nodes[0] == session.route.nodes[-1] == CENTRE
         assert session.length_m <= limit + 1e-9
-        assert session.minutes == pytest.approx(session.length_m / speed / 60)
+        assert session.scan_minutes == pytest.approx(session.length_m / speed / 60)
         seen += np.asarray(observes[graph.arc_edge[session.route.arcs]].sum(axis=0)).ravel()
     assert (seen > 0).all()
     # together the sessions are one closed walk through the depot that sees all the rim: no
     # shorter than the rim itself, the shortest such walk
     assert sum(session.length_m for session in sessions) >= route.length - 1e-9
     ties = [set(session.ties) for session in sessions]
-    if overlap:
-        assert all(a & b for a, b in pairwise(ties))
+    if overlap:  # each session shares a tie node with another (numbered in walking order)
+        assert all(any(t & u for u in ties[:k] + ties[k + 1 :]) for k, t in enumerate(ties))
     else:
         assert not any(ties)
 
@@ -277,7 +277,7 @@ def test_a_session_limit_in_minutes_is_minutes_times_speed_and_no_session_is_lon
     assert len(campaign.sessions) >= 2
     assert campaign.summary()["n_covered"] == campaign.summary()["n_observable"]
     for session in campaign.sessions:
-        assert session.minutes <= minutes + 1e-9
+        assert session.scan_minutes <= minutes + 1e-9
         assert session.length_m <= 30.0 + 1e-6
         assert session.ties == ()  # without overlap no node is shared on purpose
 
