@@ -73,6 +73,7 @@ def test_a_courtyard_no_way_reaches_is_reported_and_left_out(caplog):
     assert layer.geometry.iloc[0].area > 0.5 * COURTYARD.area
 
 
+@pytest.mark.slow
 def test_a_courtyard_with_a_mapped_footway_is_reached_not_enclosed():
     config = _config(max_session_length=400, scheduler="in-process")
     plan = osm_kls.plan(_block(STREET, FOOTWAY_IN_YARD), config=config, progress=False)
@@ -82,6 +83,7 @@ def test_a_courtyard_with_a_mapped_footway_is_reached_not_enclosed():
     assert {s.access for s in plan.sessions} == {"street"}
 
 
+@pytest.mark.slow
 def test_enclosed_sessions_plans_the_courtyard_as_a_session_marked_not_mapped():
     config = _config(max_session_length=400, scheduler="in-process", enclosed="sessions")
     plan = osm_kls.plan(_block(STREET), config=config, progress=False)
@@ -95,6 +97,7 @@ def test_enclosed_sessions_plans_the_courtyard_as_a_session_marked_not_mapped():
     assert sorted(s["access"] for s in summary["sessions"]).count("not mapped") == 1
 
 
+@pytest.mark.slow
 def test_a_scene_without_mapped_ways_says_nothing_about_access():
     plan = osm_kls.plan(_block(), config=_config(max_session_length=400, scheduler="in-process"),
                         progress=False)  # fmt: skip
@@ -131,6 +134,7 @@ def test_an_unknown_enclosed_value_is_exit_2(capsys, tmp_path: Path, value):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_the_enclosed_layer_is_saved_hatched(tmp_path: Path):
     plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
     out = plan.save(tmp_path / "plan")
@@ -171,6 +175,7 @@ def _in_ring_courtyard(plan: osm_kls.Plan) -> np.ndarray:
     return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(box(15, 15, 45, 45))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("enclosed", ["report", "sessions"])
 def test_a_courtyard_behind_a_building_passage_is_walked_through_it(enclosed):
     config = _config(
@@ -188,6 +193,7 @@ def test_a_courtyard_behind_a_building_passage_is_walked_through_it(enclosed):
     assert plan.graph.edge_passage[plan.graph.arc_edge[session.route.arcs]].any()
 
 
+@pytest.mark.slow
 def test_the_same_courtyard_without_the_passage_is_enclosed_and_planned_only_when_asked():
     base = {"l_grid": 5.0, "d_max": 20.0, "max_session_length": 1000, "scheduler": "in-process"}
     scene = _ring_block(passage=False)
@@ -200,6 +206,7 @@ def test_the_same_courtyard_without_the_passage_is_enclosed_and_planned_only_whe
     assert sorted(s.access for s in planned.sessions) == ["not mapped", "street"]
 
 
+@pytest.mark.slow
 def test_an_enclosed_part_with_an_osm_entrance_is_started_there(tmp_path: Path):
     door = at(shapely.Point(25, 13))  # on the courtyard's south wall
     entrances = gpd.GeoDataFrame({"osm_id": ["node/77"], "kind": ["yes"]}, geometry=[door], crs=CRS)

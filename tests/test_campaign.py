@@ -289,6 +289,7 @@ def _layers(out: Path) -> dict:
     return {name: gpd.read_file(out / "plan.gpkg", layer=name) for name in names}
 
 
+@pytest.mark.slow
 def test_consecutive_sessions_of_a_platform_are_joined_by_a_transfer_clear_of_buildings(
     walked_campaign,
 ):
@@ -377,6 +378,7 @@ def test_gpx_times_begin_at_each_platforms_start_and_transfers_are_tracks(walked
     assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.kml")]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", [36.0, 40.0])  # 36 m: two short ones join; 40 m: none fits
 def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from scipy.sparse.csgraph import connected_components, dijkstra

@@ -142,6 +142,7 @@ def test_without_the_passage_the_courtyard_is_a_piece_of_its_own() -> None:
     assert not graph.edge_passage.any()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("passage", [True, False])
 def test_the_tour_covers_the_courtyard_only_through_the_passage(passage: bool) -> None:
     config = osm_kls.PlanConfig(time_limit=20)
@@ -165,6 +166,7 @@ def _pieces(graph: NavGraph) -> np.ndarray:
     return csgraph.connected_components(graph.adjacency, directed=False)[1]
 
 
+@pytest.mark.slow
 def test_plan_gpkg_holds_the_passages_styled_and_verify_walks_through_them(tmp_path) -> None:
     plan = osm_kls.plan(
         block_scene(passage=True), config=osm_kls.PlanConfig(time_limit=10), progress=False
