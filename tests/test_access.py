@@ -17,6 +17,7 @@ from osm_kls.access import ENCLOSED
 from osm_kls.cli import main
 
 from .scenes import CRS, at, make_scene
+from .test_passages import block_scene
 
 # a block of 50 x 50 m around a courtyard of 24 x 24 m, and a street around it
 BLOCK = Polygon(box(0, 0, 50, 50).exterior.coords, [box(13, 13, 37, 37).exterior.coords[::-1]])
@@ -145,29 +146,6 @@ def test_the_enclosed_layer_is_saved_hatched(tmp_path: Path):
     assert 'v="b_diagonal"' in qml
 
 
-def _ring_block(*, passage: bool) -> osm_kls.Scene:
-    """Four buildings around a courtyard, a street around them, a passage through the south."""
-    from .test_passages import PASSAGE, RING
-
-    rows = [("building", "yes", "area", 0.0, at(b)) for b in RING]
-    rows.append(("way", "residential", "line", 0.0, at(STREET.buffer(4).exterior)))
-    if passage:
-        rows.append(("passage", "footway", "line", 1.5, at(PASSAGE)))
-    features = gpd.GeoDataFrame(
-        {
-            "osm_id": [f"way/{i}" for i in range(len(rows))],
-            "role": [r[0] for r in rows],
-            "kind": [r[1] for r in rows],
-            "shape": [r[2] for r in rows],
-            "half_width": [r[3] for r in rows],
-        },
-        geometry=[r[4] for r in rows],
-        crs=CRS,
-    ).to_crs(4326)
-    area = gpd.GeoSeries([at(box(0, 0, 60, 60))], crs=CRS).to_crs(4326).iloc[0]
-    return osm_kls.build_scene(features, area, crs=CRS, d_max=20.0, source="test")
-
-
 def _in_ring_courtyard(plan: osm_kls.Plan) -> np.ndarray:
     mid = shapely.line_interpolate_point(
         plan.facades.to_geodataframe().geometry, 0.5, normalized=True
@@ -181,7 +159,7 @@ def test_a_courtyard_behind_a_building_passage_is_walked_through_it(enclosed):
     config = _config(
         l_grid=5.0, d_max=20.0, max_session_length=1000, scheduler="in-process", enclosed=enclosed
     )
-    plan = osm_kls.plan(_ring_block(passage=True), config=config, progress=False)
+    plan = osm_kls.plan(block_scene(passage=True, street=True), config=config, progress=False)
     inside = _in_ring_courtyard(plan)
     assert len(inside) and (plan.segment_status == "covered").all()
     assert plan.summary()["enclosed"]["n_parts"] == 0
@@ -196,7 +174,7 @@ def test_a_courtyard_behind_a_building_passage_is_walked_through_it(enclosed):
 @pytest.mark.slow
 def test_the_same_courtyard_without_the_passage_is_enclosed_and_planned_only_when_asked():
     base = {"l_grid": 5.0, "d_max": 20.0, "max_session_length": 1000, "scheduler": "in-process"}
-    scene = _ring_block(passage=False)
+    scene = block_scene(passage=False, street=True)
     reported = osm_kls.plan(scene, config=_config(**base), progress=False)
     inside = _in_ring_courtyard(reported)
     assert len(inside) and (reported.segment_reason[inside] == ENCLOSED).all()

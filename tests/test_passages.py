@@ -24,11 +24,17 @@ from .scenes import CRS, at
 RING = [box(0, 0, 60, 15), box(0, 45, 60, 60), box(0, 15, 15, 45), box(45, 15, 60, 45)]
 COURTYARD = box(15, 15, 45, 45)
 PASSAGE = LineString([(30, -12), (30, 0), (30, 15), (30, 25)])
+STREET = LineString([(-8, -12), (68, -12), (68, 68), (-8, 68), (-8, -12)])
 
 
-def block_scene(*, passage: bool, width: float = 3.0) -> osm_kls.Scene:
-    """The courtyard block, with or without the building passage through its south wing."""
+def block_scene(*, passage: bool, width: float = 3.0, street: bool = False) -> osm_kls.Scene:
+    """The courtyard block, with or without the building passage through its south wing.
+
+    ``street``: a mapped street around the block (so the scene tells where people walk).
+    """
     rows = [("building", "yes", "area", 0.0, at(b)) for b in RING]
+    if street:
+        rows.append(("way", "residential", "line", 0.0, at(STREET)))
     if passage:
         rows.append(("passage", "footway", "line", width / 2, at(PASSAGE)))
     features = gpd.GeoDataFrame(
