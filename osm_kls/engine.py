@@ -39,11 +39,21 @@ IN_PROCESS = "in-process"
 _CONNECT_TIMEOUT = 5
 
 
-@dataclass
+@dataclass(frozen=True)
 class Engine:
-    """Where tasks run: ``client`` is a ``distributed.Client``, or ``None`` for this process."""
+    """Where tasks run, and whether a progress bar shows them.
+
+    Attributes
+    ----------
+    client
+        A ``distributed.Client``, or ``None``: every task in this process.
+    progress
+        Show a progress bar of the tasks of every :meth:`map` (else each finished task is
+        logged on :data:`PROGRESS_LOG`).
+    """
 
     client: Any = None
+    progress: bool = False
 
     @property
     def workers(self) -> int:
@@ -57,7 +67,6 @@ class Engine:
         function: Callable[[Any], Any],
         tasks: Sequence[Any],
         *,
-        progress: bool = False,
         what: str = "tasks",
     ) -> list[Any]:
         """``[function(task) for task in tasks]``, on the workers; results in task order.
@@ -70,6 +79,7 @@ class Engine:
         """
         from tqdm.auto import tqdm
 
+        progress = self.progress
         bar = tqdm(total=len(tasks), desc=what, disable=not progress, leave=False)
         began = time.perf_counter()
 
@@ -122,7 +132,7 @@ class Engine:
 
 
 @contextmanager
-def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
+def connect(scheduler: str | None, *, workers: int = 0, progress: bool = False) -> Iterator[Engine]:
     """Open the engine for a plan and close it afterwards.
 
     Parameters
@@ -132,6 +142,8 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
         (in a daemonic process, which may not start one, the tasks run in it instead);
         :data:`IN_PROCESS`: no Dask, every task in this process; else the address of a running
         Dask scheduler (``tcp://host:8786``).
+    progress
+        Show a progress bar of the tasks (:attr:`Engine.progress`).
 
     Raises
     ------
@@ -139,11 +151,11 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
         When the scheduler at the address does not answer.
     """
     if scheduler == IN_PROCESS:
-        yield Engine()
+        yield Engine(progress=progress)
         return
     if scheduler is None and multiprocessing.current_process().daemon:
         log.warning("a daemonic process cannot start a local Dask cluster: tasks run in it")
-        yield Engine()
+        yield Engine(progress=progress)
         return
     import dask
     from distributed import Client, LocalCluster
@@ -157,7 +169,7 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
                 f"`dask scheduler`, or leave --scheduler out for a local cluster"
             ) from None
         with client:
-            yield Engine(client)
+            yield Engine(client, progress)
         return
     n_workers = workers or os.cpu_count() or 1
     with (
@@ -172,4 +184,4 @@ def connect(scheduler: str | None, *, workers: int = 0) -> Iterator[Engine]:
         Client(cluster) as client,
     ):
         log.info("local Dask cluster of %d worker processes", n_workers)
-        yield Engine(client)
+        yield Engine(client, progress)

@@ -1,7 +1,10 @@
 """The whole pipeline and its result: ``plan(area) -> Plan``.
 
-sources -> scene -> facades -> navgraph -> visibility -> optimize -> route (-> campaign) ->
-smoothing; ``Plan.save`` writes every output through :mod:`osm_kls.export`.
+:func:`plan` reads as the method: scene -> façades -> navigation graph -> visibility -> access
+(together the :class:`~osm_kls.survey.Survey`) -> problem -> tour -> sessions -> walk, one call
+per step (:mod:`osm_kls.steps`), each timed in one place (:class:`_Steps`). :class:`Plan` is the
+data; ``Plan.save``, ``summary``, ``to_geodataframes`` and ``plot`` call into
+:mod:`osm_kls.export`, which reads the plan and never imports this module.
 """
 
 from __future__ import annotations
@@ -10,27 +13,36 @@ import logging
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import geopandas as gpd
 import numpy as np
-import shapely
 from numpy.typing import NDArray
 
-from ._errors import InfeasiblePlanError, UnobservableFacadesError
-from .access import ENCLOSED, Access, access_of
+from .access import Access, access_of
 from .area import AreaLike, parse_area
-from .campaign import Session, plan_sessions
+from .campaign import Session
 from .config import PlanConfig
 from .engine import PROGRESS_LOG, Engine, connect
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
-from .optimize import MilpResult, build_problem, solve
-from .route import Route, euler_route
+from .optimize import MilpResult
+from .route import Route
 from .scene import Scene, load_scene
-from .smoothing import WalkRules, smooth_sessions
+from .steps import (
+    coverage,
+    covering_tour,
+    solved_problem,
+    survey_problem,
+    survey_sessions,
+    walked_sessions,
+    warn_enclosed,
+)
+from .survey import Survey
 from .visibility import Visibility, compute_visibility
 
 __all__ = ["Plan", "plan"]
@@ -39,8 +51,6 @@ log = logging.getLogger(__name__)
 progress_log = logging.getLogger(PROGRESS_LOG)
 
 STEPS = ("scene", "facades", "navgraph", "visibility", "access", "solve", "route")
-#: Why a segment is left out that some edge observes, but none the tour can reach.
-UNREACHABLE = "seen only from unconnected space"
 
 
 @dataclass(eq=False)
@@ -49,11 +59,10 @@ class Plan:
 
     Attributes
     ----------
-    scene, facades, graph, visibility
-        The inputs of the optimisation.
-    access
-        Which parts of the graph a mapped way reaches, and the enclosed ones
-        (:mod:`.access`).
+    survey
+        The scene and what the tour is planned on (:class:`~osm_kls.survey.Survey`); its
+        parts are also :attr:`scene`, :attr:`facades`, :attr:`graph`, :attr:`visibility` and
+        :attr:`access`.
     result
         The solver's outcome for the single tour of the whole area (through the depot in a
         campaign, whose total it bounds).
@@ -73,11 +82,7 @@ class Plan:
     """
 
     config: PlanConfig
-    scene: Scene
-    facades: Facades
-    graph: NavGraph
-    visibility: Visibility
-    access: Access
+    survey: Survey
     result: MilpResult
     sessions: tuple[Session, ...]
     segment_status: NDArray[np.str_]
@@ -87,6 +92,31 @@ class Plan:
     heuristic_length_m: float | None
     timings: dict[str, float] = field(default_factory=dict)
     covering_length_m: float = float("nan")
+
+    @property
+    def scene(self) -> Scene:
+        """The scene (:attr:`.Survey.scene`)."""
+        return self.survey.scene
+
+    @property
+    def facades(self) -> Facades:
+        """The façade segments (:attr:`.Survey.facades`)."""
+        return self.survey.facades
+
+    @property
+    def graph(self) -> NavGraph:
+        """The navigation graph (:attr:`.Survey.graph`)."""
+        return self.survey.graph
+
+    @property
+    def visibility(self) -> Visibility:
+        """Which edges observe which segments (:attr:`.Survey.visibility`)."""
+        return self.survey.visibility
+
+    @property
+    def access(self) -> Access:
+        """Which parts of the graph a mapped way reaches (:attr:`.Survey.access`)."""
+        return self.survey.access
 
     @property
     def route(self) -> Route:
@@ -139,7 +169,34 @@ class Plan:
     @property
     def edge_weight(self) -> NDArray[np.float64]:
         """Objective weight of every edge of the graph."""
-        return self.visibility.weights(self.graph.length, self.config.weighting)
+        return self.survey.weight
+
+    @cached_property
+    def session_results(self) -> tuple[MilpResult, ...]:
+        """The solve that describes each session: the plan's own for a single tour."""
+        if len(self.sessions) == 1:
+            return (self.result,)
+        return tuple(s.result for s in self.sessions)
+
+    @cached_property
+    def session_starts(self) -> tuple[datetime, ...]:
+        """When each session's walk begins (UTC), session after session.
+
+        Each platform's first session starts walking at its start time
+        (:attr:`~osm_kls.PlanConfig.platform_start_times`; its setup is done before); every
+        later one after the walk before it, the transfer and its own setup.
+        """
+        starts = self.config.platform_start_times
+        clock: dict[int, datetime] = {}
+        begins = []
+        for s in self.sessions:
+            if s.platform in clock:
+                clock[s.platform] += timedelta(minutes=s.transfer_minutes + s.setup_minutes)
+            else:
+                clock[s.platform] = starts[min(s.platform, len(starts)) - 1]
+            begins.append(clock[s.platform])
+            clock[s.platform] += timedelta(minutes=s.scan_minutes)
+        return tuple(begins)
 
     def summary(self) -> dict[str, Any]:
         """Key figures of the plan (the content of ``summary.json``)."""
@@ -208,15 +265,44 @@ class Plan:
         return f"<table><caption>osm_kls Plan ({self.config.weighting})</caption>{rows}</table>"
 
 
-@contextmanager
-def _timed(timings: dict[str, float], step: str, bar: Any) -> Iterator[None]:
-    began = time.perf_counter()
-    bar.set_description(step)
-    yield
-    timings[step] = time.perf_counter() - began
-    bar.update(1)
-    if bar.disable:
-        progress_log.info("%s done in %.1f s", step, timings[step])
+class _Steps:
+    """The progress bar over the steps of a plan, and the seconds each took.
+
+    Only the steps it is made with are timed and counted (``sessions`` without a session
+    limit, and ``smoothing`` when it is off, run untimed).
+    """
+
+    def __init__(self, steps: tuple[str, ...], show: bool) -> None:
+        from tqdm.auto import tqdm
+
+        self.steps = steps
+        self.timings: dict[str, float] = {}
+        self.bar = tqdm(total=len(steps), disable=not show, leave=False)
+
+    @contextmanager
+    def step(self, name: str) -> Iterator[None]:
+        """Time the step ``name`` and advance the bar when it is done."""
+        if name not in self.steps:
+            yield
+            return
+        began = time.perf_counter()
+        self.bar.set_description(name)
+        yield
+        self.timings[name] = time.perf_counter() - began
+        self.bar.update(1)
+        if self.bar.disable:
+            progress_log.info("%s done in %.1f s", name, self.timings[name])
+
+    def solver_progress(self) -> Callable[[str], None] | None:
+        """Report solver progress in the bar's postfix (one line) and the log (with a bar)."""
+        if self.bar.disable:
+            return None
+
+        def progress(message: str) -> None:
+            self.bar.set_postfix_str(message, refresh=True)
+            log.info("solver: %s", message)
+
+        return progress
 
 
 def plan(
@@ -248,267 +334,67 @@ def plan(
         No tour meets the constraints; :class:`UnobservableFacadesError` in strict mode when
         some façade cannot be seen.
     """
-    from tqdm.auto import tqdm
-
     config = config or PlanConfig()
     if not isinstance(area, Scene):
         area = parse_area(area, max_km2=config.max_area_km2)
     limit = config.session_limit_m
-    timings: dict[str, float] = {}
     began = time.perf_counter()
-    steps = STEPS + (("sessions",) if limit is not None else ()) + ("smoothing",) * config.smooth
-    bar = tqdm(total=len(steps), disable=not progress, leave=False)
+    steps = _Steps(
+        STEPS + ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth, progress
+    )
     # the engine first: an unreachable scheduler is reported before any work
-    engine = connect(config.scheduler, workers=config.workers) if limit else nullcontext(Engine())
+    engine = (
+        connect(config.scheduler, workers=config.workers, progress=progress)
+        if limit
+        else nullcontext(Engine(progress=progress))
+    )
     try:
         with engine as workers:
-            with _timed(timings, "scene", bar):
-                scene = (
-                    area
-                    if isinstance(area, Scene)
-                    else load_scene(area, source=source, config=config)
-                )
-            with _timed(timings, "facades", bar):
-                facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
-            with _timed(timings, "navgraph", bar):
-                graph = navigation_graph(scene, facades, config)
-            with _timed(timings, "visibility", bar):
-                visibility = compute_visibility(
-                    scene, facades, graph.xy, graph.edges, config.scanner
-                )
-            with _timed(timings, "access", bar):
-                access = access_of(scene, graph, visibility.observes)
-                enclosed = access.enclosed_segments
-                if len(enclosed):
-                    _warn_enclosed(access, facades, config)
-            with _timed(timings, "solve", bar):
-                start = config.depot if config.depot is not None else config.start
-                what = "depot" if config.depot is not None else "start"
-                start_node = _snap(scene, graph, start, what) if start else None
-                if start_node is not None and access.enclosed_nodes[start_node]:
-                    _refuse_enclosed(graph, access, start_node, what)
-                tie_nodes = tuple(
-                    (_snap(scene, graph, (lon, lat), "tie point"), m_t)
-                    for lon, lat, m_t in config.tie_points
-                )
-                weight = visibility.weights(graph.length, config.weighting)
-                problem, unreachable = build_problem(
-                    graph.arcs,
-                    graph.arc_edge,
-                    graph.n_nodes,
-                    access.walkable(visibility.observes, graph.edges),
-                    weight,
-                    graph.length,
-                    tie_nodes=tie_nodes,
-                    root=start_node,
-                )
-                reason = visibility.reason.astype(object)
-                if config.enclosed == "report":
-                    reason[enclosed] = ENCLOSED
-                else:  # planned as sessions of their own, like the other cut-off parts
-                    unreachable = np.union1d(unreachable, enclosed)
-                # a campaign without a depot gives the cut-off parts sessions of their own
-                covers_cut_off = limit is not None and config.depot is None
-                if not covers_cut_off:
-                    reason[unreachable] = UNREACHABLE
-                    if len(unreachable):
-                        _warn_unreachable(facades, unreachable, config)
-                reason = reason.astype(str)
-                _check_strict(config, reason, enclosed)
-                if not problem.cover:
-                    raise InfeasiblePlanError(
-                        "no façade segment can be seen from the navigation graph; lower l_grid or "
-                        "l_safe, or widen the scanner range",
-                        segment_ids=np.flatnonzero(reason != ""),
-                    )
-                say = _solver_progress(bar) if progress else None
-                options: dict[str, Any] = {
-                    "formulation": config.formulation,
-                    "solver": config.solver,
-                    "time_limit": config.time_limit,
-                    "mip_gap": config.mip_gap,
-                    "seed": config.seed,
-                }
-                result, heuristic = solve(problem, threads=config.threads, progress=say, **options)
-            with _timed(timings, "route", bar):
-                route = euler_route(graph, problem.arc_ids[result.arcs], start_node)
-            if limit is None:
-                minutes = route.length / config.walking_speed / 60.0
-                setup = config.session_setup_minutes
-                sessions: tuple[Session, ...] = (
-                    Session(1, 1, route, result, minutes, setup_minutes=setup),
-                )
-            else:
-                with _timed(timings, "sessions", bar):
-                    sessions = plan_sessions(
-                        graph,
-                        visibility.observes,
-                        weight,
-                        route,
-                        problem.required,
-                        limit=limit,
-                        depot=None if config.depot is None else start_node,
-                        overlap=config.session_overlap,
-                        speed=config.walking_speed,
-                        platforms=config.platforms,
-                        options={**options, "threads": 1},
-                        engine=workers,
-                        setup_minutes=config.session_setup_minutes,
-                        cut_off=unreachable,
-                        entrances=access.entrance_nodes,
-                        progress=progress,
-                    )
-            sessions = _with_access(sessions, graph, access)
+            survey = _survey(area, source, config, steps)
+            with steps.step("solve"):
+                posed = survey_problem(survey, config)
+                solved = solved_problem(posed, config, steps.solver_progress())
+            with steps.step("route"):
+                tour = covering_tour(survey, posed, solved)
+            with steps.step("sessions"):
+                sessions = survey_sessions(survey, posed, tour, config, workers)
             if config.smooth:
-                with _timed(timings, "smoothing", bar):
-                    sessions = smooth_sessions(
-                        sessions,
-                        graph,
-                        visibility.observes,
-                        WalkRules(scene, facades, config.scanner, config.l_safe),
-                        tie_nodes=[node for node, _ in tie_nodes],
-                        speed=config.walking_speed,
-                    )
+                with steps.step("smoothing"):
+                    sessions = walked_sessions(survey, sessions, posed, config)
     finally:
-        bar.close()
-    timings["total"] = time.perf_counter() - began
-    edges = graph.arc_edge[np.concatenate([s.route.arcs for s in sessions])]
-    times_seen = np.asarray(visibility.observes[edges].sum(axis=0)).ravel().astype(np.int64)
-    status = np.where(times_seen > 0, "covered", "unobservable")
-    missed = np.flatnonzero((times_seen == 0) & (reason == ""))
-    if len(missed):
-        raise InfeasiblePlanError(
-            f"internal check failed: the tour misses observable segments {missed.tolist()}",
-            segment_ids=missed,
-        )
+        steps.bar.close()
+    timings = {**steps.timings, "total": time.perf_counter() - began}
+    times_seen, reason = coverage(survey, sessions, posed.reason)
     return Plan(
         config=config,
-        scene=scene,
-        facades=facades,
-        graph=graph,
-        visibility=visibility,
-        access=access,
-        result=result,
+        survey=survey,
+        result=tour.result,
         sessions=sessions,
-        segment_status=status.astype(str),
-        segment_reason=np.where(times_seen > 0, "", reason).astype(str),
+        segment_status=np.where(times_seen > 0, "covered", "unobservable").astype(str),
+        segment_reason=reason,
         times_seen=times_seen,
-        tie_nodes=tie_nodes,
-        heuristic_length_m=None if heuristic is None else float(problem.length[heuristic].sum()),
+        tie_nodes=posed.tie_nodes,
+        heuristic_length_m=tour.heuristic_length_m,
         timings=timings,
-        covering_length_m=route.length,
+        covering_length_m=tour.route.length,
     )
 
 
-def _solver_progress(bar: Any) -> Callable[[str], None]:
-    """Report solver progress in the progress bar's postfix (one line) and the log."""
-
-    def report(message: str) -> None:
-        bar.set_postfix_str(message, refresh=True)
-        log.info("solver: %s", message)
-
-    return report
-
-
-def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str) -> int:
-    """The navigation node nearest a lon/lat point, in open space within one grid step."""
-    x, y = scene.frame.to_local(lonlat[0], lonlat[1])
-    footprints = np.concatenate(
-        [scene.targets.geometry.to_numpy(), scene.buildings.geometry.to_numpy()]
-    )
-    if shapely.contains_xy(footprints, float(x), float(y)).any():
-        raise InfeasiblePlanError(
-            f"the {what} ({lonlat[0]:.6f}, {lonlat[1]:.6f}) lies inside a building; "
-            "move it into open space"
-        )
-    node = graph.nearest_node(float(x), float(y))
-    distance = float(np.hypot(graph.xy[node, 0] - x, graph.xy[node, 1] - y))
-    if distance > graph.spacing * 1.5:
-        raise InfeasiblePlanError(
-            f"the {what} ({lonlat[0]:.6f}, {lonlat[1]:.6f}) lies {distance:.1f} m from the nearest "
-            f"navigation node (inside a building, an obstacle or outside the area?); "
-            "move it into open space"
-        )
-    return node
-
-
-def _warn_unreachable(facades: Facades, segments: NDArray[np.int64], config: PlanConfig) -> None:
-    """Say which façade segments the plan leaves out because the graph fell apart."""
-    metres = float(facades.length[segments].sum())
-    log.warning(
-        "%d façade segments (%.1f m of façade) are seen only from parts of the navigation graph "
-        "cut off from the part the tour walks (enclosed yards, or passages that the %g m grid "
-        "with %g m clearance cannot pass); the plan leaves them out: lower --l-grid or --l-safe "
-        "to reach them, or pass --strict to fail instead",
-        len(segments),
-        metres,
-        config.finest_grid_m,
-        config.l_safe,
-    )
-
-
-def _warn_enclosed(access: Access, facades: Facades, config: PlanConfig) -> None:
-    """Say in one line what the enclosed parts hold, and what the plan does with them."""
-    segments = access.enclosed_segments
-    what = (
-        "left out of the plan (--enclosed sessions plans them)"
-        if config.enclosed == "report"
-        else "planned as sessions marked access='not mapped'"
-    )
-    log.warning(
-        "%d enclosed parts (courtyards, light wells, yards) that no mapped way reaches hold %d "
-        "façade segments (%.1f m of façade): %s; they are in the layer 'enclosed'",
-        len(access.enclosures),
-        len(segments),
-        float(facades.length[segments].sum()),
-        what,
-    )
-
-
-def _refuse_enclosed(graph: NavGraph, access: Access, node: int, what: str) -> None:
-    """A depot or start in an enclosed part: name it and the nearest point a way reaches."""
-    here = graph.lonlat[node]
-    near = graph.lonlat[access.nearest_reached_node(graph, node)]
-    raise InfeasiblePlanError(
-        f"the {what} ({here[0]:.6f}, {here[1]:.6f}) lies in an enclosed part that no mapped way "
-        f"reaches (a courtyard or yard); move it to ({near[0]:.6f}, {near[1]:.6f}), the nearest "
-        "point a mapped way reaches"
-    )
-
-
-def _with_access(
-    sessions: tuple[Session, ...], graph: NavGraph, access: Access
-) -> tuple[Session, ...]:
-    """Mark every session with how it is reached: street, building passage, or not mapped."""
-    through = graph.edge_passage
-    return tuple(
-        replace(
-            s,
-            access=access.session_access(
-                s.route.nodes,
-                through is not None and bool(through[graph.arc_edge[s.route.arcs]].any()),
-            ),
-            entrance=access.entrance_at(graph, s.route.start),
-        )
-        for s in sessions
-    )
-
-
-def _check_strict(
-    config: PlanConfig, reason: NDArray[np.str_], enclosed: NDArray[np.int64]
-) -> None:
-    if config.strict and len(enclosed):
-        raise UnobservableFacadesError(
-            f"{len(enclosed)} façade segments lie in enclosed parts that no mapped way reaches "
-            f"(strict mode): {', '.join(map(str, enclosed[:20]))}"
-            f"{' and more' if len(enclosed) > 20 else ''}; map a way in, or leave --strict out",
-            segment_ids=enclosed,
-        )
-    bad = np.flatnonzero(reason != "")
-    if config.strict and len(bad):
-        listing = "; ".join(f"{s}: {reason[s]}" for s in bad[:20])
-        more = f" and {len(bad) - 20} more" if len(bad) > 20 else ""
-        raise UnobservableFacadesError(
-            f"{len(bad)} façade segments cannot be observed (strict mode): {listing}{more}",
-            segment_ids=bad,
-        )
+def _survey(
+    area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: _Steps
+) -> Survey:
+    """The survey of an area, step by step: scene, façades, graph, visibility, access."""
+    with steps.step("scene"):
+        scene = area if isinstance(area, Scene) else load_scene(area, source=source, config=config)
+    with steps.step("facades"):
+        facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
+    with steps.step("navgraph"):
+        graph = navigation_graph(scene, facades, config)
+    scanner = config.scanner
+    with steps.step("visibility"):
+        visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
+    with steps.step("access"):
+        access = access_of(scene, graph, visibility.observes)
+        warn_enclosed(access, facades, config)
+    weight = visibility.weights(graph.length, config.weighting)
+    return Survey(scene, facades, graph, visibility, access, weight, scanner)

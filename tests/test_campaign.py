@@ -202,31 +202,25 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
 def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     from osm_kls import campaign
     from osm_kls.engine import Engine
+    from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
 
     single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
     graph, observes = single.graph, single.visibility.observes
-    weight = single.edge_weight
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, 36.0, depot=None)
     assert len(shares) >= 3
     options = {"time_limit": 20, "threads": 1}
-    tasks = [campaign.share_problem(graph, observes, weight, s, options) for s in shares]
+    tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
-        campaign.session_tour(graph, share, task, campaign.solve_share(task), 36.0)
+        campaign.session_tour(graph, share, task, campaign.solve_draft(task), 36.0)
         for share, task in zip(shares, tasks, strict=True)
     ]
     before = sum(route.length for route, _ in tours)
+    rules = SessionRules(limit=72.0, solve=options)
     merged, merged_tours = campaign.merged_sessions(
-        graph,
-        observes,
-        weight,
-        list(shares),
-        list(tours),
-        limit=72.0,
-        options=options,
-        engine=Engine(),
+        single.survey, list(shares), list(tours), rules, Engine()
     )
     assert len(merged) < len(shares)
     after = [route.length for route, _ in merged_tours]
@@ -375,31 +369,25 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from osm_kls import campaign
     from osm_kls.campaign import merging
     from osm_kls.engine import Engine
+    from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
 
     single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
-    graph, observes, weight = single.graph, single.visibility.observes, single.edge_weight
+    graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, limit, depot=None)
     options = {"time_limit": 20, "threads": 1}
-    tasks = [campaign.share_problem(graph, observes, weight, s, options) for s in shares]
+    tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
-        campaign.session_tour(graph, share, task, campaign.solve_share(task), limit)
+        campaign.session_tour(graph, share, task, campaign.solve_draft(task), limit)
         for share, task in zip(shares, tasks, strict=True)
     ]
-    threshold = merging.short_threshold_m(600.0, limit)  # half the limit
+    rules = SessionRules(limit=limit, setup_minutes=10.0, solve=options)  # 600 m of setup
+    threshold = merging.short_threshold_m(rules.setup_m, limit)  # half the limit
     assert sum(route.length < threshold for route, _ in tours) >= 2  # short sessions to join
     kept, kept_tours, reasons = merging.merged_short_sessions(
-        graph,
-        observes,
-        weight,
-        list(shares),
-        list(tours),
-        limit=limit,
-        threshold=threshold,
-        options=options,
-        engine=Engine(),
+        single.survey, list(shares), list(tours), rules, Engine()
     )
     assert len(kept) < len(shares) or any(reasons)
     lengths = np.array([route.length for route, _ in kept_tours])

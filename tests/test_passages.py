@@ -13,9 +13,9 @@ import osm_kls
 from osm_kls import tags
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import NavGraph, build_navgraph
-from osm_kls.plan import UNREACHABLE
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band
+from osm_kls.steps import UNREACHABLE
 from osm_kls.verify import verify_route
 
 from .scenes import CRS, at

@@ -12,13 +12,13 @@ from scipy.sparse.csgraph import dijkstra
 
 import osm_kls
 from osm_kls._errors import InfeasiblePlanError
-from osm_kls.campaign import Share, split_tour
+from osm_kls.campaign import Draft, split_tour
 from osm_kls.campaign.schedule import path_route
 from osm_kls.campaign.split import (
     first_sightings,
     nearest_loops,
     shortest_path_nodes,
-    single_segment_shares,
+    single_segment_drafts,
 )
 from osm_kls.navgraph import NavGraph
 
@@ -54,7 +54,7 @@ def greedy_split(route, graph, observes, required, limit, *, depot, overlap=True
                 break
             link = None
         if len(fits) == 0:
-            shares += single_segment_shares(graph, observes, required[first == ends[0]], depot)
+            shares += single_segment_drafts(graph, observes, required[first == ends[0]], depot)
             position += 1
             begin = int(ends[0]) + 1
             continue
@@ -65,7 +65,7 @@ def greedy_split(route, graph, observes, required, limit, *, depot, overlap=True
             nodes = shortest_path_nodes(home_pred, depot, entry)[:-1] + nodes
         nodes = nodes + shortest_path_nodes(back_pred, start, int(heads[end]))[::-1][1:]
         segments = required[(first >= begin) & (first <= end)]
-        shares.append(Share(segments, np.array(nodes), start))
+        shares.append(Draft(segments, np.array(nodes), start))
         position += int(fits[-1]) + 1
         begin = end + 1
         link = int(heads[end]) if overlap else None
@@ -118,10 +118,10 @@ def random_sight(graph: NavGraph, n_segments: int, rng: np.random.Generator) -> 
     return sp.csr_matrix((data, (rows, cols)), shape=(len(graph.edges), n_segments))
 
 
-def cost(graph: NavGraph, shares: list[Share], setup_m: float) -> float:
+def cost(graph: NavGraph, shares: list[Draft], setup_m: float) -> float:
     """The shares' closed walks, measured on the grid, plus the setup of each (m)."""
     return sum(
-        float(np.hypot(*np.diff(graph.xy[s.walk], axis=0).T).sum()) + setup_m for s in shares
+        float(np.hypot(*np.diff(graph.xy[s.nodes], axis=0).T).sum()) + setup_m for s in shares
     )
 
 
@@ -132,11 +132,11 @@ def check_shares(graph, observes, required, shares, limit, depot):
     steps = np.sort(graph.edges, axis=1)
     edge_of = {(int(u), int(v)): e for e, (u, v) in enumerate(steps)}
     for share in shares:
-        assert share.walk[0] == share.walk[-1] == share.start
+        assert share.nodes[0] == share.nodes[-1] == share.start
         if depot is not None:
             assert share.start == depot
         assert cost(graph, [share], 0.0) <= limit * (1 + 1e-9)
-        pairs = np.sort(np.column_stack([share.walk[:-1], share.walk[1:]]), axis=1)
+        pairs = np.sort(np.column_stack([share.nodes[:-1], share.nodes[1:]]), axis=1)
         edges = [edge_of[(int(u), int(v))] for u, v in pairs]
         seen = np.asarray(observes[edges].sum(axis=0)).ravel() > 0
         assert seen[share.segments].all()

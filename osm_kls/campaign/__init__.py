@@ -5,14 +5,14 @@ Route first, cluster second, then exact per session:
 1. The single covering tour of the whole area is solved as usual, through the depot when one is
    given (:func:`osm_kls.plan.plan` does this step); its proven bound bounds the campaign.
    Without a depot, every part of the graph cut off from that tour that observes segments only
-   it sees gets a covering tour of its own (:func:`.shares.cut_off_tasks`), split in the same
+   it sees gets a covering tour of its own (:func:`.drafts.cut_off_tasks`), split in the same
    way.
-2. :func:`.split.split_tour` cuts that tour into shares by the exact split: a shortest path over
-   its cut points, each share's closed walk (from and back to the depot, or back to its own
+2. :func:`.split.split_tour` cuts that tour into drafts by the exact split: a shortest path over
+   its cut points, each draft's closed walk (from and back to the depot, or back to its own
    first node) at most the session limit, each costing its walk plus its setup in metres.
-3. Every share becomes a survey problem of its own (:func:`.shares.share_problem`) and is
-   solved exactly on the engine (:mod:`.shares`).
-4. Adjacent sessions that fit in one are solved as one (:func:`.shares.merged_sessions`), and
+3. Every draft becomes a survey problem of its own (:func:`.drafts.draft_problem`) and is
+   solved exactly on the engine (:mod:`.drafts`).
+4. Adjacent sessions that fit in one are solved as one (:func:`.drafts.merged_sessions`), and
    sessions too short to be worth their setup join a neighbour they can reach on foot
    (:mod:`.merging`).
 5. Sessions go to platforms, each platform's in walking order with the transfer walks between
@@ -27,38 +27,37 @@ the bound proven for it (step 1). Without a depot sessions need not meet and no 
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ..engine import Engine
 from ..navgraph import NavGraph
 from ..optimize import MilpResult
 from ..route import Route, euler_route
-from .merging import merged_short_sessions, short_threshold_m
-from .schedule import assign_platforms, platform_orders
-from .shares import (
+from ..survey import SessionRules, Survey
+from .drafts import (
     cut_off_tasks,
+    draft_problem,
     merged_sessions,
     session_tour,
-    share_problem,
-    solve_share,
+    solve_draft,
 )
+from .merging import merged_short_sessions
+from .schedule import assign_platforms, platform_orders
 from .split import split_tour
-from .types import ACCESS, Session, Share
+from .types import ACCESS, Draft, Session
 
 __all__ = [
     "ACCESS",
+    "Draft",
     "Session",
-    "Share",
     "assign_platforms",
+    "draft_problem",
     "merged_sessions",
     "plan_sessions",
     "session_tour",
-    "share_problem",
-    "solve_share",
+    "solve_draft",
     "split_tour",
 ]
 
@@ -68,90 +67,70 @@ _NONE = np.zeros(0, dtype=np.int64)
 
 
 def plan_sessions(
-    graph: NavGraph,
-    observes: sp.csr_matrix,
-    weight: NDArray[np.float64],
+    survey: Survey,
     tour: Route,
     required: NDArray[np.int64],
-    *,
-    limit: float,
-    depot: int | None,
-    overlap: bool,
-    speed: float,
-    platforms: int,
-    options: dict[str, Any],
+    rules: SessionRules,
     engine: Engine,
-    setup_minutes: float = 0.0,
     cut_off: NDArray[np.int64] = _NONE,
-    entrances: NDArray[np.int64] = _NONE,
-    progress: bool = False,
 ) -> tuple[Session, ...]:
-    """Split covering tours into sessions of at most ``limit`` metres and solve each share.
+    """Split covering tours into sessions of at most ``rules.limit`` metres and solve each draft.
 
     ``tour`` covers the ``required`` segments; ``cut_off`` are segments that only parts of the
     graph cut off from that tour observe (without a depot each such part gets covering tours
-    of its own, solved on the engine, and is split in the same way). ``options`` are the
-    keyword arguments of :func:`osm_kls.optimize.solve` for every task (one thread each: the
-    tasks run side by side on the engine's workers). ``setup_minutes`` is the setup of every
-    session, counted in its minutes and weighed in the split at ``speed`` (m/s). A cut-off
-    part's tour starts at its node nearest one of the ``entrances`` (nodes next to OSM
-    entrances), when one lies within two grid steps of it.
+    of its own, solved on the engine, and is split in the same way). Every task is solved with
+    ``rules.solve`` (one thread each: the tasks run side by side on the engine's workers).
+    ``rules.setup_minutes`` is the setup of every session, counted in its minutes and weighed
+    in the split at ``rules.speed``. A cut-off part's tour starts at its node nearest one of the
+    survey's entrance nodes (next to OSM entrances), when one lies within two grid steps of it.
     """
-    setup_m = setup_minutes * 60.0 * speed
+    graph, observes = survey.graph, survey.observes
     tours = [(tour, required)]
-    if len(cut_off) and depot is None:
-        parts = cut_off_tasks(graph, observes, weight, cut_off, options)
+    if len(cut_off) and rules.depot is None:
+        parts = cut_off_tasks(survey, cut_off, rules.solve)
         log.info("%d parts of the graph cut off from the main one get tours", len(parts))
-        solved_parts = engine.map(solve_share, [t for t, _ in parts], progress=progress)
+        solved_parts = engine.map(solve_draft, [t for t, _ in parts])
+        entrances = survey.access.entrance_nodes
         tours += [
             (euler_route(graph, arcs, _entry(graph, arcs, entrances)), mine)
             for (_, mine), (_, arcs) in zip(parts, solved_parts, strict=True)
         ]
-    shares = [
-        share
+    drafts = [
+        draft
         for route, segments in tours
-        for share in split_tour(
-            route, graph, observes, segments, limit, depot=depot, overlap=overlap, setup_m=setup_m
+        for draft in split_tour(
+            route,
+            graph,
+            observes,
+            segments,
+            rules.limit,
+            depot=rules.depot,
+            overlap=rules.overlap,
+            setup_m=rules.setup_m,
         )
     ]
-    log.info("%d sessions of at most %.0f m", len(shares), limit)
-    tasks = [share_problem(graph, observes, weight, share, options) for share in shares]
-    solved = engine.map(solve_share, tasks, progress=progress, what="sessions")
+    log.info("%d sessions of at most %.0f m", len(drafts), rules.limit)
+    tasks = [draft_problem(survey, draft, rules.solve) for draft in drafts]
+    solved = engine.map(solve_draft, tasks, what="sessions")
     sessions = [
-        session_tour(graph, share, task, outcome, limit)
-        for share, task, outcome in zip(shares, tasks, solved, strict=True)
+        session_tour(graph, draft, task, outcome, rules.limit)
+        for draft, task, outcome in zip(drafts, tasks, solved, strict=True)
     ]
-    shared: dict[str, Any] = {
-        "options": options,
-        "engine": engine,
-        "progress": progress,
-        "limit": limit,
-    }
-    shares, sessions = merged_sessions(graph, observes, weight, shares, sessions, **shared)
-    shares, sessions, reasons = merged_short_sessions(
-        graph,
-        observes,
-        weight,
-        shares,
-        sessions,
-        threshold=short_threshold_m(setup_m, limit),
-        **shared,
-    )
-    return _scheduled(graph, shares, sessions, reasons, platforms, speed, setup_minutes)
+    drafts, sessions = merged_sessions(survey, drafts, sessions, rules, engine)
+    drafts, sessions, reasons = merged_short_sessions(survey, drafts, sessions, rules, engine)
+    return _scheduled(graph, drafts, sessions, reasons, rules)
 
 
 def _scheduled(
     graph: NavGraph,
-    shares: list[Share],
+    drafts: list[Draft],
     tours: list[tuple[Route, MilpResult]],
     reasons: list[str],
-    platforms: int,
-    speed: float,
-    setup_minutes: float,
+    rules: SessionRules,
 ) -> tuple[Session, ...]:
     """The sessions on their platforms, numbered in walking order, with their transfers."""
     lengths = np.array([route.length for route, _ in tours])
-    platform = assign_platforms(lengths / speed / 60.0 + setup_minutes, platforms)
+    platform = assign_platforms(lengths / rules.speed / 60.0 + rules.setup_minutes, rules.platforms)
     starts = np.array([route.start for route, _ in tours], dtype=np.int64)
     order, transfers = platform_orders(graph, starts, platform)
     return tuple(
@@ -160,11 +139,11 @@ def _scheduled(
             platform=int(platform[i]),
             route=tours[i][0],
             result=tours[i][1],
-            scan_minutes=tours[i][0].length / speed / 60.0,
-            ties=shares[i].ties,
-            setup_minutes=setup_minutes,
+            scan_minutes=rules.minutes(tours[i][0].length),
+            ties=drafts[i].ties,
+            setup_minutes=rules.setup_minutes,
             transfer=transfers[i],
-            transfer_minutes=_minutes(transfers[i], speed),
+            transfer_minutes=_minutes(transfers[i], rules),
             short_reason=reasons[i],
         )
         for k, i in enumerate(order)
@@ -183,5 +162,5 @@ def _entry(graph: NavGraph, arcs: NDArray[np.int64], entrances: NDArray[np.int64
     return int(nodes[best[0]]) if gap[best] <= 2 * graph.spacing else None
 
 
-def _minutes(route: Route | None, speed: float) -> float:
-    return 0.0 if route is None else route.length / speed / 60.0
+def _minutes(route: Route | None, rules: SessionRules) -> float:
+    return 0.0 if route is None else rules.minutes(route.length)

@@ -5,7 +5,7 @@ A session costs its setup in the field. It is *short* when its tour is shorter t
 that is less (two sessions under half the limit always fit in one). A short session is joined
 to the nearest session it can reach on foot (on the navigation graph; a walk that meets it
 needs no path, else the shortest path there and back is walked) when the joined walk fits the
-limit, and the joined share is solved again exactly; rounds repeat while some join is made.
+limit, and the joined draft is solved again exactly; rounds repeat while some join is made.
 A short session stays only when no session it can reach on foot fits with it within the limit,
 or when no other session can be reached at all (its own part of the graph): it is then the
 only way to reach its façades, and its reason is kept (:attr:`.Session.short_reason`).
@@ -15,10 +15,8 @@ from __future__ import annotations
 
 import logging
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components, dijkstra
 
@@ -26,9 +24,10 @@ from ..engine import Engine
 from ..navgraph import NavGraph
 from ..optimize import MilpResult
 from ..route import Route
-from .shares import session_tour, share_problem, solve_share, spliced
+from ..survey import SessionRules, Survey
+from .drafts import draft_problem, joined_where_met, session_tour, solve_draft
 from .split import shortest_path_nodes
-from .types import Share
+from .types import Draft
 
 __all__ = ["ALONE", "NO_FIT", "joined", "merged_short_sessions", "short_threshold_m"]
 
@@ -45,33 +44,33 @@ def short_threshold_m(setup_m: float, limit: float) -> float:
     return min(setup_m, limit / 2)
 
 
-def joined(graph: NavGraph, first: Share, second: Share) -> Share:
-    """One share for two: the second's closed walk inserted into the first's.
+def joined(graph: NavGraph, first: Draft, second: Draft) -> Draft:
+    """One draft for two: the second's closed walk inserted into the first's.
 
     Where the first walk passes the second's start, or else, rotated to the node nearest the
     first walk, by the shortest path there and back.
     """
-    merged = spliced(first, second)
+    merged = joined_where_met(first, second)
     if merged is not None:
         return merged
     distance, pred, source = dijkstra(
         graph.adjacency,
-        indices=np.unique(second.walk),
+        indices=np.unique(second.nodes),
         min_only=True,
         return_predecessors=True,
     )
-    k = int(np.argmin(distance[first.walk]))
-    a = int(first.walk[k])
+    k = int(np.argmin(distance[first.nodes]))
+    a = int(first.nodes[k])
     b = int(source[a])
     path = shortest_path_nodes(pred, b, a)  # b ... a
-    q = int(np.flatnonzero(second.walk == b)[0])
-    rotated = np.concatenate([second.walk[q:], second.walk[1 : q + 1]])
+    q = int(np.flatnonzero(second.nodes == b)[0])
+    rotated = np.concatenate([second.nodes[q:], second.nodes[1 : q + 1]])
     walk = np.concatenate(
-        [first.walk[:k], path[::-1], rotated[1:], path[1:], first.walk[k + 1 :]]
+        [first.nodes[:k], path[::-1], rotated[1:], path[1:], first.nodes[k + 1 :]]
     ).astype(np.int64)
     ties = tuple(dict.fromkeys(first.ties + second.ties))
     segments = np.union1d(first.segments, second.segments)
-    return Share(segments, walk, first.start, ties)
+    return Draft(segments, walk, first.start, ties)
 
 
 def _partner(
@@ -91,50 +90,46 @@ def _partner(
 
 
 def merged_short_sessions(
-    graph: NavGraph,
-    observes: sp.csr_matrix,
-    weight: NDArray[np.float64],
-    shares: list[Share],
+    survey: Survey,
+    drafts: list[Draft],
     tours: list[tuple[Route, MilpResult]],
-    *,
-    limit: float,
-    threshold: float,
-    options: dict[str, Any],
+    rules: SessionRules,
     engine: Engine,
-    progress: bool = False,
-) -> tuple[list[Share], list[tuple[Route, MilpResult]], list[str]]:
+) -> tuple[list[Draft], list[tuple[Route, MilpResult]], list[str]]:
     """Join short sessions to a neighbour they can reach on foot (module docstring).
 
-    A joined share walks the two solved tours (and the path between them), so it fits the
+    A joined draft walks the two solved tours (and the path between them), so it fits the
     limit when their lengths and the path there and back do, and its solve is never longer.
-    Returns the shares, their tours and, per session, why it stays short (``""`` if not).
+    Returns the drafts, their tours and, per session, why it stays short (``""`` if not).
     """
+    graph, limit = survey.graph, rules.limit
+    threshold = short_threshold_m(rules.setup_m, limit)
     _, part = connected_components(graph.adjacency, directed=False)
     for _ in range(_ROUNDS):
-        trials, reasons = _joins(graph, shares, tours, part, limit=limit, threshold=threshold)
+        trials, reasons = _joins(graph, drafts, tours, part, limit=limit, threshold=threshold)
         if not trials:
             break
-        tasks = [share_problem(graph, observes, weight, merged, options) for *_, merged in trials]
-        solved = engine.map(solve_share, tasks, progress=progress, what="joining short sessions")
+        tasks = [draft_problem(survey, merged, rules.solve) for *_, merged in trials]
+        solved = engine.map(solve_draft, tasks, what="joining short sessions")
         gone = set()
         for (first, second, merged), task, outcome in zip(trials, tasks, solved, strict=True):
             route, result = session_tour(graph, merged, task, outcome, limit)
             if route.length <= limit * (1 + 1e-9):
-                shares[first], tours[first] = merged, (route, result)
+                drafts[first], tours[first] = merged, (route, result)
                 gone.add(second)
             else:
                 reasons[first if tours[first][0].length < threshold else second] = NO_FIT
         log.info("%d short sessions joined to a neighbour", len(gone))
         if not gone:
             break
-        shares = [share for i, share in enumerate(shares) if i not in gone]
+        drafts = [draft for i, draft in enumerate(drafts) if i not in gone]
         tours = [tour for i, tour in enumerate(tours) if i not in gone]
     else:
-        trials, reasons = _joins(graph, shares, tours, part, limit=limit, threshold=threshold)
+        trials, reasons = _joins(graph, drafts, tours, part, limit=limit, threshold=threshold)
         for first, second, _ in trials:
             reasons[first if tours[first][0].length < threshold else second] = NO_FIT
     _warn_kept(reasons, [route.length for route, _ in tours])
-    return shares, tours, reasons
+    return drafts, tours, reasons
 
 
 def _warn_kept(reasons: list[str], lengths: list[float]) -> None:
@@ -156,21 +151,21 @@ def _warn_kept(reasons: list[str], lengths: list[float]) -> None:
 
 def _joins(
     graph: NavGraph,
-    shares: list[Share],
+    drafts: list[Draft],
     tours: list[tuple[Route, MilpResult]],
     part: NDArray[np.int64],
     *,
     limit: float,
     threshold: float,
-) -> tuple[list[tuple[int, int, Share]], list[str]]:
+) -> tuple[list[tuple[int, int, Draft]], list[str]]:
     """The joins to try this round (shortest sessions first) and why the others stay short."""
     lengths = np.array([route.length for route, _ in tours])
     walks = [
-        replace(share, walk=route.nodes) for share, (route, _) in zip(shares, tours, strict=True)
+        replace(draft, nodes=route.nodes) for draft, (route, _) in zip(drafts, tours, strict=True)
     ]
-    free = set(range(len(shares)))
+    free = set(range(len(drafts)))
     trials = []
-    reasons = [""] * len(shares)
+    reasons = [""] * len(drafts)
     for k in (int(k) for k in np.argsort(lengths, kind="stable") if lengths[k] < threshold):
         if k not in free:
             continue
@@ -186,11 +181,11 @@ def _joins(
 
 
 def _reach(
-    graph: NavGraph, shares: list[Share], k: int, part: NDArray[np.int64]
+    graph: NavGraph, drafts: list[Draft], k: int, part: NDArray[np.int64]
 ) -> NDArray[np.float64]:
-    """Graph distance from share ``k``'s walk to every share's walk (inf: another part)."""
-    mine = np.unique(shares[k].walk)
+    """Graph distance from draft ``k``'s walk to every draft's walk (inf: another part)."""
+    mine = np.unique(drafts[k].nodes)
     distance = dijkstra(graph.adjacency, indices=mine, min_only=True)
-    reach = np.array([float(distance[s.walk].min()) for s in shares])
-    reach[[part[s.start] != part[shares[k].start] for s in shares]] = np.inf
+    reach = np.array([float(distance[s.nodes].min()) for s in drafts])
+    reach[[part[s.start] != part[drafts[k].start] for s in drafts]] = np.inf
     return reach

@@ -1,19 +1,19 @@
-"""The exact split of a covering tour into shares (route first, cluster second).
+"""The exact split of a covering tour into drafts (route first, cluster second).
 
 The tour is cut only at its *cut points*: after a leg that is the first to see some required
-segment (no share need end elsewhere). A share from cut ``i`` to cut ``j`` walks the tour from
+segment (no draft need end elsewhere). A draft from cut ``i`` to cut ``j`` walks the tour from
 where it begins to the end of the ``j``-th seeing leg and is closed by shortest paths (from and
 back to the depot; without one, back to its own first node). :func:`split_tour` finds the
-cheapest sequence of shares by a shortest path over the cut points (a DAG whose arc ``i → j``
-is that share, allowed when its closed walk fits the limit), as in Beasley (1983) and Ulusoy
+cheapest sequence of drafts by a shortest path over the cut points (a DAG whose arc ``i → j``
+is that draft, allowed when its closed walk fits the limit), as in Beasley (1983) and Ulusoy
 (1985) for arc routing. An arc costs its walk plus the setup time in metres at the walking
 speed, so fewer, fuller sessions win.
 
-With overlap, a share begins where the one before it ended (both then pass that node, a tie
+With overlap, a draft begins where the one before it ended (both then pass that node, a tie
 for loop closure) when that fits, else at its first seeing leg; the DP keeps that rule, so a
-state is a cut point and whether the share before it was a regular one. A leg too far to walk
-within the limit gives each of its segments to its nearest loop (:func:`single_segment_shares`).
-Every required segment is in exactly one share: the one whose span holds its first sighting.
+state is a cut point and whether the draft before it was a regular one. A leg too far to walk
+within the limit gives each of its segments to its nearest loop (:func:`single_segment_drafts`).
+Every required segment is in exactly one draft: the one whose span holds its first sighting.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from scipy.sparse.csgraph import dijkstra
 from .._errors import InfeasiblePlanError
 from ..navgraph import NavGraph
 from ..route import Route
-from .types import Share
+from .types import Draft
 
-__all__ = ["first_sightings", "nearest_loops", "shares_cost", "single_segment_shares", "split_tour"]
+__all__ = ["drafts_cost", "first_sightings", "nearest_loops", "single_segment_drafts", "split_tour"]
 
 #: Cut points whose distance rows are computed together (bounded Dijkstra, one batch).
 _BATCH = 32
@@ -77,9 +77,9 @@ def walk_length(graph: NavGraph, walk: NDArray[np.int64]) -> float:
     return float(np.hypot(*np.diff(graph.xy[walk], axis=0).T).sum())
 
 
-def shares_cost(graph: NavGraph, shares: list[Share], setup_m: float) -> float:
-    """What the split minimises: the shares' closed walks plus ``setup_m`` per share (m)."""
-    return sum(walk_length(graph, s.walk) for s in shares) + setup_m * len(shares)
+def drafts_cost(graph: NavGraph, drafts: list[Draft], setup_m: float) -> float:
+    """What the split minimises: the drafts' closed walks plus ``setup_m`` per draft (m)."""
+    return sum(walk_length(graph, s.nodes) for s in drafts) + setup_m * len(drafts)
 
 
 def _check_limit(
@@ -107,7 +107,7 @@ def _check_limit(
 
 @dataclass
 class _Cuts:
-    """The tour seen from its cut points, and the distances that close a share."""
+    """The tour seen from its cut points, and the distances that close a draft."""
 
     route: Route
     graph: NavGraph
@@ -127,11 +127,11 @@ class _Cuts:
         return self.route.nodes[1:]
 
     def begins(self, i: int, linked: bool) -> int:
-        """The leg where a share from cut ``i`` begins: after the share before, or at cut i."""
+        """The leg where a draft from cut ``i`` begins: after the draft before, or at cut i."""
         return int(self.seeing[i - 1]) + 1 if linked else int(self.seeing[i])
 
     def prepare(self, cuts: range, overlap: bool) -> None:
-        """Distance rows from every node a share of these cuts may begin at (no depot)."""
+        """Distance rows from every node a draft of these cuts may begin at (no depot)."""
         if self.depot is not None:
             return
         starts = [self.begins(i, False) for i in cuts]
@@ -148,9 +148,9 @@ class _Cuts:
         )
 
     def costs(self, i: int, begin: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """The cuts ``j`` a share from cut ``i`` may end at, and its closed walk's length.
+        """The cuts ``j`` a draft from cut ``i`` may end at, and its closed walk's length.
 
-        The share begins at leg ``begin``; lengths over the limit are inf (vectorised over j).
+        The draft begins at leg ``begin``; lengths over the limit are inf (vectorised over j).
         """
         entry = int(self.tails[begin])
         back = self.home if self.home is not None else self.rows[entry]
@@ -164,12 +164,12 @@ class _Cuts:
         return np.arange(i + 1, i + 1 + len(ends)), np.where(cost <= self.limit, cost, np.inf)
 
 
-def _share_arcs(
+def _draft_arcs(
     cuts: _Cuts, i: int, linked: bool
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_]]:
-    """Every share from cut ``i``: its end cut, its cost and whether it begins linked.
+    """Every draft from cut ``i``: its end cut, its cost and whether it begins linked.
 
-    Linked (after the share before, when ``linked``) wherever that fits, else at cut ``i``.
+    Linked (after the draft before, when ``linked``) wherever that fits, else at cut ``i``.
     """
     ends, cost = cuts.costs(i, cuts.begins(i, False))
     uses_link = np.zeros(len(ends), dtype=bool)
@@ -185,7 +185,7 @@ def _share_arcs(
     return ends, cost, uses_link
 
 
-#: How a share of the split begins (the third item of an arc of the DP).
+#: How a draft of the split begins (the third item of an arc of the DP).
 _UNLINKED, _LINKED, _FALLBACK = 0, 1, 2
 _Arcs = dict[tuple[int, int], tuple[int, int, int]]  # (j, state) -> (i, state at i, kind)
 
@@ -200,11 +200,11 @@ def split_tour(
     depot: int | None,
     overlap: bool = True,
     setup_m: float = 0.0,
-) -> list[Share]:
-    """Cut a covering tour into shares whose closed walks are at most ``limit`` metres.
+) -> list[Draft]:
+    """Cut a covering tour into drafts whose closed walks are at most ``limit`` metres.
 
     The cheapest split over the tour's cut points (module docstring): it minimises the
-    shares' closed walks plus ``setup_m`` metres per share.
+    drafts' closed walks plus ``setup_m`` metres per draft.
 
     Raises
     ------
@@ -219,11 +219,11 @@ def split_tour(
     home = None if depot is None else dijkstra(graph.adjacency, indices=depot)
     walked = np.concatenate([[0.0], np.cumsum(route.leg_length)])
     cuts = _Cuts(route, graph, seeing, walked, limit, depot, home, {})
-    # state (cut, whether a regular share ended there): best cost, and the arc that reached it
+    # state (cut, whether a regular draft ended there): best cost, and the arc that reached it
     best = np.full((m + 1, 2), np.inf)
     best[0, 0] = 0.0
     came: _Arcs = {}
-    fallback: dict[int, list[Share]] = {}
+    fallback: dict[int, list[Draft]] = {}
     reached = 1 if overlap else 0
     for i in range(m):
         if i % _BATCH == 0:
@@ -231,14 +231,14 @@ def split_tour(
         for state in (0, 1):
             if not np.isfinite(best[i, state]):
                 continue
-            ends, cost, uses_link = _share_arcs(cuts, i, overlap and state == 1)
+            ends, cost, uses_link = _draft_arcs(cuts, i, overlap and state == 1)
             fits = np.isfinite(cost)
-            if not fits.any():  # the leg is too far to walk: a share per nearest loop
+            if not fits.any():  # the leg is too far to walk: a draft per nearest loop
                 if i not in fallback:
-                    fallback[i] = single_segment_shares(
+                    fallback[i] = single_segment_drafts(
                         graph, observes, required[first == seeing[i]], depot
                     )
-                total = best[i, state] + shares_cost(graph, fallback[i], setup_m)
+                total = best[i, state] + drafts_cost(graph, fallback[i], setup_m)
                 if total < best[i + 1, 0]:
                     best[i + 1, 0], came[(i + 1, 0)] = total, (i, state, _FALLBACK)
                 continue
@@ -247,7 +247,7 @@ def split_tour(
             best[ends[better], reached] = total[better]
             for j, linked in zip(ends[better].tolist(), kind[better].tolist(), strict=True):
                 came[(j, reached)] = (i, state, _LINKED if linked else _UNLINKED)
-    return _shares_of_path(cuts, observes, required, first, _cheapest_path(came, best), fallback)
+    return _drafts_of_path(cuts, observes, required, first, _cheapest_path(came, best), fallback)
 
 
 def _cheapest_path(came: _Arcs, best: NDArray[np.float64]) -> list[tuple[int, int, int]]:
@@ -262,35 +262,35 @@ def _cheapest_path(came: _Arcs, best: NDArray[np.float64]) -> list[tuple[int, in
     return path[::-1]
 
 
-def _shares_of_path(
+def _drafts_of_path(
     cuts: _Cuts,
     observes: sp.csr_matrix,
     required: NDArray[np.int64],
     first: NDArray[np.int64],
     path: list[tuple[int, int, int]],
-    fallback: dict[int, list[Share]],
-) -> list[Share]:
-    """The shares along a path of the split, in tour order, with their ties."""
-    shares: list[Share] = []
+    fallback: dict[int, list[Draft]],
+) -> list[Draft]:
+    """The drafts along a path of the split, in tour order, with their ties."""
+    drafts: list[Draft] = []
     for i, j, kind in path:
         if kind == _FALLBACK:
-            shares += fallback[i]
+            drafts += fallback[i]
             continue
         begin, end = cuts.begins(i, kind == _LINKED), int(cuts.seeing[j - 1])
         segments = required[(first >= cuts.seeing[i]) & (first <= end)]
         ties: tuple[int, ...] = ()
-        if kind == _LINKED:  # both pass the node where the share before ended
+        if kind == _LINKED:  # both pass the node where the draft before ended
             link = int(cuts.tails[begin])
-            shares[-1] = replace(shares[-1], ties=(*shares[-1].ties, link))
-            ties = (link,) if cuts.depot is not None else ()  # else it is this share's start
-        shares.append(_closed_share(cuts, begin, end, segments, ties))
-    return shares
+            drafts[-1] = replace(drafts[-1], ties=(*drafts[-1].ties, link))
+            ties = (link,) if cuts.depot is not None else ()  # else it is this draft's start
+        drafts.append(_closed_draft(cuts, begin, end, segments, ties))
+    return drafts
 
 
-def _closed_share(
+def _closed_draft(
     cuts: _Cuts, begin: int, end: int, segments: NDArray[np.int64], ties: tuple[int, ...]
-) -> Share:
-    """The share walking the tour's legs ``begin..end``, closed by shortest paths."""
+) -> Draft:
+    """The draft walking the tour's legs ``begin..end``, closed by shortest paths."""
     entry, exit_ = int(cuts.tails[begin]), int(cuts.heads[end])
     nodes = cuts.route.nodes[begin : end + 2].tolist()
     start = entry if cuts.depot is None else cuts.depot
@@ -298,18 +298,18 @@ def _closed_share(
     if cuts.depot is not None:
         nodes = shortest_path_nodes(pred, start, entry)[:-1] + nodes
     nodes = nodes + shortest_path_nodes(pred, start, exit_)[::-1][1:]
-    return Share(segments, np.array(nodes, dtype=np.int64), start, ties)
+    return Draft(segments, np.array(nodes, dtype=np.int64), start, ties)
 
 
-def single_segment_shares(
+def single_segment_drafts(
     graph: NavGraph,
     observes: sp.csr_matrix,
     segments: NDArray[np.int64],
     depot: int | None,
-) -> list[Share]:
-    """Shares for the segments of a leg too far to walk within the limit.
+) -> list[Draft]:
+    """Drafts for the segments of a leg too far to walk within the limit.
 
-    Each segment goes to its nearest loop (:func:`nearest_loops`); one share per observing edge
+    Each segment goes to its nearest loop (:func:`nearest_loops`); one draft per observing edge
     that those loops walk.
     """
     csc = sp.csc_matrix(observes)
@@ -323,12 +323,12 @@ def single_segment_shares(
         if depot is not None:
             loop = distance[u] + graph.length[edges] + distance[v]
         by_edge.setdefault(int(edges[np.argmin(loop)]), []).append(int(segment))
-    shares = []
+    drafts = []
     for e, group in by_edge.items():
         u, v = map(int, graph.edges[e])
         if depot is None:
-            shares.append(Share(np.array(group), np.array([u, v, u]), u))
+            drafts.append(Draft(np.array(group), np.array([u, v, u]), u))
             continue
         walk = shortest_path_nodes(pred, depot, u) + shortest_path_nodes(pred, depot, v)[::-1]
-        shares.append(Share(np.array(group), np.array(walk, dtype=np.int64), depot))
-    return shares
+        drafts.append(Draft(np.array(group), np.array(walk, dtype=np.int64), depot))
+    return drafts

@@ -1,4 +1,4 @@
-"""What a campaign is made of: shares (a session before it is solved) and sessions."""
+"""What a campaign is made of: drafts (a session before it is solved) and sessions."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from ..optimize import MilpResult
 from ..route import Route
 
-__all__ = ["ACCESS", "Session", "Share"]
+__all__ = ["ACCESS", "Draft", "Session"]
 
 #: How a session's start is reached: the street network, a mapped building passage, or nothing
 #: OSM maps (an enclosed courtyard).
@@ -18,24 +18,24 @@ ACCESS = ("street", "passage", "not mapped")
 
 
 @dataclass(frozen=True)
-class Share:
-    """One session's part of the survey before it is solved.
+class Draft:
+    """A session before it is solved: the segments it must observe and a walk that does.
 
     Attributes
     ----------
     segments
-        Segment ids the session must observe (those no earlier share observes).
-    walk
+        Segment ids the session must observe (those no earlier draft observes).
+    nodes
         Nodes of a closed walk that observes them (first node = last node = :attr:`start`).
     start
-        The depot, or the share's first node.
+        The depot, or the draft's first node.
     ties
         Nodes the session must pass, shared with its neighbours (with overlap): where the
-        share before it ended and where it ends itself.
+        draft before it ended and where it ends itself.
     """
 
     segments: NDArray[np.int64]
-    walk: NDArray[np.int64]
+    nodes: NDArray[np.int64]
     start: int
     ties: tuple[int, ...] = ()
 
@@ -52,7 +52,7 @@ class Session:
     route
         The tour, from its start (the depot, or its own first node) back to it.
     result
-        The solve of its share (``arcs`` index the share's problem).
+        The solve of its draft (``arcs`` index the draft's problem).
     scan_minutes
         Duration of its walk (:attr:`walked_m`) at the plan's walking speed.
     ties

@@ -14,18 +14,15 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import geopandas as gpd
 
 from .._errors import OutputExistsError
+from .contract import PlanLike
 from .fieldfiles import write_gpx, write_kml
 from .figure import write_map
 from .gpkg import write_geopackage
 from .raster import write_vrf_raster
-
-if TYPE_CHECKING:
-    from ..plan import Plan
 
 __all__ = ["OUTPUT_FILES", "save_plan"]
 
@@ -42,7 +39,7 @@ OUTPUT_FILES = (
 )
 
 
-def save_plan(plan: Plan, out_dir: Path, *, overwrite: bool = False) -> Path:
+def save_plan(plan: PlanLike, out_dir: Path, *, overwrite: bool = False) -> Path:
     """Write every output of ``plan`` into ``out_dir`` and return it.
 
     Raises

@@ -8,9 +8,6 @@ objects they came from.
 
 from __future__ import annotations
 
-from datetime import datetime, timedelta
-from typing import TYPE_CHECKING
-
 import geopandas as gpd
 import numpy as np
 import pandas as pd
@@ -19,12 +16,9 @@ import shapely
 
 from ..area import area_km2
 from ..facades import Facades
-from ..optimize import MilpResult
 from ..route import Route, turns
 from ..scene import Scene
-
-if TYPE_CHECKING:
-    from ..plan import Plan
+from .contract import PlanLike
 
 __all__ = ["LAYERS", "facades_from_layers", "plan_layers", "scene_from_layers"]
 
@@ -47,7 +41,7 @@ LAYERS: dict[str, str] = {
 }
 
 
-def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
+def plan_layers(plan: PlanLike) -> dict[str, gpd.GeoDataFrame]:
     """Every layer of ``plan.gpkg`` in the local CRS, keyed by layer name.
 
     A single tour is session 1 on platform 1. ``sessions`` and ``route`` hold one row per
@@ -87,35 +81,7 @@ def plan_layers(plan: Plan) -> dict[str, gpd.GeoDataFrame]:
     return layers
 
 
-def _session_results(plan: Plan) -> list[MilpResult]:
-    """The solve that describes each session: the plan's own for a single tour."""
-    if len(plan.sessions) == 1:
-        return [plan.result]
-    return [s.result for s in plan.sessions]
-
-
-def session_clock(plan: Plan) -> list[datetime]:
-    """When each session's walk begins (UTC), session after session.
-
-    Each platform's first session starts walking at its start time
-    (:attr:`~osm_kls.PlanConfig.platform_start_times`; its setup is done before); every later
-    one after the walk before it, the transfer and its own setup.
-    """
-    starts = plan.config.platform_start_times
-    clock: dict[int, datetime] = {}
-    begins = []
-    for s in plan.sessions:
-        if s.platform in clock:
-            wait = s.transfer_minutes + s.setup_minutes
-            clock[s.platform] += timedelta(minutes=wait)
-        else:
-            clock[s.platform] = starts[min(s.platform, len(starts)) - 1]
-        begins.append(clock[s.platform])
-        clock[s.platform] += timedelta(minutes=s.scan_minutes)
-    return begins
-
-
-def _timing_columns(plan: Plan) -> dict[str, list]:
+def _timing_columns(plan: PlanLike) -> dict[str, list]:
     """Minutes of every session: its own (setup and walk), and the transfer walked to it."""
     sessions = plan.sessions
     return {
@@ -124,13 +90,13 @@ def _timing_columns(plan: Plan) -> dict[str, list]:
         "setup_minutes": [s.setup_minutes for s in sessions],
         "transfer_m": [s.transfer_m for s in sessions],
         "transfer_minutes": [s.transfer_minutes for s in sessions],
-        "start_time": [t.isoformat(timespec="milliseconds") for t in session_clock(plan)],
+        "start_time": [t.isoformat(timespec="milliseconds") for t in plan.session_starts],
     }
 
 
-def _sessions(plan: Plan) -> gpd.GeoDataFrame:
+def _sessions(plan: PlanLike) -> gpd.GeoDataFrame:
     """One row per session: who walks it, how long, its solve and the limit it must meet."""
-    sessions, results = plan.sessions, _session_results(plan)
+    sessions, results = plan.sessions, plan.session_results
     limit = plan.config.session_limit_m
     return gpd.GeoDataFrame(
         {
@@ -151,18 +117,18 @@ def _sessions(plan: Plan) -> gpd.GeoDataFrame:
     )
 
 
-def _enclosed(plan: Plan) -> gpd.GeoDataFrame:
+def _enclosed(plan: PlanLike) -> gpd.GeoDataFrame:
     """The enclosed parts (:mod:`osm_kls.access`), and whether the plan walks them."""
     layer = plan.access.layer(plan.scene, plan.graph, plan.facades.length)
     return layer.assign(planned=plan.config.enclosed == "sessions")
 
 
-def _route(plan: Plan) -> gpd.GeoDataFrame:
+def _route(plan: PlanLike) -> gpd.GeoDataFrame:
     """The walks with their solves, one row per session (the single tour: one row).
 
     The line is the smoothed walk; ``length_m`` is the tour on the graph, ``walked_m`` the walk.
     """
-    sessions, results = plan.sessions, _session_results(plan)
+    sessions, results = plan.sessions, plan.session_results
     return gpd.GeoDataFrame(
         {
             "session": [s.id for s in sessions],
@@ -182,7 +148,7 @@ def _route(plan: Plan) -> gpd.GeoDataFrame:
     )
 
 
-def _legs_frame(plan: Plan, session: int, kind: str, route: Route, vrf: np.ndarray) -> dict:
+def _legs_frame(plan: PlanLike, session: int, kind: str, route: Route, vrf: np.ndarray) -> dict:
     return {
         "session": np.full(len(route.arcs), session),
         "kind": np.full(len(route.arcs), kind, dtype=object),
@@ -197,7 +163,7 @@ def _legs_frame(plan: Plan, session: int, kind: str, route: Route, vrf: np.ndarr
     }
 
 
-def _route_legs(plan: Plan, vrf: np.ndarray) -> gpd.GeoDataFrame:
+def _route_legs(plan: PlanLike, vrf: np.ndarray) -> gpd.GeoDataFrame:
     """Every leg walked, in walking order: ``kind`` ``scan`` (a session's tour) or ``transfer``.
 
     A transfer's legs carry the session they lead to; ``seq`` counts from 1 within each
@@ -213,7 +179,7 @@ def _route_legs(plan: Plan, vrf: np.ndarray) -> gpd.GeoDataFrame:
     return gpd.GeoDataFrame(columns, geometry=geometry, crs=plan.scene.crs)
 
 
-def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
+def _waypoints(plan: PlanLike) -> gpd.GeoDataFrame:
     """Per session: its start, the tie nodes it passes and the turns of its walk, in visit order.
 
     A node is a ``tie`` when it is a user tie point, or a loop-closure tie of any session
@@ -246,7 +212,7 @@ def _waypoints(plan: Plan) -> gpd.GeoDataFrame:
     return gpd.GeoDataFrame(pd.concat(frames, ignore_index=True), crs=plan.scene.crs)
 
 
-def _tie_points(plan: Plan) -> gpd.GeoDataFrame:
+def _tie_points(plan: PlanLike) -> gpd.GeoDataFrame:
     config, graph = plan.config, plan.graph
     x, y = plan.scene.frame.to_local(
         [t[0] for t in config.tie_points], [t[1] for t in config.tie_points]
@@ -266,7 +232,7 @@ def _tie_points(plan: Plan) -> gpd.GeoDataFrame:
     )
 
 
-def _block_of_building(plan: Plan) -> np.ndarray:
+def _block_of_building(plan: PlanLike) -> np.ndarray:
     targets = plan.scene.targets
     block = np.full(len(plan.scene.buildings), -1)
     tree = shapely.STRtree(targets.geometry.to_numpy())

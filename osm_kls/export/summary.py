@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from ..plan import Plan
+from ..steps import UNREACHABLE
+from .contract import PlanLike
 
 __all__ = ["plan_summary"]
 
@@ -19,10 +19,8 @@ def _number(value: float | None, digits: int = 6) -> float | None:
     return round(float(value), digits)
 
 
-def _unreachable(plan: Plan) -> dict[str, float]:
+def _unreachable(plan: PlanLike) -> dict[str, float]:
     """Segments left out because only graph parts the tour cannot reach observe them."""
-    from ..plan import UNREACHABLE
-
     left_out = plan.segment_reason == UNREACHABLE
     return {
         "n_segments": int(np.count_nonzero(left_out)),
@@ -30,7 +28,7 @@ def _unreachable(plan: Plan) -> dict[str, float]:
     }
 
 
-def _enclosed(plan: Plan) -> dict[str, Any]:
+def _enclosed(plan: PlanLike) -> dict[str, Any]:
     """Parts of the free space with façades that no mapped way reaches, and what became of them."""
     segments = plan.access.enclosed_segments
     return {
@@ -41,11 +39,8 @@ def _enclosed(plan: Plan) -> dict[str, Any]:
     }
 
 
-def _sessions(plan: Plan) -> list[dict[str, Any]]:
+def _sessions(plan: PlanLike) -> list[dict[str, Any]]:
     """Per session: its id, platform, length (on the graph and walked), duration, solve, start."""
-    from .layers import session_clock
-
-    single = len(plan.sessions) == 1
     return [
         {
             "id": s.id,
@@ -60,15 +55,17 @@ def _sessions(plan: Plan) -> list[dict[str, Any]]:
             "start_time": begins.isoformat(timespec="milliseconds"),
             "access": s.access,
             "short_reason": s.short_reason,
-            "status": (plan.result if single else s.result).status,
-            "gap": _number((plan.result if single else s.result).gap),
+            "status": result.status,
+            "gap": _number(result.gap),
             "start": {
                 "node": s.route.start,
                 "lon": float(s.route.lonlat[0, 0]),
                 "lat": float(s.route.lonlat[0, 1]),
             },
         }
-        for s, begins in zip(plan.sessions, session_clock(plan), strict=True)
+        for s, begins, result in zip(
+            plan.sessions, plan.session_starts, plan.session_results, strict=True
+        )
     ]
 
 
@@ -83,7 +80,7 @@ _BOUND_NOTE = {
 }
 
 
-def _platforms(plan: Plan) -> list[dict[str, Any]]:
+def _platforms(plan: PlanLike) -> list[dict[str, Any]]:
     """Per platform: its sessions, scanning, transfer and setup (m and minutes), in all."""
     rows = []
     for p in range(1, plan.config.platforms + 1):
@@ -105,7 +102,7 @@ def _platforms(plan: Plan) -> list[dict[str, Any]]:
     return rows
 
 
-def _transfers_not_walkable(plan: Plan) -> int:
+def _transfers_not_walkable(plan: PlanLike) -> int:
     """Sessions that no walk on the graph joins to their platform's session before."""
     last: dict[int, int] = {}
     count = 0
@@ -116,7 +113,7 @@ def _transfers_not_walkable(plan: Plan) -> int:
     return count
 
 
-def _campaign(plan: Plan) -> dict[str, Any]:
+def _campaign(plan: PlanLike) -> dict[str, Any]:
     """Totals of the sessions: length, the platforms' loads, the bound and the ratios."""
     platforms = _platforms(plan)
     if len(plan.sessions) == 1:
@@ -147,7 +144,7 @@ def _campaign(plan: Plan) -> dict[str, Any]:
     }
 
 
-def plan_summary(plan: Plan) -> dict[str, Any]:
+def plan_summary(plan: PlanLike) -> dict[str, Any]:
     """Return the summary dictionary (keys: README, "Outputs").
 
     ``status``, ``objective``, ``bound`` and ``gap`` are those of the covering tour of the
