@@ -27,7 +27,7 @@ from .area import AreaLike, area_km2, parse_area
 from .config import PlanConfig
 from .passages import passage_corridors
 from .projection import LocalFrame, local_crs
-from .sources import Engine, read_features
+from .sources import Reader, read_features
 
 __all__ = ["Scene", "build_scene", "load_scene"]
 
@@ -160,7 +160,7 @@ def load_scene(
     *,
     source: str | Path | None = None,
     config: PlanConfig | None = None,
-    engine: Engine = "auto",
+    reader: Reader = "auto",
 ) -> Scene:
     """Read the scene of an area from OSM data.
 
@@ -172,7 +172,7 @@ def load_scene(
         An OSM or scene file; ``None`` queries Overpass.
     config
         Planning parameters; ``d_max`` sets how far around the area obstacles matter.
-    engine
+    reader
         Reader for ``.osm`` XML files (``"auto"``/``"osmnx"`` or ``"gdal"``).
 
     Raises
@@ -183,11 +183,11 @@ def load_scene(
     polygon = parse_area(area, max_km2=config.max_area_km2)
     crs = local_crs(polygon)
     fetch = _expanded_lonlat(polygon, crs, config.d_max + FETCH_MARGIN)
-    features = read_features(fetch, source, engine=engine)
+    features = read_features(fetch, source, reader=reader)
     needed = _expanded_lonlat(_area_and_targets(features, polygon), crs, config.d_max + 1.0)
     if not fetch.contains(needed):  # targets reach beyond what was read: read around them
         fetch = _expanded_lonlat(needed, crs, FETCH_MARGIN)
-        features = read_features(fetch, source, engine=engine)
+        features = read_features(fetch, source, reader=reader)
     name = "Overpass" if source is None else Path(source).name
     return build_scene(features, polygon, crs=crs, d_max=config.d_max, source=name, fetched=fetch)
 

@@ -44,7 +44,7 @@ def test_campus_from_xml_with_osmnx_matches_pbf(campus_scene):
 
 
 def test_campus_from_xml_with_gdal_matches_pbf(campus_scene):
-    _check_campus(osm_kls.load_scene(CAMPUS, source=XML, engine="gdal"), campus_scene)
+    _check_campus(osm_kls.load_scene(CAMPUS, source=XML, reader="gdal"), campus_scene)
 
 
 def test_campus_from_bz2_xml_matches_pbf(campus_scene, tmp_path: Path):

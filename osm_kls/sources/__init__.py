@@ -22,16 +22,16 @@ from ._overpass import read_overpass
 from ._scenefile import SCENE_SUFFIXES, read_scene_file
 from ._xml import read_osm_xml
 
-__all__ = ["FEATURE_COLUMNS", "Engine", "classify", "read_features"]
+__all__ = ["FEATURE_COLUMNS", "Reader", "classify", "read_features"]
 
 log = logging.getLogger(__name__)
 
-Engine = Literal["auto", "gdal", "osmnx"]
+Reader = Literal["auto", "gdal", "osmnx"]
 _XML_SUFFIXES = (".osm", ".xml", ".bz2")
 
 
 def read_features(
-    area: Polygon, source: str | Path | None = None, *, engine: Engine = "auto"
+    area: Polygon, source: str | Path | None = None, *, reader: Reader = "auto"
 ) -> gpd.GeoDataFrame:
     """Read the classified features intersecting ``area``.
 
@@ -42,7 +42,7 @@ def read_features(
     source
         ``None`` for Overpass, else an ``.osm.pbf``, ``.osm``, ``.osm.bz2``, ``.gpkg`` or
         ``.geojson`` path.
-    engine
+    reader
         For ``.osm`` XML: ``"osmnx"`` (default) or ``"gdal"``. ``.pbf`` always uses GDAL.
 
     Raises
@@ -58,11 +58,11 @@ def read_features(
     suffix = path.suffix.lower()
     if suffix in SCENE_SUFFIXES:
         return read_scene_file(path, area)
-    if suffix == ".pbf" or (engine == "gdal" and suffix == ".osm"):
+    if suffix == ".pbf" or (reader == "gdal" and suffix == ".osm"):
         return read_gdal(path, area)
     if suffix in _XML_SUFFIXES:
-        if engine == "gdal":
-            raise SourceError(f"GDAL cannot read {path.name}; decompress it or use engine='osmnx'")
+        if reader == "gdal":
+            raise SourceError(f"GDAL cannot read {path.name}; decompress it or use reader='osmnx'")
         return read_osm_xml(path, area)
     raise SourceError(
         f"unsupported input file {path.name}: expected .osm.pbf, .osm, .osm.bz2, .gpkg or .geojson"
