@@ -2,17 +2,16 @@
 
 :func:`plan` reads as the method: scene -> façades -> navigation graph -> visibility -> access
 (together the :class:`~osm_kls.survey.Survey`) -> problem -> tour -> sessions -> walk, one call
-per step (:mod:`osm_kls.steps`), each timed in one place (:class:`_Steps`). :class:`Plan` is the
-data; ``Plan.save``, ``summary``, ``to_geodataframes`` and ``plot`` call into
-:mod:`osm_kls.export`, which reads the plan and never imports this module.
+per step (:mod:`osm_kls.steps`), each timed in one place
+(:class:`~osm_kls.progress.StepProgress`; posing the problem counts in the ``solve`` step's
+seconds). :class:`Plan` is the data; ``Plan.save``, ``summary``, ``to_geodataframes`` and
+``plot`` call into :mod:`osm_kls.export`, which reads the plan and never imports this module.
 """
 
 from __future__ import annotations
 
-import logging
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from functools import cached_property
@@ -27,10 +26,11 @@ from .access import Access, access_of
 from .area import AreaLike, parse_area
 from .campaign import Session
 from .config import PlanConfig
-from .engine import PROGRESS_LOG, Engine, connect
+from .engine import Engine, connect
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult
+from .progress import StepProgress
 from .route import Route
 from .scene import Scene, load_scene
 from .steps import (
@@ -46,9 +46,6 @@ from .survey import Survey
 from .visibility import Visibility, compute_visibility
 
 __all__ = ["Plan", "plan"]
-
-log = logging.getLogger(__name__)
-progress_log = logging.getLogger(PROGRESS_LOG)
 
 STEPS = ("scene", "facades", "navgraph", "visibility", "access", "solve", "route")
 
@@ -265,46 +262,6 @@ class Plan:
         return f"<table><caption>osm_kls Plan ({self.config.weighting})</caption>{rows}</table>"
 
 
-class _Steps:
-    """The progress bar over the steps of a plan, and the seconds each took.
-
-    Only the steps it is made with are timed and counted (``sessions`` without a session
-    limit, and ``smoothing`` when it is off, run untimed).
-    """
-
-    def __init__(self, steps: tuple[str, ...], show: bool) -> None:
-        from tqdm.auto import tqdm
-
-        self.steps = steps
-        self.timings: dict[str, float] = {}
-        self.bar = tqdm(total=len(steps), disable=not show, leave=False)
-
-    @contextmanager
-    def step(self, name: str) -> Iterator[None]:
-        """Time the step ``name`` and advance the bar when it is done."""
-        if name not in self.steps:
-            yield
-            return
-        began = time.perf_counter()
-        self.bar.set_description(name)
-        yield
-        self.timings[name] = time.perf_counter() - began
-        self.bar.update(1)
-        if self.bar.disable:
-            progress_log.info("%s done in %.1f s", name, self.timings[name])
-
-    def solver_progress(self) -> Callable[[str], None] | None:
-        """Report solver progress in the bar's postfix (one line) and the log (with a bar)."""
-        if self.bar.disable:
-            return None
-
-        def progress(message: str) -> None:
-            self.bar.set_postfix_str(message, refresh=True)
-            log.info("solver: %s", message)
-
-        return progress
-
-
 def plan(
     area: AreaLike | Scene,
     *,
@@ -339,7 +296,7 @@ def plan(
         area = parse_area(area, max_km2=config.max_area_km2)
     limit = config.session_limit_m
     began = time.perf_counter()
-    steps = _Steps(
+    steps = StepProgress(
         STEPS + ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth, progress
     )
     # the engine first: an unreachable scheduler is reported before any work
@@ -362,7 +319,7 @@ def plan(
                 with steps.step("smoothing"):
                     sessions = walked_sessions(survey, sessions, posed, config)
     finally:
-        steps.bar.close()
+        steps.close()
     timings = {**steps.timings, "total": time.perf_counter() - began}
     times_seen, reason = coverage(survey, sessions, posed.reason)
     return Plan(
@@ -381,7 +338,7 @@ def plan(
 
 
 def _survey(
-    area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: _Steps
+    area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: StepProgress
 ) -> Survey:
     """The survey of an area, step by step: scene, façades, graph, visibility, access."""
     with steps.step("scene"):

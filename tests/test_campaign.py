@@ -209,7 +209,7 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
-    shares = campaign.split_tour(single.route, graph, observes, required, 36.0, depot=None)
+    shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(36.0))
     assert len(shares) >= 3
     options = {"time_limit": 20, "threads": 1}
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
@@ -376,7 +376,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
-    shares = campaign.split_tour(single.route, graph, observes, required, limit, depot=None)
+    shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(limit))
     options = {"time_limit": 20, "threads": 1}
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [

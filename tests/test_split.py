@@ -21,6 +21,7 @@ from osm_kls.campaign.split import (
     single_segment_drafts,
 )
 from osm_kls.navgraph import NavGraph
+from osm_kls.survey import SessionRules
 
 from .conftest import CAMPUS, PBF
 
@@ -155,9 +156,8 @@ def test_the_exact_split_of_a_random_tour_is_never_costlier_than_the_greedy(seed
     setup_m = [0.0, 60.0, 300.0][seed % 3]
     need = nearest_loops(graph, observes, required, depot).max()
     for limit in (need, 1.5 * need, 4 * need, route.length):
-        exact = split_tour(
-            route, graph, observes, required, limit, depot=depot, overlap=overlap, setup_m=setup_m
-        )
+        rules = SessionRules(limit, depot, overlap, setup_minutes=setup_m / 60)
+        exact = split_tour(route, graph, observes, required, rules)
         greedy = greedy_split(route, graph, observes, required, limit, depot=depot, overlap=overlap)
         check_shares(graph, observes, required, exact, limit, depot)
         assert cost(graph, exact, setup_m) <= cost(graph, greedy, setup_m) + 1e-6
@@ -172,7 +172,7 @@ def test_a_50_km_tour_splits_in_seconds():
     required = np.flatnonzero(np.asarray(observes[walked].sum(axis=0)).ravel() > 0)
     assert route.length >= 50_000
     began = time.perf_counter()
-    shares = split_tour(route, graph, observes, required, 1500.0, depot=None, setup_m=600.0)
+    shares = split_tour(route, graph, observes, required, SessionRules(1500.0, setup_minutes=10))
     seconds = time.perf_counter() - began
     check_shares(graph, observes, required, shares, 1500.0, None)
     assert seconds < 20, f"{seconds:.1f} s"
@@ -186,7 +186,7 @@ def test_a_limit_below_a_segments_loop_names_it():
     walked = np.unique(graph.arc_edge[route.arcs])
     required = np.flatnonzero(np.asarray(observes[walked].sum(axis=0)).ravel() > 0)
     with pytest.raises(InfeasiblePlanError, match="cannot be covered by a session of at most 15"):
-        split_tour(route, graph, observes, required, 15.0, depot=None)
+        split_tour(route, graph, observes, required, SessionRules(15.0))
 
 
 @pytest.fixture(scope="module")
@@ -207,6 +207,7 @@ def test_the_exact_split_of_the_campus_tour_is_never_costlier_than_the_greedy(ca
         pytest.skip("the limit is below some segment's loop from the depot")
     greedy = greedy_split(route, graph, observes, required, limit, depot=at)
     for setup_m in (0.0, 600.0):
-        exact = split_tour(route, graph, observes, required, limit, depot=at, setup_m=setup_m)
+        rules = SessionRules(limit, at, setup_minutes=setup_m / 60)
+        exact = split_tour(route, graph, observes, required, rules)
         check_shares(graph, observes, required, exact, limit, at)
         assert cost(graph, exact, setup_m) <= cost(graph, greedy, setup_m) + 1e-6

@@ -98,16 +98,7 @@ def plan_sessions(
     drafts = [
         draft
         for route, segments in tours
-        for draft in split_tour(
-            route,
-            graph,
-            observes,
-            segments,
-            rules.limit,
-            depot=rules.depot,
-            overlap=rules.overlap,
-            setup_m=rules.setup_m,
-        )
+        for draft in split_tour(route, graph, observes, segments, rules)
     ]
     log.info("%d sessions of at most %.0f m", len(drafts), rules.limit)
     tasks = [draft_problem(survey, draft, rules.solve) for draft in drafts]

@@ -28,6 +28,7 @@ from scipy.sparse.csgraph import dijkstra
 from .._errors import InfeasiblePlanError
 from ..navgraph import NavGraph
 from ..route import Route
+from ..survey import SessionRules
 from .types import Draft
 
 __all__ = ["drafts_cost", "first_sightings", "nearest_loops", "single_segment_drafts", "split_tour"]
@@ -195,16 +196,13 @@ def split_tour(
     graph: NavGraph,
     observes: sp.csr_matrix,
     required: NDArray[np.int64],
-    limit: float,
-    *,
-    depot: int | None,
-    overlap: bool = True,
-    setup_m: float = 0.0,
+    rules: SessionRules,
 ) -> list[Draft]:
-    """Cut a covering tour into drafts whose closed walks are at most ``limit`` metres.
+    """Cut a covering tour into drafts whose closed walks are at most ``rules.limit`` metres.
 
     The cheapest split over the tour's cut points (module docstring): it minimises the
-    drafts' closed walks plus ``setup_m`` metres per draft.
+    drafts' closed walks plus the setup (:attr:`.SessionRules.setup_m`) per draft; the drafts
+    start at ``rules.depot`` when there is one, and share a node with ``rules.overlap``.
 
     Raises
     ------
@@ -212,6 +210,7 @@ def split_tour(
         When some segment needs a longer loop than ``limit`` (it names the segment and the
         length it needs).
     """
+    limit, depot, overlap, setup_m = rules.limit, rules.depot, rules.overlap, rules.setup_m
     _check_limit(graph, observes, required, limit, depot)
     first = first_sightings(route, graph, observes, required)
     seeing = np.unique(first[first >= 0])
