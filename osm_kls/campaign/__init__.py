@@ -3,10 +3,10 @@
 Route first, cluster second, then exact per session:
 
 1. The single covering tour of the whole area is solved as usual, through the depot when one is
-   given (:func:`osm_kls.plan.plan` does this step); its proven bound bounds the campaign.
-   Without a depot, every part of the graph cut off from that tour that observes segments only
-   it sees gets a covering tour of its own (:func:`.drafts.cut_off_tasks`), split in the same
-   way.
+   given (:func:`osm_kls.steps.solved_problem` does this step); its proven bound bounds the
+   campaign. Without a depot, every part of the graph cut off from that tour that observes
+   segments only it sees gets a covering tour of its own (:func:`.drafts.cut_off_tasks`), split
+   in the same way.
 2. :func:`.split.split_tour` cuts that tour into drafts by the exact split: a shortest path over
    its cut points, each draft's closed walk (from and back to the depot, or back to its own
    first node) at most the session limit, each costing its walk plus its setup in metres.
