@@ -52,7 +52,11 @@ STEPS = ("scene", "facades", "navgraph", "visibility", "access", "solve", "route
 
 @dataclass(eq=False)
 class Plan:
-    """A survey plan: the scene, every intermediate result, the tour and its statistics.
+    """A survey plan: the survey, the tour, its sessions and their statistics.
+
+    Plain data: the figures derived from it (:attr:`session_results`, :attr:`session_starts`,
+    :attr:`selected_edges`, :attr:`edge_vrf`) are computed once, on first use, and read by
+    :mod:`osm_kls.export` (which never imports this module).
 
     Attributes
     ----------
@@ -153,12 +157,12 @@ class Plan:
         bound = float(self.result.bound)
         return bound if bounded and np.isfinite(bound) else None
 
-    @property
+    @cached_property
     def selected_edges(self) -> NDArray[np.int64]:
         """Undirected edges the tours traverse (each once, even if walked both ways)."""
         return np.unique(self.graph.arc_edge[self.legs])
 
-    @property
+    @cached_property
     def edge_vrf(self) -> NDArray[np.float64]:
         """VRF of every edge of the graph."""
         return self.visibility.vrf(self.graph.length)
