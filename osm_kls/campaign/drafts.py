@@ -62,7 +62,7 @@ def draft_problem(survey: Survey, draft: Draft, options: dict[str, Any]) -> Draf
     distance) and the edges between them; the walk lies inside it, so its reduction to edges
     walked at most twice is a feasible start (:attr:`DraftProblem.start`).
     """
-    graph, observes, weight = survey.graph, survey.observes, survey.weight
+    graph = survey.graph
     near = dijkstra(
         graph.adjacency,
         indices=np.unique(draft.nodes),
@@ -71,23 +71,33 @@ def draft_problem(survey: Survey, draft: Draft, options: dict[str, Any]) -> Draf
     )
     inside = np.isfinite(near)
     edges = np.flatnonzero(inside[graph.edges].all(axis=1))
-    n_edges = len(graph.edges)
+    problem, graph_arc = _problem_on_edges(survey, edges, draft.segments, draft)
+    return DraftProblem(
+        problem, _walk_arcs(problem, graph, graph_arc, draft.nodes), graph_arc, options
+    )
+
+
+def _problem_on_edges(
+    survey: Survey, edges: NDArray[np.int64], segments: NDArray[np.int64], draft: Draft | None
+) -> tuple[SurveyProblem, NDArray[np.int64]]:
+    """The survey problem of ``segments`` on some edges of the graph, and its arcs' graph arcs.
+
+    With a ``draft``, the tour starts at its start and passes its ties.
+    """
+    graph = survey.graph
     pairs = graph.edges[edges]
     problem, _ = build_problem(
         np.concatenate([pairs, pairs[:, ::-1]]),
         np.tile(np.arange(len(edges)), 2),
         graph.n_nodes,
-        observes[edges][:, draft.segments],
-        weight[edges],
+        survey.observes[edges][:, segments],
+        survey.weight[edges],
         graph.length[edges],
-        tie_nodes=tuple((t, 1) for t in draft.ties),
-        root=draft.start,
+        tie_nodes=() if draft is None else tuple((t, 1) for t in draft.ties),
+        root=None if draft is None else draft.start,
     )
-    local = np.concatenate([edges, edges + n_edges])  # arc of the corridor -> arc of the graph
-    graph_arc = local[problem.arc_ids]
-    return DraftProblem(
-        problem, _walk_arcs(problem, graph, graph_arc, draft.nodes), graph_arc, options
-    )
+    local = np.concatenate([edges, edges + len(graph.edges)])  # arc on the edges -> graph arc
+    return problem, local[problem.arc_ids]
 
 
 def cut_off_tasks(
@@ -98,25 +108,16 @@ def cut_off_tasks(
     ``segments`` are those only such parts observe; each goes to the first part (by node
     order) that observes it. Returns each part's task and the segment ids it must observe.
     """
-    graph, observes, weight = survey.graph, survey.observes, survey.weight
+    graph = survey.graph
     _, label = connected_components(graph.adjacency, directed=False)
-    seen = sp.csc_matrix(observes)[:, segments].tocoo()
+    seen = sp.csc_matrix(survey.observes)[:, segments].tocoo()
     owner = np.full(len(segments), graph.n_nodes, dtype=np.int64)
     np.minimum.at(owner, seen.col, label[graph.edges[seen.row, 0]])
     tasks = []
     for part in np.unique(owner):
         mine = segments[owner == part]
         edges = np.flatnonzero(label[graph.edges[:, 0]] == part)
-        pairs = graph.edges[edges]
-        problem, _ = build_problem(
-            np.concatenate([pairs, pairs[:, ::-1]]),
-            np.tile(np.arange(len(edges)), 2),
-            graph.n_nodes,
-            observes[edges][:, mine],
-            weight[edges],
-            graph.length[edges],
-        )
-        graph_arc = np.concatenate([edges, edges + len(graph.edges)])[problem.arc_ids]
+        problem, graph_arc = _problem_on_edges(survey, edges, mine, None)
         tasks.append((DraftProblem(problem, None, graph_arc, options), mine))
     return tasks
 
