@@ -564,3 +564,25 @@ def test_verify_fails_a_session_over_the_saved_limit(saved_campaign, tmp_path: P
     assert all(not c.within_limit for c in check.sessions if c.session in failed)
     assert "over the limit" in check.sessions[longest.id - 1].line()
     assert main(["verify", str(copy / "plan.gpkg")]) == 3
+
+
+def test_export_never_imports_the_plan_module():
+    """Export depends on the plan and never the reverse (``Plan.save`` and the like call into
+    export): no module of ``osm_kls/export`` imports ``osm_kls.plan``, not even for typing."""
+    import ast
+
+    imported = {}
+    for path in Path(export.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                name = "." * node.level + (node.module or "")
+                imported.setdefault(path.name, set()).add(name)
+            elif isinstance(node, ast.Import):
+                imported.setdefault(path.name, set()).update(a.name for a in node.names)
+    offenders = {
+        module: names & {"..plan", "osm_kls.plan"}
+        for module, names in imported.items()
+        if names & {"..plan", "osm_kls.plan"}
+    }
+    assert not offenders
+    assert "..steps" in imported["summary.py"]  # UNREACHABLE comes from where it is assigned
