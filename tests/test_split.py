@@ -12,15 +12,16 @@ from scipy.sparse.csgraph import dijkstra
 
 import osm_kls
 from osm_kls._errors import InfeasiblePlanError
-from osm_kls.campaign import Share, split_tour
+from osm_kls.campaign import Draft, split_tour
 from osm_kls.campaign.schedule import path_route
 from osm_kls.campaign.split import (
     first_sightings,
     nearest_loops,
-    single_segment_shares,
+    single_segment_drafts,
 )
 from osm_kls.graphs import predecessor_path
 from osm_kls.navgraph import NavGraph
+from osm_kls.survey import SessionRules
 
 from .conftest import CAMPUS, PBF
 
@@ -54,7 +55,7 @@ def greedy_split(route, graph, observes, required, limit, *, depot, overlap=True
                 break
             link = None
         if len(fits) == 0:
-            shares += single_segment_shares(graph, observes, required[first == ends[0]], depot)
+            shares += single_segment_drafts(graph, observes, required[first == ends[0]], depot)
             position += 1
             begin = int(ends[0]) + 1
             continue
@@ -65,7 +66,7 @@ def greedy_split(route, graph, observes, required, limit, *, depot, overlap=True
             nodes = predecessor_path(home_pred, entry)[:-1] + nodes
         nodes = nodes + predecessor_path(back_pred, int(heads[end]))[::-1][1:]
         segments = required[(first >= begin) & (first <= end)]
-        shares.append(Share(segments, np.array(nodes), start))
+        shares.append(Draft(segments, np.array(nodes), start))
         position += int(fits[-1]) + 1
         begin = end + 1
         link = int(heads[end]) if overlap else None
@@ -118,10 +119,10 @@ def random_sight(graph: NavGraph, n_segments: int, rng: np.random.Generator) -> 
     return sp.csr_matrix((data, (rows, cols)), shape=(len(graph.edges), n_segments))
 
 
-def cost(graph: NavGraph, shares: list[Share], setup_m: float) -> float:
+def cost(graph: NavGraph, shares: list[Draft], setup_m: float) -> float:
     """The shares' closed walks, measured on the grid, plus the setup of each (m)."""
     return sum(
-        float(np.hypot(*np.diff(graph.xy[s.walk], axis=0).T).sum()) + setup_m for s in shares
+        float(np.hypot(*np.diff(graph.xy[s.nodes], axis=0).T).sum()) + setup_m for s in shares
     )
 
 
@@ -132,11 +133,11 @@ def check_shares(graph, observes, required, shares, limit, depot):
     steps = np.sort(graph.edges, axis=1)
     edge_of = {(int(u), int(v)): e for e, (u, v) in enumerate(steps)}
     for share in shares:
-        assert share.walk[0] == share.walk[-1] == share.start
+        assert share.nodes[0] == share.nodes[-1] == share.start
         if depot is not None:
             assert share.start == depot
         assert cost(graph, [share], 0.0) <= limit * (1 + 1e-9)
-        pairs = np.sort(np.column_stack([share.walk[:-1], share.walk[1:]]), axis=1)
+        pairs = np.sort(np.column_stack([share.nodes[:-1], share.nodes[1:]]), axis=1)
         edges = [edge_of[(int(u), int(v))] for u, v in pairs]
         seen = np.asarray(observes[edges].sum(axis=0)).ravel() > 0
         assert seen[share.segments].all()
@@ -155,9 +156,8 @@ def test_the_exact_split_of_a_random_tour_is_never_costlier_than_the_greedy(seed
     setup_m = [0.0, 60.0, 300.0][seed % 3]
     need = nearest_loops(graph, observes, required, depot).max()
     for limit in (need, 1.5 * need, 4 * need, route.length):
-        exact = split_tour(
-            route, graph, observes, required, limit, depot=depot, overlap=overlap, setup_m=setup_m
-        )
+        rules = SessionRules(limit, depot, overlap, setup_minutes=setup_m / 60)
+        exact = split_tour(route, graph, observes, required, rules)
         greedy = greedy_split(route, graph, observes, required, limit, depot=depot, overlap=overlap)
         check_shares(graph, observes, required, exact, limit, depot)
         assert cost(graph, exact, setup_m) <= cost(graph, greedy, setup_m) + 1e-6
@@ -172,7 +172,7 @@ def test_a_50_km_tour_splits_in_seconds():
     required = np.flatnonzero(np.asarray(observes[walked].sum(axis=0)).ravel() > 0)
     assert route.length >= 50_000
     began = time.perf_counter()
-    shares = split_tour(route, graph, observes, required, 1500.0, depot=None, setup_m=600.0)
+    shares = split_tour(route, graph, observes, required, SessionRules(1500.0, setup_minutes=10))
     seconds = time.perf_counter() - began
     check_shares(graph, observes, required, shares, 1500.0, None)
     assert seconds < 20, f"{seconds:.1f} s"
@@ -186,7 +186,7 @@ def test_a_limit_below_a_segments_loop_names_it():
     walked = np.unique(graph.arc_edge[route.arcs])
     required = np.flatnonzero(np.asarray(observes[walked].sum(axis=0)).ravel() > 0)
     with pytest.raises(InfeasiblePlanError, match="cannot be covered by a session of at most 15"):
-        split_tour(route, graph, observes, required, 15.0, depot=None)
+        split_tour(route, graph, observes, required, SessionRules(15.0))
 
 
 @pytest.fixture(scope="module")
@@ -207,6 +207,7 @@ def test_the_exact_split_of_the_campus_tour_is_never_costlier_than_the_greedy(ca
         pytest.skip("the limit is below some segment's loop from the depot")
     greedy = greedy_split(route, graph, observes, required, limit, depot=at)
     for setup_m in (0.0, 600.0):
-        exact = split_tour(route, graph, observes, required, limit, depot=at, setup_m=setup_m)
+        rules = SessionRules(limit, at, setup_minutes=setup_m / 60)
+        exact = split_tour(route, graph, observes, required, rules)
         check_shares(graph, observes, required, exact, limit, at)
         assert cost(graph, exact, setup_m) <= cost(graph, greedy, setup_m) + 1e-6
