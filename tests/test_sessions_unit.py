@@ -17,18 +17,21 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 import osm_kls
+from osm_kls.access import Access
 from osm_kls.campaign import (
-    Share,
+    Draft,
+    draft_problem,
     plan_sessions,
     session_tour,
-    share_problem,
-    solve_share,
+    solve_draft,
     split_tour,
 )
 from osm_kls.cli import main
 from osm_kls.engine import Engine
 from osm_kls.navgraph import NavGraph
 from osm_kls.route import Route
+from osm_kls.survey import SessionRules, Survey
+from osm_kls.visibility import Visibility
 
 from .conftest import PBF, SMALL_BUILDING
 from .scenes import CRS, ORIGIN
@@ -100,6 +103,14 @@ def rim() -> tuple[NavGraph, Route, sp.csr_matrix]:
     return graph, route, observes
 
 
+def synthetic_survey(graph: NavGraph, observes: sp.csr_matrix, weight: np.ndarray) -> Survey:
+    """A survey of a graph without a scene: what the campaign reads (graph, observes, weight,
+    access: one part, reached)."""
+    access = Access(np.zeros(graph.n_nodes, dtype=np.int64), np.ones(1, dtype=bool), ())
+    visibility = Visibility(observes, np.full(observes.shape[1], "", dtype="U1"))
+    return Survey(None, None, graph, visibility, access, weight, None)  # type: ignore[arg-type]
+
+
 def walk_length(graph: NavGraph, walk: np.ndarray) -> float:
     """Length of a walk over graph edges; fails on a step that is not an edge."""
     steps = np.asarray(graph.adjacency[walk[:-1], walk[1:]]).ravel()
@@ -128,14 +139,14 @@ def test_every_share_is_a_closed_walk_within_the_limit_and_each_segment_is_in_on
 ):
     graph, route, observes = rim
     required = np.arange(observes.shape[1])
-    shares = split_tour(route, graph, observes, required, limit, depot=depot, overlap=overlap)
+    shares = split_tour(route, graph, observes, required, SessionRules(limit, depot, overlap))
     assert len(shares) >= route.length / limit  # the 28 m rim cannot fit in fewer
     for share in shares:
-        assert share.walk[0] == share.walk[-1] == share.start
+        assert share.nodes[0] == share.nodes[-1] == share.start
         if depot is not None:
             assert share.start == depot
-        assert walk_length(graph, share.walk) <= limit + 1e-9
-        seen = np.asarray(observes[walk_edges(graph, share.walk)].sum(axis=0)).ravel()
+        assert walk_length(graph, share.nodes) <= limit + 1e-9
+        seen = np.asarray(observes[walk_edges(graph, share.nodes)].sum(axis=0)).ravel()
         assert (seen[share.segments] > 0).all()  # the walk observes every segment it owns
     owned = np.concatenate([share.segments for share in shares])
     assert np.array_equal(np.sort(owned), required)  # each segment in exactly one share
@@ -145,11 +156,11 @@ def test_every_share_is_a_closed_walk_within_the_limit_and_each_segment_is_in_on
 def test_with_overlap_neighbours_pass_a_shared_tie_node_and_without_none_is_tied(rim, depot, limit):
     graph, route, observes = rim
     required = np.arange(observes.shape[1])
-    tied = split_tour(route, graph, observes, required, limit, depot=depot, overlap=True)
+    tied = split_tour(route, graph, observes, required, SessionRules(limit, depot, True))
     for first, second in pairwise(tied):
         ties = set(first.ties) | set(second.ties)
-        assert any(t in first.walk and t in second.walk for t in ties), (first, second)
-    loose = split_tour(route, graph, observes, required, limit, depot=depot, overlap=False)
+        assert any(t in first.nodes and t in second.nodes for t in ties), (first, second)
+    loose = split_tour(route, graph, observes, required, SessionRules(limit, depot, False))
     assert all(share.ties == () for share in loose)
 
 
@@ -161,13 +172,13 @@ def test_a_segment_out_of_reach_of_the_limit_is_infeasible_and_named(rim):
     ends = graph.edges[graph.arc_edge[route.arcs]]
     loop = manhattan_from_centre(ends).sum(axis=1) + 1.0
     with pytest.raises(osm_kls.InfeasiblePlanError, match="raise the session limit") as caught:
-        split_tour(route, graph, observes, required, limit, depot=CENTRE)
+        split_tour(route, graph, observes, required, SessionRules(limit, CENTRE))
     assert set(caught.value.segment_ids) == set(required[loop > limit])
     assert "cannot be covered by a session of at most 12.0 m from the depot" in str(caught.value)
 
 
 @pytest.fixture(scope="module")
-def detour() -> tuple[NavGraph, sp.csr_matrix, np.ndarray, Share]:
+def detour() -> tuple[NavGraph, Survey, Draft]:
     """A segment seen from edge 0-1 (2 m there and back, weight 100 a metre) and from 2-3 (a
     4 m loop by 0-2, weight 1): the lightest tour is the longer one.
 
@@ -176,14 +187,14 @@ def detour() -> tuple[NavGraph, sp.csr_matrix, np.ndarray, Share]:
     graph = navgraph([(0, 0), (1, 0), (0, 1), (0, 2)], [(0, 1), (0, 2), (2, 3)])
     observes = sp.csr_matrix(np.array([[True], [False], [True]]))
     weight = np.array([100.0, 1.0, 1.0])
-    share = Share(np.array([0]), np.array([0, 1, 0]), 0)
-    return graph, observes, weight, share
+    share = Draft(np.array([0]), np.array([0, 1, 0]), 0)
+    return graph, synthetic_survey(graph, observes, weight), share
 
 
 def test_a_session_solved_over_the_limit_is_the_shares_walk_marked_feasible(detour):
-    graph, observes, weight, share = detour
-    task = share_problem(graph, observes, weight, share, {"time_limit": 10})
-    solved = solve_share(task)
+    graph, survey, share = detour
+    task = draft_problem(survey, share, {"time_limit": 10})
+    solved = solve_draft(task)
     assert solved[0].status == "optimal"
     # the lightest tour (4 m, weight 4) fits a 5 m limit: it is the session
     route, result = session_tour(graph, share, task, solved, limit=5.0)
@@ -206,20 +217,9 @@ def test_sessions_of_the_rim_are_closed_tours_within_the_limit_observing_every_s
     graph, route, observes = rim
     required = np.arange(observes.shape[1])
     limit, speed = 16.0, 1.25
-    sessions = plan_sessions(
-        graph,
-        observes,
-        graph.length,
-        route,
-        required,
-        limit=limit,
-        depot=CENTRE,
-        overlap=overlap,
-        speed=speed,
-        platforms=2,
-        options={"time_limit": 10, "threads": 1},
-        engine=Engine(),
-    )
+    rules = SessionRules(limit, CENTRE, overlap, speed, 0.0, 2, {"time_limit": 10, "threads": 1})
+    survey = synthetic_survey(graph, observes, graph.length)
+    sessions = plan_sessions(survey, route, required, rules, Engine())
     assert len(sessions) >= 2
     seen = np.zeros(len(required))
     for session in sessions:
