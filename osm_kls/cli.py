@@ -43,8 +43,7 @@ examples:
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # exit code 2 with one clear line
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_BAD_INPUT, f"osm-kls: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"osm-kls: error: {message} (see {self.prog} --help)\n")
 
 
 def _lonlat(text: str) -> tuple[float, float]:

@@ -131,7 +131,8 @@ def test_an_unknown_enclosed_value_is_exit_2(capsys, tmp_path: Path, value):
         main(["plan", "--area", "24.94,60.17,24.95,60.18", "--out", str(tmp_path / "o"),
               "--enclosed", value])  # fmt: skip
     assert exited.value.code == 2
-    assert "--enclosed: invalid choice" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--enclosed: invalid choice" in err
     assert not (tmp_path / "o").exists()
 
 
