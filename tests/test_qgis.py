@@ -148,13 +148,19 @@ def test_every_session_has_its_own_visible_category(report, saved_campaign):
 
 
 def test_campaign_gpx_and_kml_open_with_one_track_or_folder_per_session(report, saved_campaign):
+    from osm_kls.export.fieldfiles import transfers
+
     plan: osm_kls.Plan = saved_campaign[0]
+    moves = transfers(plan.to_geodataframes())  # the walks between a platform's sessions
     names = [f"Session {s.id} (platform {s.platform})" for s in plan.sessions]
+    names += [name for name, _, _ in moves]
     gpx = {name.split(":")[0]: layer for name, layer in report["campaign"]["route.gpx"].items()}
     assert gpx["tracks"]["valid"] and gpx["tracks"]["crs"] == "EPSG:4326"
-    assert gpx["tracks"]["features"] == len(plan.sessions)
+    assert gpx["tracks"]["features"] == len(plan.sessions) + len(moves)
     assert gpx["tracks"]["names"] == sorted(names)
-    assert gpx["track_points"]["features"] == sum(len(s.walk_xy) for s in plan.sessions)
+    walked = sum(len(s.walk_xy) for s in plan.sessions)
+    moved = sum(len(frame.geometry.iloc[0].coords) for _, _, frame in moves)
+    assert gpx["track_points"]["features"] == walked + moved
     kml = report["campaign"]["route.kml"]
     lines = {name.split(":")[0] for name, layer in kml.items() if "LineString" in name}
     assert lines == set(names)
