@@ -28,6 +28,7 @@ from .config import PlanConfig
 from .passages import passage_corridors
 from .projection import LocalFrame, local_crs
 from .sources import Engine, read_features
+from .sources._heights import feature_heights
 
 __all__ = ["Scene", "build_scene", "load_scene"]
 
@@ -42,6 +43,18 @@ _QUAD_SEGS = 4
 WAY_COLUMNS = {"osm_id": str, "kind": str, "passage": bool}
 PASSAGE_COLUMNS = {"osm_id": str, "kind": str, "width": float}
 ENTRANCE_COLUMNS = {"osm_id": str, "kind": str}
+#: Columns of :attr:`Scene.buildings` and :attr:`Scene.obstacles` (geometry aside).
+BUILDING_COLUMNS = (
+    "osm_id",
+    "kind",
+    "is_target",
+    "cut",
+    "repaired",
+    "height",
+    "min_height",
+    "height_source",
+)
+OBSTACLE_COLUMNS = ("osm_id", "role", "kind", "height", "height_source", "crown_m")
 
 
 def _empty(columns: Mapping[str, type], geom_type: str, crs: object = None) -> gpd.GeoDataFrame:
@@ -70,10 +83,13 @@ class Scene:
         (courtyards as interior rings).
     buildings
         Every building: ``osm_id``, ``kind``, ``is_target``, ``cut`` (cut at the extract's
-        edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid).
+        edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid),
+        ``height`` and ``min_height`` (m) and the rule that gave them, ``height_source``
+        (:mod:`osm_kls.sources._heights`).
     obstacles
         Blockers and no-go areas as polygons: ``osm_id``, ``role`` (``blocker``/``no_go``),
-        ``kind``.
+        ``kind``, ``height`` (m), ``height_source``, ``crown_m`` (a tree's crown diameter, m;
+        NaN for others).
     openings
         Gates and entrances (points): ``osm_id``, ``kind``.
     boundary
@@ -248,13 +264,19 @@ def build_scene(
     for flag in ("cut", "repaired"):
         if flag not in local.columns:
             local[flag] = False
+    if "height" not in local.columns:  # features from before heights were read
+        local = local.join(
+            feature_heights(local, local.role.to_numpy(), local.kind.to_numpy(), source).set_index(
+                local.index
+            )
+        )
     buildings = local[local.role == "building"].copy()
     buildings["is_target"] = (
         buildings.intersects(area_local)
         & ~buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
         & ~buildings["cut"].astype(bool)
     )
-    buildings = buildings[["osm_id", "kind", "is_target", "cut", "repaired", "geometry"]]
+    buildings = buildings[[*BUILDING_COLUMNS, "geometry"]]
     buildings = buildings.astype({"cut": bool, "repaired": bool}).reset_index(drop=True)
     if not buildings.is_target.any():
         raise EmptySceneError(
@@ -382,6 +404,7 @@ def _obstacle_polygons(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
             "osm_id": features.osm_id.to_numpy(),
             "role": features.role.to_numpy(),
             "kind": features.kind.to_numpy(),
+            **{c: features[c].to_numpy() for c in OBSTACLE_COLUMNS[3:]},
         },
         geometry=buffered,
         crs=features.crs,

@@ -43,6 +43,7 @@ __all__ = [
     "parse_width",
     "way_roles",
 ]
+# Heights (building, barrier and tree) are parsed in :mod:`osm_kls.sources._heights`.
 
 Role = Literal["building", "blocker", "no_go", "opening", "way", "passage", "entrance"]
 Shape = Literal["area", "line", "point"]
@@ -122,8 +123,65 @@ WAY_KEYS: tuple[str, ...] = (
     "entrance",
 )
 
+#: The OSM keys that give features their height (:mod:`osm_kls.sources._heights`).
+HEIGHT_KEYS: tuple[str, ...] = (
+    "height",
+    "min_height",
+    "building:levels",
+    "roof:levels",
+    "building:min_level",
+    "diameter_crown",
+)
+
 #: Every OSM key the rules read.
-TAG_KEYS: tuple[str, ...] = tuple(dict.fromkeys([*(rule.key for rule in RULES), *WAY_KEYS]))
+TAG_KEYS: tuple[str, ...] = tuple(
+    dict.fromkeys([*(rule.key for rule in RULES), *WAY_KEYS, *HEIGHT_KEYS])
+)
+
+#: Height of one storey (m), for ``building:levels``, ``roof:levels`` and
+#: ``building:min_level``: 3 m is the figure of the OSM wiki's "Simple 3D buildings" page.
+LEVEL_HEIGHT_M = 3.0
+#: Height (m) of a building without ``height`` or ``building:levels``, by its ``building=*``
+#: value: typical storeys of the type times :data:`LEVEL_HEIGHT_M`.
+BUILDING_HEIGHT_M: dict[str, float] = {
+    "house": 6.0,
+    "detached": 6.0,
+    "semidetached_house": 6.0,
+    "terrace": 9.0,
+    "residential": 15.0,
+    "apartments": 15.0,
+    "commercial": 12.0,
+    "office": 15.0,
+    "retail": 6.0,
+    "industrial": 9.0,
+    "warehouse": 9.0,
+    "church": 15.0,
+    "public": 12.0,
+    "university": 15.0,
+    "school": 9.0,
+    "greenhouse": 4.0,
+    "glasshouse": 4.0,
+    "garage": 3.0,
+    "garages": 3.0,
+    "shed": 3.0,
+    "hut": 3.0,
+    "kiosk": 3.0,
+    "roof": 4.0,
+}
+#: Height (m) of a building whose type :data:`BUILDING_HEIGHT_M` does not list.
+DEFAULT_BUILDING_HEIGHT_M = 9.0
+#: Height (m) of a blocker without a ``height`` tag, by kind.
+BLOCKER_HEIGHT_M: dict[str, float] = {
+    "wall": 2.0,
+    "city_wall": 4.0,
+    "fence": 1.5,
+    "hedge": 1.5,
+    "tree": 10.0,
+    "tree_row": 10.0,
+    "retaining_wall": 1.0,
+}
+#: Crown diameter (m) of a tree without ``diameter_crown``.
+CROWN_DIAMETER_M = 6.0
 
 _WIDTH = r"^\s*(\d+(?:[.,]\d+)?)\s*(?:m|metres?|meters?)?\s*$"
 

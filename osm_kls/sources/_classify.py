@@ -10,21 +10,37 @@ import pandas as pd
 import shapely
 
 from .. import tags
+from ._heights import HEIGHT_COLUMNS, feature_heights
 
 log = logging.getLogger(__name__)
 
 #: The normalised feature table: ``cut`` marks buildings cut at the extract's edge,
-#: ``repaired`` the footprints :func:`shapely.make_valid` repaired.
-FEATURE_COLUMNS = ["osm_id", "role", "kind", "shape", "half_width", "cut", "repaired", "geometry"]
+#: ``repaired`` the footprints :func:`shapely.make_valid` repaired; the height columns are
+#: :data:`osm_kls.sources._heights.HEIGHT_COLUMNS`.
+FEATURE_COLUMNS = [
+    "osm_id",
+    "role",
+    "kind",
+    "shape",
+    "half_width",
+    "cut",
+    "repaired",
+    *HEIGHT_COLUMNS,
+    "geometry",
+]
+_COLUMN_TYPES = {
+    "cut": bool,
+    "repaired": bool,
+    "height": float,
+    "min_height": float,
+    "crown_m": float,
+}
 
 
 def empty_features() -> gpd.GeoDataFrame:
     """Return an empty normalised feature table."""
     return gpd.GeoDataFrame(
-        {
-            c: pd.Series(dtype=bool if c in ("cut", "repaired") else object)
-            for c in FEATURE_COLUMNS[:-1]
-        },
+        {c: pd.Series(dtype=_COLUMN_TYPES.get(c, object)) for c in FEATURE_COLUMNS[:-1]},
         geometry=gpd.GeoSeries([], crs=4326),
         crs=4326,
     )
@@ -70,6 +86,7 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
     _assign_way_roles(raw, role, kind, shape, half_width)
     keep = role != None  # noqa: E711
     cut = raw["cut"].fillna(False).to_numpy(bool) if "cut" in raw.columns else np.zeros(n, bool)
+    heights = feature_heights(raw[keep], role[keep], kind[keep], source_name)
     features = gpd.GeoDataFrame(
         {
             "osm_id": raw["osm_id"].astype(str).to_numpy()[keep],
@@ -78,6 +95,7 @@ def classify(raw: gpd.GeoDataFrame, source_name: str) -> gpd.GeoDataFrame:
             "shape": shape[keep],
             "half_width": half_width[keep],
             "cut": cut[keep],
+            **{c: heights[c].to_numpy() for c in HEIGHT_COLUMNS},
         },
         geometry=gpd.GeoSeries(raw.geometry.to_numpy()[keep], crs=4326),
         crs=4326,

@@ -23,6 +23,7 @@ from shapely.geometry import Polygon
 from .. import tags
 from .._errors import SourceError
 from ._classify import FEATURE_COLUMNS
+from ._heights import HEIGHT_COLUMNS, feature_heights
 
 __all__ = ["DRAWN_HALF_WIDTH", "SCENE_SUFFIXES", "read_scene_file"]
 
@@ -52,16 +53,21 @@ def read_scene_file(path: Path, area: Polygon | None) -> gpd.GeoDataFrame:
             _check_lines(path, frame, geom_type)
             width = frame["width"] if "width" in frame else pd.Series(None, index=frame.index)
             half_width = tags.parse_width(width) / 2
+        kinds = (
+            frame["kind"].astype(str).to_numpy() if "kind" in frame else np.full(len(frame), role)
+        )
+        heights = feature_heights(frame, np.full(len(frame), role, object), kinds, path.name)
         frames.append(
             gpd.GeoDataFrame(
                 {
                     "osm_id": [f"{name}/{i}" for i in range(len(frame))],
                     "role": role,
-                    "kind": frame["kind"].astype(str).to_numpy() if "kind" in frame else role,
+                    "kind": kinds,
                     "shape": shape,
                     "half_width": half_width,
                     "cut": False,
                     "repaired": False,
+                    **{c: heights[c].to_numpy() for c in HEIGHT_COLUMNS},
                 },
                 geometry=frame.geometry.to_numpy(),
                 crs=4326,
