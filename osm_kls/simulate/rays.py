@@ -1,0 +1,192 @@
+"""Pulses along a walk and their returns, cast on the 3D scene with Embree (``embreex``).
+
+A session's walk (its smoothed vertices, :attr:`osm_kls.campaign.Session.walk_xy`) is walked
+at a constant speed from GPS time ``t0``; each pulse gets its own pose, interpolated along the
+walk at its time. :func:`cast_walk` yields the returns chunk by chunk (:data:`CHUNK_S` simulated
+seconds each), so no cloud is ever held whole.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from embreex import mesh_construction, rtcore_scene
+from numpy.typing import NDArray
+
+from .scanners import ScannerModel
+from .scene3d import Scene3D
+
+__all__ = ["CHUNK_S", "Pulses", "RayEngine", "Returns", "cast_walk", "pulses"]
+
+#: Simulated seconds cast at once.
+CHUNK_S = 1.0
+
+
+@dataclass(frozen=True)
+class Pulses:
+    """Rays in the scene's local frame.
+
+    ``origin`` and unit ``direction`` (``(k, 3)``), ``time`` (s) and ``channel`` of each.
+    """
+
+    origin: NDArray[np.float32]
+    direction: NDArray[np.float32]
+    time: NDArray[np.float64]
+    channel: NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class Returns:
+    """The pulses that hit something within range: local ``xyz``, and the tags of each hit.
+
+    ``incidence_deg`` is the angle between beam and surface (90° head-on, as
+    :attr:`osm_kls.Scanner.min_incidence` counts it); ``segment``/``building``/``kind`` come
+    from the triangle hit (:class:`~osm_kls.simulate.scene3d.Scene3D`).
+    """
+
+    xyz: NDArray[np.float64]
+    time: NDArray[np.float64]
+    range_m: NDArray[np.float32]
+    incidence_deg: NDArray[np.float32]
+    channel: NDArray[np.uint8]
+    segment: NDArray[np.int32]
+    building: NDArray[np.int32]
+    kind: NDArray[np.uint8]
+
+
+class RayEngine:
+    """An Embree scene of the triangles of a :class:`Scene3D`, and its tags."""
+
+    def __init__(self, scene: Scene3D) -> None:
+        self.scene = scene
+        self._embree = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(self._embree, scene.triangles)
+        self._normals = scene.normals
+
+    def first_hits(
+        self, origin: NDArray[np.float32], direction: NDArray[np.float32]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float32]]:
+        """Triangle hit first by each ray (-1: none) and the distance to it."""
+        hit = self._embree.run(origin, direction, output=1)
+        return hit["primID"].astype(np.int64), hit["tfar"]
+
+    def returns(self, rays: Pulses, scanner: ScannerModel, rng: np.random.Generator) -> Returns:
+        """The hits within the scanner's range, with ranging noise along the beam."""
+        triangle, distance = self.first_hits(rays.origin, rays.direction)
+        keep = (triangle >= 0) & (distance >= scanner.range_min_m)
+        keep &= distance <= scanner.range_max_m
+        triangle, distance = triangle[keep], distance[keep].astype(np.float64)
+        direction = rays.direction[keep]
+        if scanner.noise_m > 0:
+            distance = distance + rng.normal(0.0, scanner.noise_m, len(distance))
+        xyz = rays.origin[keep] + distance[:, None] * direction
+        cosine = np.abs(np.einsum("ij,ij->i", direction, self._normals[triangle]))
+        return Returns(
+            xyz=xyz,
+            time=rays.time[keep],
+            range_m=distance.astype(np.float32),
+            incidence_deg=np.degrees(np.arcsin(np.clip(cosine, 0.0, 1.0))).astype(np.float32),
+            channel=rays.channel[keep],
+            segment=self.scene.segment[triangle],
+            building=self.scene.building[triangle],
+            kind=self.scene.kind[triangle],
+        )
+
+
+def _poses(
+    walk: NDArray[np.float64], distance: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Position (``(k, 2)``) and heading (rad) at each distance along the walk."""
+    step = np.diff(walk, axis=0)
+    length = np.hypot(*step.T)
+    moving = length > 0
+    walk = np.vstack([walk[:1], walk[1:][moving]])
+    step, length = step[moving], length[moving]
+    along = np.concatenate([[0.0], np.cumsum(length)])
+    xy = np.column_stack([np.interp(distance, along, walk[:, i]) for i in (0, 1)])
+    leg = np.clip(np.searchsorted(along, distance, side="right") - 1, 0, len(step) - 1)
+    return xy, np.arctan2(step[leg, 1], step[leg, 0])
+
+
+def _beams(
+    scanner: ScannerModel, time: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.uint8], NDArray[np.float64]]:
+    """Beam directions in the platform's frame (x forward, y left, z up) for firings at ``time``.
+
+    Returns the directions, the channel of each and the firing time of each (repeated per
+    channel for a rotating scanner).
+    """
+    spin = 2 * np.pi * scanner.rotation_hz * time
+    if scanner.kind == "rotating":
+        elevation = np.radians(
+            np.linspace(scanner.fov_min_deg, scanner.fov_max_deg, scanner.channels)
+        )
+        spin, elevation = np.meshgrid(spin, elevation, indexing="ij")
+        channel = np.broadcast_to(np.arange(scanner.channels, dtype=np.uint8), spin.shape)
+        local = np.stack(
+            [np.cos(elevation) * np.cos(spin), np.cos(elevation) * np.sin(spin), np.sin(elevation)],
+            axis=-1,
+        )
+        return local.reshape(-1, 3), channel.reshape(-1), np.repeat(time, scanner.channels)
+    local = np.column_stack([np.zeros_like(spin), np.cos(spin), np.sin(spin)])
+    return local, np.zeros(len(time), np.uint8), time
+
+
+def pulses(
+    scanner: ScannerModel,
+    walk: NDArray[np.float64],
+    speed: float,
+    window: tuple[float, float],
+    decimate: int = 1,
+) -> Pulses:
+    """The pulses fired in ``window`` (seconds from the walk's start), every ``decimate``-th.
+
+    Parameters
+    ----------
+    scanner
+        The scanner and its mount.
+    walk
+        ``(n, 2)`` vertices of the walk, local frame of the scene.
+    speed
+        Walking speed (m/s).
+    window
+        ``(t0, t1)`` seconds since the start of the walk; ``time`` counts from the same start.
+    decimate
+        Keep every ``decimate``-th firing (a rotating scanner fires its channels together).
+    """
+    firing_hz = scanner.pulse_rate_hz / (scanner.channels if scanner.kind == "rotating" else 1)
+    first = np.ceil(window[0] * firing_hz / decimate)
+    count = np.arange(first, np.ceil(window[1] * firing_hz / decimate))
+    time = count * decimate / firing_hz
+    local, channel, at = _beams(scanner, time)
+    tilt = np.radians(scanner.tilt_deg)  # about the platform's y axis, top tipped forward
+    x = local[:, 0] * np.cos(tilt) + local[:, 2] * np.sin(tilt)
+    z = -local[:, 0] * np.sin(tilt) + local[:, 2] * np.cos(tilt)
+    xy, heading = _poses(walk, speed * at)
+    c, s = np.cos(heading), np.sin(heading)
+    direction = np.column_stack([c * x - s * local[:, 1], s * x + c * local[:, 1], z])
+    origin = np.column_stack([xy, np.full(len(xy), scanner.mount_height_m)])
+    return Pulses(origin.astype(np.float32), direction.astype(np.float32), at, channel)
+
+
+def cast_walk(
+    engine: RayEngine,
+    scanner: ScannerModel,
+    walk: NDArray[np.float64],
+    speed: float,
+    *,
+    decimate: int = 1,
+    seed: int = 0,
+) -> Iterator[tuple[float, Returns]]:
+    """Returns of a whole walk, :data:`CHUNK_S` simulated seconds at a time.
+
+    Yields the end of each window (seconds since the walk's start) and its returns; the
+    ``time`` of the returns counts from the walk's start.
+    """
+    duration = float(np.hypot(*np.diff(walk, axis=0).T).sum()) / speed
+    rng = np.random.default_rng(seed)
+    for t0 in np.arange(0.0, duration, CHUNK_S):
+        t1 = min(t0 + CHUNK_S, duration)
+        yield t1, engine.returns(pulses(scanner, walk, speed, (t0, t1), decimate), scanner, rng)

@@ -1,0 +1,178 @@
+"""Ray casting on synthetic 3D scenes: geometry a surveyor can check with a ruler."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import geopandas as gpd
+import numpy as np
+import pytest
+import shapely
+
+from osm_kls.simulate.rays import RayEngine, cast_walk, pulses
+from osm_kls.simulate.scanners import ScannerModel
+from osm_kls.simulate.scene3d import KINDS, build_scene3d
+
+CRS = 32635
+
+
+def profile_scanner(steps: int = 3600, profiles_hz: float = 50.0, h: float = 1.8) -> ScannerModel:
+    """A noiseless 360° profile scanner, ``steps`` pulses a profile."""
+    return ScannerModel(
+        name="test",
+        kind="profile",
+        channels=1,
+        fov_min_deg=-180,
+        fov_max_deg=180,
+        rotation_hz=profiles_hz,
+        pulse_rate_hz=steps * profiles_hz,
+        range_min_m=0.1,
+        range_max_m=200.0,
+        noise_m=0.0,
+        mount_height_m=h,
+        tilt_deg=0.0,
+    )
+
+
+def layers(
+    boxes: list[tuple[float, float, float, float, float]],
+    trees: list[tuple[float, float, float, float]] = (),
+) -> dict[str, gpd.GeoDataFrame]:
+    """Layers of a plan: buildings ``(x0, y0, x1, y1, height)`` and trees ``(x, y, height,
+    crown)``; the south wall of the first building is cut into 1 m façade segments.
+    """
+    buildings = gpd.GeoDataFrame(
+        {"height": [b[4] for b in boxes], "min_height": 0.0},
+        geometry=[shapely.box(*b[:4]) for b in boxes],
+        crs=CRS,
+    )
+    x0, y0, x1, _, _ = boxes[0]
+    xs = np.arange(x0, x1 + 1e-9, 1.0)
+    facades = gpd.GeoDataFrame(
+        {"segment_id": np.arange(len(xs) - 1)},
+        geometry=[shapely.LineString([(a, y0), (b, y0)]) for a, b in itertools.pairwise(xs)],
+        crs=CRS,
+    )
+    obstacles = gpd.GeoDataFrame(
+        {
+            "kind": ["tree"] * len(trees),
+            "height": [t[2] for t in trees],
+            "crown_m": [t[3] for t in trees],
+        },
+        geometry=[shapely.Point(t[0], t[1]).buffer(0.5) for t in trees],
+        crs=CRS,
+    )
+    boundary = gpd.GeoDataFrame(geometry=[shapely.box(-60, -60, 60, 60)], crs=CRS)
+    return {
+        "buildings": buildings,
+        "facades": facades,
+        "obstacles": obstacles,
+        "boundary": boundary,
+    }
+
+
+def walk_returns(scene_layers, scanner, walk, speed=1.0):
+    scene = build_scene3d(scene_layers)
+    engine = RayEngine(scene)
+    chunks = [r for _, r in cast_walk(engine, scanner, walk - scene.origin[:2], speed)]
+    xyz = np.concatenate([c.xyz for c in chunks]) + scene.origin
+    field = {
+        k: np.concatenate([getattr(c, k) for c in chunks])
+        for k in ("segment", "building", "kind", "incidence_deg", "range_m")
+    }
+    return xyz, field
+
+
+def test_a_flat_wall_walked_parallel_gets_the_geometric_density_height_incidence_and_range():
+    r, height, h, speed, f, steps = 10.0, 12.0, 1.8, 1.0, 50.0, 3600
+    walk = np.array([[-20.0, -r], [20.0, -r]])
+    xyz, tag = walk_returns(
+        layers([(-25, 0, 25, 10, height)]), profile_scanner(steps, f, h), walk, speed
+    )
+    wall = (tag["kind"] == KINDS["wall"]) & (np.abs(xyz[:, 1]) < 0.01) & (np.abs(xyz[:, 0]) < 10)
+    assert (tag["segment"][wall] >= 0).all()
+    z = xyz[wall, 2]
+    # density in the 1 m cell at the scanner's height: beams per profile there, profiles per m
+    delta = 2 * math.pi / steps
+    beams = (math.atan((h + 0.5 - h) / r) - math.atan((h - 0.5 - h) / r)) / delta
+    expected = beams * f / speed  # points per m along, in a 1 m tall band
+    band = np.abs(z - h) <= 0.5
+    got = band.sum() / 20.0
+    assert got == pytest.approx(expected, rel=0.02)
+    assert z.max() == pytest.approx(height, rel=0.02)
+    geometric = np.degrees(np.arctan2(r, np.abs(z - h)))  # beam against the wall, 90° head on
+    np.testing.assert_allclose(tag["incidence_deg"][wall], geometric, rtol=0.02)
+    np.testing.assert_allclose(tag["range_m"][wall], np.hypot(r, z - h), rtol=0.02)
+    assert tag["range_m"][wall].min() == pytest.approx(r, rel=0.02)
+
+
+def moller_trumbore(origin, direction, triangles):
+    """Distance along each ray to the nearest triangle (inf: none), brute force over all."""
+    v0, v1, v2 = (triangles[:, i].astype(np.float64) for i in range(3))
+    e1, e2 = v1 - v0, v2 - v0
+    p = np.cross(direction[:, None, :], e2[None])
+    det = np.einsum("tk,rtk->rt", e1, p)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin[:, None, :] - v0[None]
+    u = np.einsum("rtk,rtk->rt", s, p) * inv
+    q = np.cross(s, e1[None])
+    v = np.einsum("rk,rtk->rt", direction, q) * inv
+    t = np.einsum("tk,rtk->rt", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    return np.where(hit, t, np.inf).min(axis=1)
+
+
+def test_embree_hits_equal_a_brute_force_ray_triangle_intersection():
+    scene = build_scene3d(
+        layers([(-10, 0, 10, 8, 9.0), (-4, -12, 2, -9, 4.0)], trees=[(6, -5, 7.0, 4.0)])
+    )
+    scanner = dataclasses.replace(
+        profile_scanner(360, 10.0), kind="rotating", channels=16, fov_min_deg=-15, fov_max_deg=15
+    )
+    walk = np.array([[-15.0, -20.0], [15.0, -20.0]]) - scene.origin[:2]
+    rays = pulses(scanner, walk, 1.0, (0.0, 3.0), decimate=7)
+    triangle, distance = RayEngine(scene).first_hits(rays.origin, rays.direction)
+    brute = moller_trumbore(
+        rays.origin.astype(np.float64), rays.direction.astype(np.float64), scene.triangles
+    )
+    assert len(rays.time) > 500 and (triangle >= 0).mean() > 0.5
+    np.testing.assert_array_equal(triangle >= 0, np.isfinite(brute))
+    np.testing.assert_allclose(distance[triangle >= 0], brute[np.isfinite(brute)], atol=1e-4)
+
+
+def test_a_tree_between_walk_and_wall_leaves_a_shadow_as_wide_as_its_crown():
+    r, h, crown, top = 16.0, 1.8, 4.0, 8.0
+    tree_y = -r / 2
+    xyz, tag = walk_returns(
+        layers([(-30, 0, 30, 10, 20.0)], trees=[(0.0, tree_y, top, crown)]),
+        profile_scanner(3600, 50.0, h),
+        np.array([[-15.0, -r], [15.0, -r]]),
+    )
+    crown_mid = top - crown / 2  # crown from 4 to 8 m
+    z_wall = h + (crown_mid - h) * r / (r - (-tree_y))
+    wall = (tag["kind"] == KINDS["wall"]) & (np.abs(xyz[:, 1]) < 0.01)
+    band = wall & (np.abs(xyz[:, 2] - z_wall) < 0.3) & (np.abs(xyz[:, 0]) < 10)
+    x = np.sort(xyz[band, 0])
+    gaps = np.diff(x)
+    widest = int(np.argmax(gaps))
+    assert gaps[widest] == pytest.approx(crown, abs=0.05)  # along-track spacing 0.02 m
+    assert (x[widest] + x[widest + 1]) / 2 == pytest.approx(0.0, abs=0.05)
+    assert (tag["kind"] == KINDS["crown"]).any() and (tag["kind"] == KINDS["trunk"]).any()
+
+
+def test_a_taller_building_behind_a_lower_one_is_hit_only_above_it():
+    h, low = 1.8, 5.0
+    xyz, tag = walk_returns(
+        layers([(-20, 0, 20, 10, 20.0), (-25, -14, 25, -10, low)]),
+        profile_scanner(3600, 20.0, h),
+        np.array([[-5.0, -20.0], [5.0, -20.0]]),
+    )
+    behind = (tag["building"] == 0) & (tag["kind"] == KINDS["wall"]) & (np.abs(xyz[:, 1]) < 0.01)
+    # the sight line over the lower roof's near edge (y = -14, z = 5) meets the wall at y = 0
+    over = h + (low - h) * 20.0 / 6.0
+    assert behind.sum() > 1000
+    assert xyz[behind, 2].min() == pytest.approx(over, abs=0.05)
+    assert xyz[behind, 2].max() == pytest.approx(20.0, abs=0.05)
