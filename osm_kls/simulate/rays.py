@@ -8,6 +8,7 @@ seconds each), so no cloud is ever held whole.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -54,6 +55,10 @@ class Returns:
     segment: NDArray[np.int32]
     building: NDArray[np.int32]
     kind: NDArray[np.uint8]
+
+    def select(self, keep: NDArray[np.bool_]) -> Returns:
+        """The returns where ``keep`` is true."""
+        return Returns(**{f.name: getattr(self, f.name)[keep] for f in dataclasses.fields(self)})
 
 
 class RayEngine:

@@ -1,0 +1,176 @@
+"""Per façade segment, what the simulated cloud gives: density, completeness, height, angles.
+
+Each segment's wall (its length, from its foot to its height in the 3D scene) is cut into
+cells of :data:`CELL_M`; a return on the segment counts in its cell. Densities are points per
+m² at the scanner's full rate (with ``decimate`` N every count stands for N pulses). Medians of
+incidence and range come from histograms, so nothing per point is kept between chunks.
+"""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from .rays import Returns
+
+__all__ = ["CELL_M", "MIN_DENSITY", "PASS_GAP_S", "FacadeQuality"]
+
+#: Side of a cell of the façade plane (m).
+CELL_M = 1.0
+#: Density (pts/m²) at which a cell counts as complete, by default: 100 pts/m² (10 cm spacing)
+#: is a common floor for façade modelling at LOD2/LOD3.
+MIN_DENSITY = 100.0
+#: Returns of one segment further apart in time than this (s) belong to separate passes.
+PASS_GAP_S = 10.0
+_INCIDENCE_BIN = 0.5
+_RANGE_BIN = 0.25
+
+
+class FacadeQuality:
+    """Accumulate returns per façade segment and cell, chunk after chunk.
+
+    Parameters
+    ----------
+    facades
+        The plan's ``facades`` layer (``segment_id``, ``building_id``, LineString geometry).
+    base, top
+        Foot and top of each segment's wall (m), indexed by ``segment_id``.
+    origin
+        ``(3,)`` local origin of the returns (m).
+    range_max
+        Largest range of the scanner (m), for the range histogram.
+    """
+
+    def __init__(
+        self,
+        facades: gpd.GeoDataFrame,
+        base: NDArray[np.float64],
+        top: NDArray[np.float64],
+        origin: NDArray[np.float64],
+        range_max: float,
+    ) -> None:
+        self.facades = facades
+        ids = facades.segment_id.to_numpy()
+        coords = shapely.get_coordinates(facades.geometry.to_numpy()).reshape(-1, 2, 2)
+        n = int(ids.max()) + 1 if len(ids) else 0
+        self.start = np.zeros((n, 2))
+        self.start[ids] = coords[:, 0] - origin[:2]
+        along = np.zeros((n, 2))
+        along[ids] = coords[:, 1] - coords[:, 0]
+        self.length = np.hypot(*along.T)
+        self.along = along / np.maximum(self.length, 1e-12)[:, None]
+        self.base, self.height = base, np.maximum(top - base, 0.0)
+        self.n_u = np.maximum(np.ceil(self.length / CELL_M), 1).astype(np.int64)
+        self.n_z = np.maximum(np.ceil(self.height / CELL_M), 1).astype(np.int64)
+        self.offset = np.concatenate([[0], np.cumsum(self.n_u * self.n_z)])
+        self.counts = np.zeros(self.offset[-1])
+        self.highest = np.full(n, np.nan)
+        self.incidence = np.zeros((n, int(90 / _INCIDENCE_BIN) + 1))
+        self.range = np.zeros((n, int(np.ceil(range_max / _RANGE_BIN)) + 1))
+        self.last_time = np.full(n, -np.inf)
+        self.passes = np.zeros(n, np.int64)
+
+    def add(self, returns: Returns, gps_start: float, weight: float = 1.0) -> None:
+        """Count the returns that hit façade segments (``weight`` pulses each)."""
+        on = returns.segment >= 0
+        seg = returns.segment[on].astype(np.int64)
+        if not len(seg):
+            return
+        xyz = returns.xyz[on]
+        u = np.einsum("ij,ij->i", xyz[:, :2] - self.start[seg], self.along[seg])
+        iu = np.clip((u // CELL_M).astype(np.int64), 0, self.n_u[seg] - 1)
+        iz = np.clip(
+            ((xyz[:, 2] - self.base[seg]) // CELL_M).astype(np.int64), 0, self.n_z[seg] - 1
+        )
+        cell = self.offset[seg] + iu * self.n_z[seg] + iz
+        self.counts += weight * np.bincount(cell, minlength=len(self.counts))
+        np.fmax.at(self.highest, seg, xyz[:, 2])
+        ib = np.minimum(
+            (returns.incidence_deg[on] / _INCIDENCE_BIN).astype(np.int64),
+            self.incidence.shape[1] - 1,
+        )
+        np.add.at(self.incidence, (seg, ib), weight)
+        rb = np.minimum(
+            (returns.range_m[on] / _RANGE_BIN).astype(np.int64), self.range.shape[1] - 1
+        )
+        np.add.at(self.range, (seg, rb), weight)
+        self._count_passes(seg, gps_start + returns.time[on])
+
+    def _count_passes(self, seg: NDArray[np.int64], time: NDArray[np.float64]) -> None:
+        order = np.lexsort((time, seg))
+        seg, time = seg[order], time[order]
+        first = np.r_[True, seg[1:] != seg[:-1]]
+        previous = np.where(first, self.last_time[seg], np.r_[-np.inf, time[:-1]])
+        new = np.abs(time - previous) > PASS_GAP_S
+        np.add.at(self.passes, seg[new], 1)
+        last = np.r_[seg[1:] != seg[:-1], True]
+        self.last_time[seg[last]] = time[last]
+
+    def _cell_areas(self) -> NDArray[np.float64]:
+        seg = np.repeat(np.arange(len(self.n_u)), self.n_u * self.n_z)
+        local = np.arange(len(self.counts)) - self.offset[seg]
+        iu, iz = local // self.n_z[seg], local % self.n_z[seg]
+        width = np.clip(self.length[seg] - iu * CELL_M, 0, CELL_M)
+        tall = np.clip(self.height[seg] - iz * CELL_M, 0, CELL_M)
+        return width * tall
+
+    def layer(self, min_density: float = MIN_DENSITY) -> gpd.GeoDataFrame:
+        """The ``facade_quality`` layer: one row per façade segment (README, "Outputs")."""
+        area = self._cell_areas()
+        density = np.divide(self.counts, area, out=np.zeros_like(area), where=area > 0)
+        ids = self.facades.segment_id.to_numpy()
+        stats = np.array(
+            [
+                _cell_stats(density[a:b], area[a:b], min_density)
+                for a, b in zip(self.offset[:-1], self.offset[1:], strict=True)
+            ]
+        ).reshape(-1, 3)
+        points = self.incidence.sum(axis=1)
+        return gpd.GeoDataFrame(
+            {
+                "segment_id": ids,
+                "building_id": self.facades.building_id.to_numpy(),
+                "height_m": self.height[ids] + self.base[ids],
+                "points": np.round(points[ids]).astype(np.int64),
+                "density_median": stats[ids, 0],
+                "density_p10": stats[ids, 1],
+                "completeness": stats[ids, 2],
+                "highest_m": self.highest[ids],
+                "incidence_median": _histogram_median(self.incidence, _INCIDENCE_BIN)[ids],
+                "range_median": _histogram_median(self.range, _RANGE_BIN)[ids],
+                "passes": self.passes[ids],
+            },
+            geometry=self.facades.geometry.to_numpy(),
+            crs=self.facades.crs,
+        )
+
+    def complete_area(self, min_density: float = MIN_DENSITY) -> tuple[float, float]:
+        """Wall area (m²) in cells at or above ``min_density``, and all of it."""
+        area = self._cell_areas()
+        dense = self.counts >= min_density * area
+        return float(area[dense & (area > 0)].sum()), float(area.sum())
+
+
+def _cell_stats(
+    density: NDArray[np.float64], area: NDArray[np.float64], floor: float
+) -> tuple[float, float, float]:
+    """Median and 10th percentile of the cell densities, the area share at ``floor`` or above."""
+    real = area > 0
+    if not real.any():
+        return (0.0, 0.0, 0.0)
+    d, a = density[real], area[real]
+    return (
+        float(np.median(d)),
+        float(np.percentile(d, 10)),
+        float(a[d >= floor].sum() / a.sum()),
+    )
+
+
+def _histogram_median(histogram: NDArray[np.float64], width: float) -> NDArray[np.float64]:
+    """Median of each row's histogram (bin centres of width ``width``); NaN for empty rows."""
+    total = histogram.sum(axis=1)
+    cumulative = np.cumsum(histogram, axis=1)
+    at = np.argmax(cumulative >= total[:, None] / 2, axis=1)
+    return np.where(total > 0, (at + 0.5) * width, np.nan)
