@@ -25,6 +25,7 @@ from ._errors import (
     OutputExistsError,
     SolverError,
 )
+from ._simulate_cli import add_simulate_command, run_simulate
 from .config import PlanConfig
 from .engine import PROGRESS_LOG
 
@@ -225,6 +226,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="route to check: .gpkg (layer 'route' or the first), .gpx (track) or .kml; "
         "default: the plan's own route",
     )
+    add_simulate_command(commands)
     return parser
 
 
@@ -321,7 +323,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.getLogger(noisy).setLevel(logging.WARNING)
     if not args.quiet and not sys.stderr.isatty():  # a log file: a line per step and task
         logging.getLogger(PROGRESS_LOG).setLevel(logging.INFO)
-    handlers = {"info": _run_info, "plan": _run_plan, "verify": _run_verify}
+    handlers = {
+        "info": _run_info,
+        "plan": _run_plan,
+        "verify": _run_verify,
+        "simulate": run_simulate,
+    }
     try:
         return handlers[args.command](args)
     except InfeasiblePlanError as exc:

@@ -153,6 +153,33 @@ class Plan:
 
         return plan_layers(self)
 
+    def simulate(
+        self,
+        scanner: str | Path = "vlp16",
+        *,
+        mount_height: float | None = None,
+        laz_path: str | Path | None = None,
+        points: str = "facades",
+        decimate: int = 1,
+    ) -> Any:
+        """Simulate the laser scan of the walks in 3D (:mod:`osm_kls.simulate`).
+
+        ``scanner`` is a preset name or a TOML file; the returns go to ``laz_path`` when given.
+        Returns an :class:`osm_kls.simulate.run.Simulation` (``layer``: ``facade_quality``,
+        ``summary``: the ``quality`` block).
+        """
+        from .simulate.run import simulate_layers
+        from .simulate.scanners import load_scanner
+
+        return simulate_layers(
+            self.to_geodataframes(),
+            load_scanner(scanner).with_mount_height(mount_height),
+            walking_speed=self.config.walking_speed,
+            points=points,  # type: ignore[arg-type]
+            laz_path=None if laz_path is None else Path(laz_path),
+            decimate=decimate,
+        )
+
     def save(self, out_dir: str | Path, *, overwrite: bool = False) -> Path:
         """Write every output into ``out_dir`` (atomically: a failure leaves it untouched)."""
         from .export import save_plan

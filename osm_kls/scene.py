@@ -28,7 +28,7 @@ from .config import PlanConfig
 from .passages import passage_corridors
 from .projection import LocalFrame, local_crs
 from .sources import Engine, read_features
-from .sources._heights import feature_heights
+from .sources._heights import BUILDING_HEIGHTS, OBSTACLE_HEIGHTS, with_heights
 
 __all__ = ["Scene", "build_scene", "load_scene"]
 
@@ -43,18 +43,6 @@ _QUAD_SEGS = 4
 WAY_COLUMNS = {"osm_id": str, "kind": str, "passage": bool}
 PASSAGE_COLUMNS = {"osm_id": str, "kind": str, "width": float}
 ENTRANCE_COLUMNS = {"osm_id": str, "kind": str}
-#: Columns of :attr:`Scene.buildings` and :attr:`Scene.obstacles` (geometry aside).
-BUILDING_COLUMNS = (
-    "osm_id",
-    "kind",
-    "is_target",
-    "cut",
-    "repaired",
-    "height",
-    "min_height",
-    "height_source",
-)
-OBSTACLE_COLUMNS = ("osm_id", "role", "kind", "height", "height_source", "crown_m")
 
 
 def _empty(columns: Mapping[str, type], geom_type: str, crs: object = None) -> gpd.GeoDataFrame:
@@ -84,12 +72,10 @@ class Scene:
     buildings
         Every building: ``osm_id``, ``kind``, ``is_target``, ``cut`` (cut at the extract's
         edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid),
-        ``height`` and ``min_height`` (m) and the rule that gave them, ``height_source``
-        (:mod:`osm_kls.sources._heights`).
+        ``height``, ``min_height`` (m) and ``height_source`` (:mod:`osm_kls.sources._heights`).
     obstacles
         Blockers and no-go areas as polygons: ``osm_id``, ``role`` (``blocker``/``no_go``),
-        ``kind``, ``height`` (m), ``height_source``, ``crown_m`` (a tree's crown diameter, m;
-        NaN for others).
+        ``kind``, ``height`` (m), ``height_source``, ``crown_m`` (a tree's crown diameter, m).
     openings
         Gates and entrances (points): ``osm_id``, ``kind``.
     boundary
@@ -264,19 +250,15 @@ def build_scene(
     for flag in ("cut", "repaired"):
         if flag not in local.columns:
             local[flag] = False
-    if "height" not in local.columns:  # features from before heights were read
-        local = local.join(
-            feature_heights(local, local.role.to_numpy(), local.kind.to_numpy(), source).set_index(
-                local.index
-            )
-        )
+    local = with_heights(local, source)
     buildings = local[local.role == "building"].copy()
     buildings["is_target"] = (
         buildings.intersects(area_local)
         & ~buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
         & ~buildings["cut"].astype(bool)
     )
-    buildings = buildings[[*BUILDING_COLUMNS, "geometry"]]
+    kept = ["osm_id", "kind", "is_target", "cut", "repaired", *BUILDING_HEIGHTS, "geometry"]
+    buildings = buildings[kept]
     buildings = buildings.astype({"cut": bool, "repaired": bool}).reset_index(drop=True)
     if not buildings.is_target.any():
         raise EmptySceneError(
@@ -404,7 +386,7 @@ def _obstacle_polygons(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
             "osm_id": features.osm_id.to_numpy(),
             "role": features.role.to_numpy(),
             "kind": features.kind.to_numpy(),
-            **{c: features[c].to_numpy() for c in OBSTACLE_COLUMNS[3:]},
+            **{c: features[c].to_numpy() for c in OBSTACLE_HEIGHTS},
         },
         geometry=buffered,
         crs=features.crs,

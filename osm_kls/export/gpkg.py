@@ -16,7 +16,7 @@ import geopandas as gpd
 from .layers import LAYERS
 from .styles import layer_style
 
-__all__ = ["GPKG_VERSION", "write_geopackage"]
+__all__ = ["GPKG_VERSION", "append_layer", "write_geopackage"]
 
 GPKG_VERSION = "1.3"
 
@@ -76,3 +76,30 @@ def write_geopackage(layers: dict[str, gpd.GeoDataFrame], path: Path) -> None:
                     now,
                 ),
             )
+
+
+def append_layer(path: Path, name: str, frame: gpd.GeoDataFrame, geometry_type: str) -> None:
+    """Add (or replace) one layer of an existing ``plan.gpkg``, with its default QGIS style.
+
+    ``geometry_type`` is declared when the layer has no feature (e.g. ``"LineString"``).
+    """
+    frame.to_file(
+        path,
+        layer=name,
+        driver="GPKG",
+        engine="pyogrio",
+        geometry_type=None if len(frame) else geometry_type,
+        layer_options={"OVERWRITE": "YES"},
+    )
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
+    with closing(sqlite3.connect(path)) as db, db:
+        (column,) = db.execute(
+            "SELECT column_name FROM gpkg_geometry_columns WHERE table_name = ?", (name,)
+        ).fetchone()
+        db.execute("DELETE FROM layer_styles WHERE f_table_name = ?", (name,))
+        db.execute(
+            "INSERT INTO layer_styles (f_table_catalog, f_table_schema, f_table_name,"
+            " f_geometry_column, styleName, styleQML, styleSLD, useAsDefault, description,"
+            " owner, ui, update_time) VALUES ('', '', ?, ?, ?, ?, '', 1, ?, '', '', ?)",
+            (name, column, name, layer_style(name, frame), f"osm_kls {name}", now),
+        )

@@ -53,6 +53,7 @@ _STYLES: dict[str, tuple[str, str, float, tuple[str, dict[str, str]] | None]] = 
     "openings": ("marker", "160,0,160,255", 2.0, None),
     "passages": ("fill", "255,200,0,200", 0.4, None),
     "enclosed": ("fill", "200,0,120,255", 0.6, None),  # hatched: no mapped way gets there
+    "facade_quality": ("line", "0,0,0,255", 1.6, None),  # graduated by completeness instead
 }
 #: Fill layers drawn hatched instead of solid.
 _HATCHED = frozenset({"enclosed"})
@@ -109,15 +110,27 @@ _VRF_COLOURS = (
 
 def _graduated_vrf() -> str:
     """Nav edges graduated by VRF, light to dark."""
-    bounds = (0.0, 0.25, 0.5, 1.0, 2.0, 1e9)
-    colours = _VRF_COLOURS
+    return _graduated("vrf", (0.0, 0.25, 0.5, 1.0, 2.0, 1e9), _VRF_COLOURS, 0.5)
+
+
+# red to green: the share of a façade's wall the simulated cloud covers densely enough
+_COMPLETENESS_COLOURS = (
+    "215,25,28,255",
+    "253,174,97,255",
+    "166,217,106,255",
+    "26,150,65,255",
+)
+
+
+def _graduated(field: str, bounds: tuple[float, ...], colours: tuple[str, ...], size: float) -> str:
+    """Lines graduated by ``field``: class ``i`` from ``bounds[i]`` to ``bounds[i + 1]``."""
     ranges = "".join(
         f'<range render="true" symbol="{i}" lower="{lo}" upper="{hi}" label="{lo:g} - {hi:g}"/>'
         for i, (lo, hi) in enumerate(itertools.pairwise(bounds))
     )
-    symbols = "".join(_symbol("line", c, 0.5, str(i)) for i, c in enumerate(colours))
+    symbols = "".join(_symbol("line", c, size, str(i)) for i, c in enumerate(colours))
     return (
-        '<renderer-v2 type="graduatedSymbol" attr="vrf" graduatedMethod="GraduatedColor" '
+        f'<renderer-v2 type="graduatedSymbol" attr="{field}" graduatedMethod="GraduatedColor" '
         f'symbollevels="0" enableorderby="0"><ranges>{ranges}</ranges><symbols>{symbols}'
         "</symbols></renderer-v2>"
     )
@@ -194,6 +207,10 @@ def layer_style(layer: str, frame: gpd.GeoDataFrame) -> str:
         )
     elif layer == "nav_edges":
         renderer = _graduated_vrf()
+    elif layer == "facade_quality":
+        renderer = _graduated(
+            "completeness", (0.0, 0.5, 0.8, 0.95, 1.01), _COMPLETENESS_COLOURS, size
+        )
     elif categories is None:
         renderer = (
             '<renderer-v2 type="singleSymbol" symbollevels="0" enableorderby="0"><symbols>'

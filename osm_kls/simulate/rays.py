@@ -82,16 +82,16 @@ class RayEngine:
         triangle, distance = self.first_hits(rays.origin, rays.direction)
         keep = (triangle >= 0) & (distance >= scanner.range_min_m)
         keep &= distance <= scanner.range_max_m
-        triangle, distance = triangle[keep], distance[keep].astype(np.float64)
-        direction = rays.direction[keep]
+        triangle, direction = triangle[keep], rays.direction[keep]
+        measured = distance[keep].astype(np.float64)
         if scanner.noise_m > 0:
-            distance = distance + rng.normal(0.0, scanner.noise_m, len(distance))
-        xyz = rays.origin[keep] + distance[:, None] * direction
+            measured += rng.normal(0.0, scanner.noise_m, len(measured))
+        xyz = rays.origin[keep] + measured[:, None] * direction
         cosine = np.abs(np.einsum("ij,ij->i", direction, self._normals[triangle]))
         return Returns(
             xyz=xyz,
             time=rays.time[keep],
-            range_m=distance.astype(np.float32),
+            range_m=measured.astype(np.float32),
             incidence_deg=np.degrees(np.arcsin(np.clip(cosine, 0.0, 1.0))).astype(np.float32),
             channel=rays.channel[keep],
             segment=self.scene.segment[triangle],

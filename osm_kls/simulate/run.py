@@ -131,7 +131,7 @@ def simulate_layers(
     complete, total = quality.complete_area(min_density)
     wall_s = time.perf_counter() - began
     n_pulses = round(seconds * scanner.pulse_rate_hz / decimate)
-    summary = {
+    summary: dict[str, Any] = {
         "scanner": scanner.name,
         "mount_height_m": scanner.mount_height_m,
         "decimate": decimate,
@@ -157,7 +157,7 @@ def simulate_layers(
         scanner.name,
         decimate,
         n_returns,
-        100 * summary["completeness"],
+        100 * float(summary["completeness"]),
         min_density,
         wall_s,
     )

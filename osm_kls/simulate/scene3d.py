@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import geopandas as gpd
 import numpy as np
 import shapely
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .. import tags
 
@@ -77,7 +77,10 @@ class _Parts:
     triangles: list[NDArray[np.float64]]
     tags: list[NDArray[np.int64]]
 
-    def add(self, triangles: NDArray[np.float64], kind: int, building: object, segment: object):
+    def add(
+        self, triangles: NDArray[np.float64], kind: int, building: ArrayLike, segment: ArrayLike
+    ) -> None:
+        """Append triangles (any shape ``(..., 3, 3)``) of one kind and their tags."""
         triangles = triangles.reshape(-1, 3, 3)
         n = len(triangles)
         self.triangles.append(triangles)
@@ -86,13 +89,16 @@ class _Parts:
 
 
 def wall_quads(
-    a: NDArray[np.float64], b: NDArray[np.float64], z0: NDArray[np.float64], z1: NDArray[np.float64]
+    a: NDArray[np.float64], b: NDArray[np.float64], z0: ArrayLike, z1: ArrayLike
 ) -> NDArray[np.float64]:
     """``(2k, 3, 3)`` triangles of the vertical walls from ``a`` to ``b`` (``(k, 2)``), z0..z1.
 
     Triangles ``2i`` and ``2i + 1`` make wall ``i``.
     """
-    z0, z1 = np.broadcast_to(z0, len(a)), np.broadcast_to(z1, len(a))
+    z0, z1 = (
+        np.broadcast_to(np.asarray(z0, float), len(a)),
+        np.broadcast_to(np.asarray(z1, float), len(a)),
+    )
     a0, b0 = np.column_stack([a, z0]), np.column_stack([b, z0])
     a1, b1 = np.column_stack([a, z1]), np.column_stack([b, z1])
     first = np.stack([a0, b0, b1], axis=1)
@@ -186,7 +192,8 @@ def _add_buildings(parts: _Parts, buildings: gpd.GeoDataFrame, facades: gpd.GeoD
     walls = shapely.difference(shapely.boundary(geometry), on_facade)
     a, b, row = _line_segments(walls)
     parts.add(wall_quads(a, b, base[row], height[row]), KINDS["wall"], np.repeat(row, 2), -1)
-    flat, row = _roofs(geometry)
+    flat, owner = _roofs(geometry)
+    row = owner.astype(np.int64)
     parts.add(
         np.concatenate([flat, height[row, None, None].repeat(3, 1)], axis=2), KINDS["roof"], row, -1
     )

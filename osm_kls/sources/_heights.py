@@ -33,6 +33,9 @@ log = logging.getLogger(__name__)
 
 #: The height columns of the normalised feature table.
 HEIGHT_COLUMNS = ["height", "min_height", "height_source", "crown_m"]
+#: Those kept in :attr:`osm_kls.Scene.buildings` and in :attr:`osm_kls.Scene.obstacles`.
+BUILDING_HEIGHTS = ("height", "min_height", "height_source")
+OBSTACLE_HEIGHTS = ("height", "height_source", "crown_m")
 
 _FOOT_M = 0.3048
 _METRES = r"^\s*(\d+(?:[.,]\d+)?)\s*(?:m|metres?|meters?)?\s*$"
@@ -139,3 +142,12 @@ def feature_heights(
             ),
         }
     )
+
+
+def with_heights(features: pd.DataFrame, source_name: str) -> pd.DataFrame:
+    """``features`` with the :data:`HEIGHT_COLUMNS` (from its tag columns) if it lacks them."""
+    if "height" in features.columns:
+        return features
+    role, kind = features.role.to_numpy(), features.kind.to_numpy()
+    heights = feature_heights(features, role, kind, source_name).set_index(features.index)
+    return features.join(heights)
