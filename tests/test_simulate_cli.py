@@ -23,6 +23,8 @@ from osm_kls.simulate.cloud import EXTRA_DIMENSIONS
 from osm_kls.simulate.scanners import load_scanner
 from osm_kls.simulate.scene3d import build_scene3d
 
+from .conftest import CAMPUS, PBF
+
 CHECKER = Path(__file__).resolve().parent / "qgis_check.py"
 DECIMATE = "20"
 
@@ -185,3 +187,24 @@ def test_bad_input_gives_one_line_exit_2_and_writes_nothing(
     }[case]
     assert expected in err[0]
     assert snapshot(folder) == before
+
+
+@pytest.mark.slow
+def test_2d_against_3d_on_the_campus_every_covered_segment_gets_points_at_its_foot_or_a_reason(
+    tmp_path,
+):
+    plan = osm_kls.plan(
+        CAMPUS, source=PBF, config=osm_kls.PlanConfig(time_limit=30), progress=False
+    )
+    simulation = plan.simulate("vlp16", decimate=50)
+    quality = simulation.layer
+    covered = plan.facades.segment_id[plan.segment_status == "covered"]
+    missed = {
+        m["segment_id"]: m["reason"] for m in simulation.summary["covered_2d_without_foot_points"]
+    }
+    for segment in covered:
+        foot = int(quality.foot_points[quality.segment_id == segment].iloc[0])
+        assert foot > 0 or segment in missed, segment
+    assert set(missed) <= set(covered)
+    assert all(reason for reason in missed.values())
+    assert len(missed) < len(covered) / 4

@@ -108,10 +108,14 @@ class FacadeQuality:
         last = np.r_[seg[1:] != seg[:-1], True]
         self.last_time[seg[last]] = time[last]
 
-    def _cell_areas(self) -> NDArray[np.float64]:
+    def _cells(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """Segment, column along it and row up its wall of every cell."""
         seg = np.repeat(np.arange(len(self.n_u)), self.n_u * self.n_z)
         local = np.arange(len(self.counts)) - self.offset[seg]
-        iu, iz = local // self.n_z[seg], local % self.n_z[seg]
+        return seg, local // self.n_z[seg], local % self.n_z[seg]
+
+    def _cell_areas(self) -> NDArray[np.float64]:
+        seg, iu, iz = self._cells()
         width = np.clip(self.length[seg] - iu * CELL_M, 0, CELL_M)
         tall = np.clip(self.height[seg] - iz * CELL_M, 0, CELL_M)
         return width * tall
@@ -128,12 +132,15 @@ class FacadeQuality:
             ]
         ).reshape(-1, 3)
         points = self.incidence.sum(axis=1)
+        seg, _, iz = self._cells()
+        foot = np.bincount(seg[iz == 0], self.counts[iz == 0], minlength=len(points))
         return gpd.GeoDataFrame(
             {
                 "segment_id": ids,
                 "building_id": self.facades.building_id.to_numpy(),
                 "height_m": self.height[ids] + self.base[ids],
                 "points": np.round(points[ids]).astype(np.int64),
+                "foot_points": np.round(foot[ids]).astype(np.int64),
                 "density_median": stats[ids, 0],
                 "density_p10": stats[ids, 1],
                 "completeness": stats[ids, 2],

@@ -20,6 +20,7 @@ import pyproj
 import shapely
 
 from .cloud import CloudWriter, gps_seconds
+from .compare import foot_misses
 from .quality import CELL_M, MIN_DENSITY, FacadeQuality
 from .rays import RayEngine, cast_walk
 from .scanners import ScannerModel
@@ -148,6 +149,7 @@ def simulate_layers(
         if layer.points.any()
         else None,
         "segments_without_points": int((layer.points == 0).sum()),
+        "covered_2d_without_foot_points": foot_misses(layers, layer, engine, scanner),
         "wall_s": round(wall_s, 2),
     }
     log.info(

@@ -1,0 +1,61 @@
+"""2D against 3D: segments the plan calls covered that the simulated cloud misses at the foot.
+
+For each such segment one sight line is cast, from the nearest point of any walk (at the mount
+height) to the middle of the segment's lowest 1 m of wall; what it meets first is the reason.
+"""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import shapely
+
+from .rays import RayEngine
+from .scanners import ScannerModel
+from .scene3d import KINDS
+
+__all__ = ["foot_misses"]
+
+_NAMES = {code: name for name, code in KINDS.items()}
+
+
+def foot_misses(
+    layers: dict[str, gpd.GeoDataFrame],
+    quality: gpd.GeoDataFrame,
+    engine: RayEngine,
+    scanner: ScannerModel,
+) -> list[dict[str, object]]:
+    """Segments ``covered`` in 2D with no return in their lowest cell, each with its reason."""
+    facades = layers["facades"]
+    if "status" not in facades.columns:
+        return []
+    missed = (facades.status.to_numpy() == "covered") & (quality.foot_points.to_numpy() == 0)
+    if not missed.any():
+        return []
+    scene = engine.scene
+    lines = facades.geometry.to_numpy()[missed]
+    ids = facades.segment_id.to_numpy()[missed]
+    walks = shapely.union_all(layers["route"].geometry.to_numpy())
+    middle = shapely.line_interpolate_point(lines, 0.5, normalized=True)
+    near = shapely.get_coordinates(shapely.shortest_line(walks, middle))[0::2]
+    start = np.column_stack([near, np.full(len(near), scanner.mount_height_m)])
+    foot = shapely.get_coordinates(middle)
+    target = np.column_stack([foot, scene.facade_base[ids] + 0.5])
+    beam = target - start
+    length = np.linalg.norm(beam, axis=1)
+    origin = (start - scene.origin).astype(np.float32)
+    triangle, distance = engine.first_hits(origin, (beam / length[:, None]).astype(np.float32))
+    reasons = []
+    for k, segment in enumerate(ids):
+        if length[k] > scanner.range_max_m:
+            reason = f"{length[k]:.0f} m from the walk, beyond the range"
+        elif triangle[k] >= 0 and distance[k] < length[k] - 0.1:
+            hit = int(triangle[k])
+            what = _NAMES[int(scene.kind[hit])]
+            reason = f"hidden by a {what}" + (
+                f" (building row {scene.building[hit]})" if scene.building[hit] >= 0 else ""
+            )
+        else:
+            reason = "in sight, but no pulse of the scan pattern reaches its foot"
+        reasons.append({"segment_id": int(segment), "reason": reason})
+    return reasons
