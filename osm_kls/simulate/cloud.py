@@ -76,7 +76,11 @@ class CloudWriter:
         self.origin = np.asarray(origin, float)
         self.count = 0
         self._writer = laspy.open(
-            path, mode="w", header=header, do_compress=True, laz_backend=laspy.LazBackend.Lazrs
+            path,
+            mode="w",
+            header=header,
+            do_compress=True,
+            laz_backend=laspy.LazBackend.LazrsParallel,
         )
 
     def write(self, returns: Returns, session: int, gps_start: float) -> None:

@@ -86,22 +86,27 @@ class FacadeQuality:
         )
         cell = self.offset[seg] + iu * self.n_z[seg] + iz
         self.counts += weight * np.bincount(cell, minlength=len(self.counts))
-        np.fmax.at(self.highest, seg, xyz[:, 2])
         ib = np.minimum(
             (returns.incidence_deg[on] / _INCIDENCE_BIN).astype(np.int64),
             self.incidence.shape[1] - 1,
         )
-        np.add.at(self.incidence, (seg, ib), weight)
+        self.incidence += weight * _counts(seg, ib, self.incidence.shape)
         rb = np.minimum(
             (returns.range_m[on] / _RANGE_BIN).astype(np.int64), self.range.shape[1] - 1
         )
-        np.add.at(self.range, (seg, rb), weight)
-        self._count_passes(seg, gps_start + returns.time[on])
+        self.range += weight * _counts(seg, rb, self.range.shape)
+        self._count_passes_and_highest(seg, gps_start + returns.time[on], xyz[:, 2])
 
-    def _count_passes(self, seg: NDArray[np.int64], time: NDArray[np.float64]) -> None:
+    def _count_passes_and_highest(
+        self, seg: NDArray[np.int64], time: NDArray[np.float64], z: NDArray[np.float64]
+    ) -> None:
+        """Passes (runs of returns :data:`PASS_GAP_S` apart) and the highest return per segment."""
         order = np.lexsort((time, seg))
         seg, time = seg[order], time[order]
         first = np.r_[True, seg[1:] != seg[:-1]]
+        starts = np.flatnonzero(first)
+        top = np.maximum.reduceat(z[order], starts)
+        self.highest[seg[starts]] = np.fmax(self.highest[seg[starts]], top)
         previous = np.where(first, self.last_time[seg], np.r_[-np.inf, time[:-1]])
         new = np.abs(time - previous) > PASS_GAP_S
         np.add.at(self.passes, seg[new], 1)
@@ -181,3 +186,8 @@ def _histogram_median(histogram: NDArray[np.float64], width: float) -> NDArray[n
     cumulative = np.cumsum(histogram, axis=1)
     at = np.argmax(cumulative >= total[:, None] / 2, axis=1)
     return np.where(total > 0, (at + 0.5) * width, np.nan)
+
+
+def _counts(row: NDArray[np.int64], column: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray:
+    """How often each ``(row, column)`` occurs, as an array of ``shape``."""
+    return np.bincount(row * shape[1] + column, minlength=shape[0] * shape[1]).reshape(shape)

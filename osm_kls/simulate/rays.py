@@ -83,9 +83,9 @@ class RayEngine:
         keep = (triangle >= 0) & (distance >= scanner.range_min_m)
         keep &= distance <= scanner.range_max_m
         triangle, direction = triangle[keep], rays.direction[keep]
-        measured = distance[keep].astype(np.float64)
+        measured = distance[keep]
         if scanner.noise_m > 0:
-            measured += rng.normal(0.0, scanner.noise_m, len(measured))
+            measured = measured + rng.normal(0.0, scanner.noise_m, len(measured)).astype(np.float32)
         xyz = rays.origin[keep] + measured[:, None] * direction
         cosine = np.abs(np.einsum("ij,ij->i", direction, self._normals[triangle]))
         return Returns(
@@ -116,27 +116,21 @@ def _poses(
 
 
 def _beams(
-    scanner: ScannerModel, time: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.uint8], NDArray[np.float64]]:
-    """Beam directions in the platform's frame (x forward, y left, z up) for firings at ``time``.
+    scanner: ScannerModel, spin: NDArray[np.float64]
+) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+    """Beam directions in the platform's frame (x forward, y left, z up), untilted.
 
-    Returns the directions, the channel of each and the firing time of each (repeated per
-    channel for a rotating scanner).
+    ``(m, c)`` components for ``m`` firings at spin angles ``spin`` of ``c`` channels each: a
+    rotating head fans its channels in elevation about the vertical axis, a profile scanner
+    turns one beam in the plane across the walking direction.
     """
-    spin = 2 * np.pi * scanner.rotation_hz * time
+    cos_spin, sin_spin = np.cos(spin).astype(np.float32), np.sin(spin).astype(np.float32)
     if scanner.kind == "rotating":
-        elevation = np.radians(
-            np.linspace(scanner.fov_min_deg, scanner.fov_max_deg, scanner.channels)
-        )
-        spin, elevation = np.meshgrid(spin, elevation, indexing="ij")
-        channel = np.broadcast_to(np.arange(scanner.channels, dtype=np.uint8), spin.shape)
-        local = np.stack(
-            [np.cos(elevation) * np.cos(spin), np.cos(elevation) * np.sin(spin), np.sin(elevation)],
-            axis=-1,
-        )
-        return local.reshape(-1, 3), channel.reshape(-1), np.repeat(time, scanner.channels)
-    local = np.column_stack([np.zeros_like(spin), np.cos(spin), np.sin(spin)])
-    return local, np.zeros(len(time), np.uint8), time
+        fan = np.radians(np.linspace(scanner.fov_min_deg, scanner.fov_max_deg, scanner.channels))
+        cos_el, sin_el = np.cos(fan).astype(np.float32), np.sin(fan).astype(np.float32)
+        x, y = cos_spin[:, None] * cos_el, sin_spin[:, None] * cos_el
+        return x, y, np.broadcast_to(sin_el, x.shape)
+    return np.zeros((len(spin), 1), np.float32), cos_spin[:, None], sin_spin[:, None]
 
 
 def pulses(
@@ -159,21 +153,30 @@ def pulses(
     window
         ``(t0, t1)`` seconds since the start of the walk; ``time`` counts from the same start.
     decimate
-        Keep every ``decimate``-th firing (a rotating scanner fires its channels together).
+        Keep every ``decimate``-th firing (a rotating scanner fires its channels together, from
+        one pose).
     """
-    firing_hz = scanner.pulse_rate_hz / (scanner.channels if scanner.kind == "rotating" else 1)
+    channels = scanner.channels if scanner.kind == "rotating" else 1
+    firing_hz = scanner.pulse_rate_hz / channels
     first = np.ceil(window[0] * firing_hz / decimate)
-    count = np.arange(first, np.ceil(window[1] * firing_hz / decimate))
-    time = count * decimate / firing_hz
-    local, channel, at = _beams(scanner, time)
+    time = np.arange(first, np.ceil(window[1] * firing_hz / decimate)) * decimate / firing_hz
+    x, y, z = _beams(scanner, 2 * np.pi * scanner.rotation_hz * time)
     tilt = np.radians(scanner.tilt_deg)  # about the platform's y axis, top tipped forward
-    x = local[:, 0] * np.cos(tilt) + local[:, 2] * np.sin(tilt)
-    z = -local[:, 0] * np.sin(tilt) + local[:, 2] * np.cos(tilt)
-    xy, heading = _poses(walk, speed * at)
-    c, s = np.cos(heading), np.sin(heading)
-    direction = np.column_stack([c * x - s * local[:, 1], s * x + c * local[:, 1], z])
-    origin = np.column_stack([xy, np.full(len(xy), scanner.mount_height_m)])
-    return Pulses(origin.astype(np.float32), direction.astype(np.float32), at, channel)
+    if tilt:
+        x, z = (
+            x * np.float32(np.cos(tilt)) + z * np.float32(np.sin(tilt)),
+            z * np.float32(np.cos(tilt)) - x * np.float32(np.sin(tilt)),
+        )
+    xy, heading = _poses(walk, speed * time)
+    c, s = np.cos(heading).astype(np.float32)[:, None], np.sin(heading).astype(np.float32)[:, None]
+    direction = np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, z), axis=-1)
+    origin = np.column_stack([xy, np.full(len(xy), scanner.mount_height_m)]).astype(np.float32)
+    return Pulses(
+        np.repeat(origin, channels, axis=0),
+        direction.reshape(-1, 3),
+        np.repeat(time, channels),
+        np.tile(np.arange(channels, dtype=np.uint8), len(time)),
+    )
 
 
 def cast_walk(
