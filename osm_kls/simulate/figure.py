@@ -9,6 +9,9 @@ import numpy as np
 
 __all__ = ["write_quality_map"]
 
+#: Margin round the walks and the façades (m).
+_MARGIN_M = 15.0
+
 
 def write_quality_map(
     quality: gpd.GeoDataFrame, layers: dict[str, gpd.GeoDataFrame], path: Path
@@ -33,6 +36,12 @@ def write_quality_map(
             legend=True,
             legend_kwds={"label": "façade completeness (share of wall cells)"},
         )
+    x0, y0, x1, y1 = layers["route"].total_bounds
+    if len(quality):
+        qx0, qy0, qx1, qy1 = quality.total_bounds
+        x0, y0, x1, y1 = min(x0, qx0), min(y0, qy0), max(x1, qx1), max(y1, qy1)
+    ax.set_xlim(x0 - _MARGIN_M, x1 + _MARGIN_M)
+    ax.set_ylim(y0 - _MARGIN_M, y1 + _MARGIN_M)
     total = float(np.sum(quality.length)) if len(quality) else 0.0
     ax.set_title(f"Simulated façade completeness, {len(quality)} segments, {total:.0f} m")
     ax.set_axis_off()
