@@ -51,6 +51,10 @@ class ScannerModel:
                 f"kind must be 'rotating' or 'profile', got {self.kind!r}",
             ),
             (self.channels >= 1, f"channels must be >= 1, got {self.channels}"),
+            (
+                self.kind == "rotating" or self.channels == 1,
+                f"a profile scanner has channels = 1, got {self.channels}",
+            ),
             (self.pulse_rate_hz > 0, f"pulse_rate_hz must be > 0, got {self.pulse_rate_hz}"),
             (self.rotation_hz > 0, f"rotation_hz must be > 0, got {self.rotation_hz}"),
             (self.range_min_m >= 0, f"range_min_m must be >= 0, got {self.range_min_m}"),
