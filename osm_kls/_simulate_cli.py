@@ -48,6 +48,12 @@ def add_simulate_command(commands: argparse._SubParsersAction) -> None:
         metavar="N",
         help="fire every N-th pulse only (densities are still given at the full rate)",
     )
+    simulate.add_argument(
+        "--helios",
+        action="store_true",
+        help="also write a HELIOS++ hand-off into PLAN_DIR/helios (scene OBJ, trajectories, "
+        "survey)",
+    )
     simulate.add_argument("--overwrite", action="store_true", help="replace an earlier simulation")
     simulate.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -64,6 +70,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         points=args.points,
         decimate=args.decimate,
         overwrite=args.overwrite,
+        helios=args.helios,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     q = simulation.summary

@@ -208,3 +208,36 @@ def test_2d_against_3d_on_the_campus_every_covered_segment_gets_points_at_its_fo
     assert set(missed) <= set(covered)
     assert all(reason for reason in missed.values())
     assert len(missed) < len(covered) / 4
+
+
+def test_the_helios_hand_off_holds_the_scene_the_walk_and_a_survey_that_names_them(
+    saved_untied, tmp_path
+):
+    import xml.etree.ElementTree as ET
+
+    folder = tmp_path / "plan"
+    shutil.copytree(saved_untied[1], folder)
+    args = ["simulate", str(folder), "--decimate", "200", "--points", "none", "--helios"]
+    assert main([*args, "--no-progress"]) == 0
+    helios = folder / "helios"
+    layers = {
+        n: gpd.read_file(folder / "plan.gpkg", layer=n)
+        for n in ("buildings", "facades", "obstacles", "boundary")
+    }
+    scene = build_scene3d(layers)
+    obj = (helios / "scene.obj").read_text().splitlines()
+    assert sum(line.startswith("v ") for line in obj) == 3 * len(scene.triangles)
+    assert sum(line.startswith("f ") for line in obj) == len(scene.triangles)
+    part = ET.parse(helios / "scene.xml").find(".//param")
+    assert part.get("value") == "scene.obj"
+    survey = ET.parse(helios / "survey.xml").find("survey")
+    assert survey.get("platform") == "interpolated" and survey.get("scene") == "scene.xml#osm_kls"
+    (leg,) = survey.findall("leg")
+    trajectory = np.loadtxt(helios / leg.find("platformSettings").get("trajectory"), delimiter=",")
+    t, yaw, xy, z = trajectory[:, 0], trajectory[:, 3], trajectory[:, 4:6], trajectory[:, 6]
+    assert (np.diff(t) > 0).all() and np.allclose(z, 1.8)
+    walk = gpd.read_file(folder / "plan.gpkg", layer="route").geometry.iloc[0]
+    walked = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    assert walked == pytest.approx(walk.length, rel=0.01)
+    assert t[-1] == pytest.approx(walk.length / 1.0, rel=0.01)  # 1 m/s, the plan's speed
+    assert np.abs(yaw).max() <= 180

@@ -19,8 +19,10 @@ import pyogrio
 from .._errors import OsmKlsError, OutputExistsError
 from ..export.gpkg import append_layer
 from .figure import write_quality_map
+from .helios import write_helios
 from .run import POINTS, Points, Simulation, simulate_layers
 from .scanners import ScannerModel
+from .scene3d import build_scene3d
 
 __all__ = ["NEEDED_LAYERS", "OUTPUTS", "simulate_plan_folder"]
 
@@ -69,11 +71,12 @@ def _check_folder(folder: Path) -> dict:
         ) from None
 
 
-def _check_outputs(folder: Path, summary: dict, overwrite: bool) -> None:
+def _check_outputs(folder: Path, summary: dict, overwrite: bool, helios: bool) -> None:
     layers = set(pyogrio.list_layers(folder / "plan.gpkg")[:, 0])
     there = [name for name in OUTPUTS if (folder / name).exists()]
     there += ["facade_quality layer"] if "facade_quality" in layers else []
     there += ["summary quality block"] if "quality" in summary else []
+    there += ["helios/"] if helios and (folder / "helios").exists() else []
     if there and not overwrite:
         raise OutputExistsError(
             f"{folder} already holds a simulation ({', '.join(there)}); "
@@ -89,8 +92,11 @@ def simulate_plan_folder(
     decimate: int = 1,
     overwrite: bool = False,
     progress: bool = False,
+    helios: bool = False,
 ) -> Simulation:
     """Simulate the plan saved in ``folder`` and write the results into it.
+
+    With ``helios``, also the HELIOS++ hand-off in ``helios/`` (:mod:`.helios`).
 
     Raises
     ------
@@ -109,7 +115,7 @@ def simulate_plan_folder(
         raise InvalidConfigError(f"--decimate must be >= 1, got {decimate}")
     folder = Path(folder)
     summary = _check_folder(folder)
-    _check_outputs(folder, summary, overwrite)
+    _check_outputs(folder, summary, overwrite, helios)
     layers = {name: gpd.read_file(folder / "plan.gpkg", layer=name) for name in NEEDED_LAYERS}
     names = (*OUTPUTS, "plan.gpkg", "summary.json")
     staged = [folder / f".{Path(name).stem}.part{Path(name).suffix}" for name in names]
@@ -132,6 +138,8 @@ def simulate_plan_folder(
         if points == "none":
             with suppress(FileNotFoundError):
                 (folder / "points.laz").unlink()
+        if helios:
+            _write_helios_folder(folder, layers, scanner, float(summary["config"]["walking_speed"]))
         for part, name in zip(staged, names, strict=True):
             if part.exists():
                 part.replace(folder / name)
@@ -139,3 +147,17 @@ def simulate_plan_folder(
         for part in staged:
             part.unlink(missing_ok=True)
     return simulation
+
+
+def _write_helios_folder(
+    folder: Path, layers: dict[str, gpd.GeoDataFrame], scanner: ScannerModel, speed: float
+) -> None:
+    """The HELIOS++ hand-off, written beside and then moved to ``folder / "helios"``."""
+    staging = folder / ".helios.part"
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        write_helios(staging, build_scene3d(layers), layers["route"], scanner, speed)
+        shutil.rmtree(folder / "helios", ignore_errors=True)
+        staging.rename(folder / "helios")
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
