@@ -28,6 +28,7 @@ from .config import PlanConfig
 from .passages import passage_corridors
 from .projection import LocalFrame, local_crs
 from .sources import Reader, read_features
+from .sources._heights import BUILDING_HEIGHTS, OBSTACLE_HEIGHTS, with_heights
 
 __all__ = ["Scene", "build_scene", "load_scene"]
 
@@ -70,10 +71,11 @@ class Scene:
         (courtyards as interior rings).
     buildings
         Every building: ``osm_id``, ``kind``, ``is_target``, ``cut`` (cut at the extract's
-        edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid).
+        edge: a blocker, never a target), ``repaired`` (an invalid footprint made valid),
+        ``height``, ``min_height`` (m) and ``height_source`` (:mod:`osm_kls.sources._heights`).
     obstacles
         Blockers and no-go areas as polygons: ``osm_id``, ``role`` (``blocker``/``no_go``),
-        ``kind``.
+        ``kind``, ``height`` (m), ``height_source``, ``crown_m`` (a tree's crown diameter, m).
     openings
         Gates and entrances (points): ``osm_id``, ``kind``.
     boundary
@@ -248,13 +250,15 @@ def build_scene(
     for flag in ("cut", "repaired"):
         if flag not in local.columns:
             local[flag] = False
+    local = with_heights(local, source)
     buildings = local[local.role == "building"].copy()
     buildings["is_target"] = (
         buildings.intersects(area_local)
         & ~buildings.kind.isin(tags.NON_TARGET_BUILDINGS)
         & ~buildings["cut"].astype(bool)
     )
-    buildings = buildings[["osm_id", "kind", "is_target", "cut", "repaired", "geometry"]]
+    kept = ["osm_id", "kind", "is_target", "cut", "repaired", *BUILDING_HEIGHTS, "geometry"]
+    buildings = buildings[kept]
     buildings = buildings.astype({"cut": bool, "repaired": bool}).reset_index(drop=True)
     if not buildings.is_target.any():
         raise EmptySceneError(
@@ -382,6 +386,7 @@ def _obstacle_polygons(features: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
             "osm_id": features.osm_id.to_numpy(),
             "role": features.role.to_numpy(),
             "kind": features.kind.to_numpy(),
+            **{c: features[c].to_numpy() for c in OBSTACLE_HEIGHTS},
         },
         geometry=buffered,
         crs=features.crs,
