@@ -10,8 +10,8 @@ obstacle. A part that no mapped way reaches but whose edges observe façade segm
 by default the plan reports it and leaves it out instead of planning a walk into it as if the
 surveyor could appear inside (``PlanConfig.enclosed``).
 
-A scene without any mapped way (a scene drawn by hand, a test scene) tells nothing about access:
-every part counts as reached.
+A scene without any mapped way (a scene drawn by hand, a test scene), or whose ways reach no
+part of the graph at all, tells nothing about access: every part counts as reached.
 """
 
 from __future__ import annotations
@@ -185,10 +185,11 @@ def access_of(scene: Scene, graph: NavGraph, observes: sp.csr_matrix) -> Access:
     """
     part = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
     n_parts = int(part.max()) + 1 if len(part) else 0
-    if len(scene.ways) == 0:
-        return Access(part, np.ones(n_parts, dtype=bool), ())
     reached = np.zeros(n_parts, dtype=bool)
-    reached[part[_nodes_seen_from_ways(scene, graph)]] = True
+    if len(scene.ways):
+        reached[part[_nodes_seen_from_ways(scene, graph)]] = True
+    if not reached.any():
+        return Access(part, np.ones(n_parts, dtype=bool), ())
     return Access(part, reached, _enclosures(scene, graph, observes, part, reached))
 
 

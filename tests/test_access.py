@@ -9,6 +9,7 @@ import geopandas as gpd
 import numpy as np
 import pyogrio
 import pytest
+import scipy.sparse as sp
 import shapely
 from shapely.geometry import LineString, Polygon, box
 
@@ -104,6 +105,17 @@ def test_a_scene_without_mapped_ways_says_nothing_about_access():
                         progress=False)  # fmt: skip
     assert plan.summary()["enclosed"]["n_parts"] == 0
     assert (plan.segment_status[_courtyard_segments(plan)] == "covered").all()
+
+
+def test_ways_that_reach_no_part_of_the_graph_say_nothing_about_access():
+    from osm_kls.access import access_of
+    from osm_kls.navgraph import build_navgraph
+
+    scene = _block(LineString([(20, 2), (30, 2)]))  # a way mapped inside the block's wall
+    graph = build_navgraph(scene, 4.0, 1.0)
+    observes = sp.csr_matrix((len(graph.edges), 1), dtype=bool)
+    access = access_of(scene, graph, observes)
+    assert access.reached.all() and access.enclosures == ()
 
 
 def test_strict_fails_on_an_enclosed_part():
