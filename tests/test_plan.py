@@ -14,7 +14,7 @@ import osm_kls
 from osm_kls.cli import main
 
 from .brute_force import tour_objective
-from .conftest import CAMPUS, PBF, SMALL_BUILDING, TREES
+from .conftest import CAMPUS, PBF, SMALL_BUILDING
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
@@ -222,16 +222,17 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
 def test_a_solver_killed_after_its_first_incumbent_still_writes_that_plan(tmp_path: Path, caplog):
     from .solver_kill import SolverKiller
 
-    # the plan logs the solver's progress (logger osm_kls.plan): the killer reads it there and
+    # the plan logs the solver's progress (logger osm_kls.progress): the killer reads it there and
     # kills the real solver process (SIGKILL) after its first tour, and every one after it
-    caplog.set_level(logging.INFO, logger="osm_kls.plan")
-    plan_log = logging.getLogger("osm_kls.plan")
-    config = osm_kls.PlanConfig(time_limit=10)
+    caplog.set_level(logging.INFO, logger="osm_kls.progress")
+    plan_log = logging.getLogger("osm_kls.progress")
+    config = osm_kls.PlanConfig(time_limit=10, grid="uniform")
     with SolverKiller() as killer:
         plan_log.addHandler(killer)
         try:
-            # the trees scene: its first incumbent (the tour rounded from the root LP) is unproven
-            plan = osm_kls.plan(TREES, source=PBF, config=config, progress=True)
+            # the campus on the paper's grid: its root bound proves no tour, so its first
+            # incumbent (the tour rounded from the root LP) is unproven
+            plan = osm_kls.plan(CAMPUS, source=PBF, config=config, progress=True)
         finally:
             plan_log.removeHandler(killer)
     assert killer.killed
