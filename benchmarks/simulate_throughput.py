@@ -50,13 +50,7 @@ def main() -> None:
         engine.first_hits(r.origin, r.direction)
     raw_s = time.perf_counter() - began
 
-    quality = FacadeQuality(
-        layers["facades"],
-        scene.facade_base,
-        scene.facade_height,
-        scene.origin,
-        scanner.range_max_m,
-    )
+    quality = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
     rng = np.random.default_rng(0)
     crs = pyproj.CRS(layers["boundary"].crs)
     with tempfile.TemporaryDirectory() as tmp:

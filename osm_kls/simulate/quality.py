@@ -14,6 +14,7 @@ import shapely
 from numpy.typing import NDArray
 
 from .rays import Returns
+from .scene3d import Scene3D
 
 __all__ = ["CELL_M", "MIN_DENSITY", "PASS_GAP_S", "FacadeQuality"]
 
@@ -42,6 +43,11 @@ class FacadeQuality:
     range_max
         Largest range of the scanner (m), for the range histogram.
     """
+
+    @classmethod
+    def of_scene(cls, facades: gpd.GeoDataFrame, scene: Scene3D, range_max: float) -> FacadeQuality:
+        """The sums for the façade segments of ``scene`` (their feet, tops and its origin)."""
+        return cls(facades, scene.facade_base, scene.facade_height, scene.origin, range_max)
 
     def __init__(
         self,

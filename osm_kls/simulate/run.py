@@ -91,13 +91,7 @@ def simulate_layers(
     began = time.perf_counter()
     scene = build_scene3d(layers)
     engine = RayEngine(scene)
-    quality = FacadeQuality(
-        layers["facades"],
-        scene.facade_base,
-        scene.facade_height,
-        scene.origin,
-        scanner.range_max_m,
-    )
+    quality = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
     walks = [(s, xy - scene.origin[:2], t) for s, xy, t in _walks(layers)]
     seconds = sum(float(np.hypot(*np.diff(xy, axis=0).T).sum()) for _, xy, _ in walks)
     seconds /= walking_speed
