@@ -202,6 +202,14 @@ def _build_parser() -> argparse.ArgumentParser:
         "plans them as sessions marked access='not mapped' (default: report)",
     )
     plan.add_argument(
+        "--no-completion",
+        dest="complete",
+        action="store_false",
+        default=None,
+        help="plan on the grid as built: add no positions in strips too narrow for it (between "
+        "a façade and a fence or a row of trees) from which a façade could be scanned",
+    )
+    plan.add_argument(
         "--no-smoothing",
         dest="smooth",
         action="store_false",
@@ -246,11 +254,16 @@ def _config(args: argparse.Namespace) -> PlanConfig:
 
 
 def _run_info(args: argparse.Namespace) -> int:
+    from .progress import StepProgress
     from .scene import load_scene
+    from .survey import build_survey
 
     config = PlanConfig(max_area_km2=args.max_area_km2)
     scene = load_scene(args.area, source=args.osm, config=config)
     stats = scene.statistics()
+    survey = build_survey(scene, None, config, StepProgress((), show=False))
+    stats["facade_segments"] = len(survey.facades)
+    stats["unobservable_segments"] = survey.unobservable_counts()
     if args.json:
         print(json.dumps(stats, indent=2))
     else:

@@ -79,6 +79,11 @@ class PlanConfig:
         Largest survey area accepted (km²).
     strict
         Raise instead of leaving unobservable façade segments out of the plan.
+    complete
+        Complete the navigation graph where it misses façades that the free space sees: a
+        position in every strip narrower than the grid from which a segment is observed,
+        joined by any-angle edges (:mod:`osm_kls.completion`); the reasons of what stays
+        unobservable are then those of the free space (:mod:`osm_kls.reasons`).
     smooth
         String-pull every session's tour into straight legs through free space that observe
         all its legs observe (:mod:`osm_kls.smoothing`); the walk is never longer.
@@ -137,6 +142,7 @@ class PlanConfig:
     seed: int = 0
     max_area_km2: float = 25.0
     strict: bool = False
+    complete: bool = True
     smooth: bool = True
     max_session_length: float | None = None
     max_session_minutes: float | None = None

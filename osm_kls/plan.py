@@ -22,17 +22,17 @@ import geopandas as gpd
 import numpy as np
 from numpy.typing import NDArray
 
-from .access import Access, access_of
+from .access import Access
 from .area import AreaLike, parse_area
 from .campaign import Session
 from .config import PlanConfig
 from .engine import Engine, connect
-from .facades import Facades, segment_facades
-from .navgraph import NavGraph, navigation_graph
+from .facades import Facades
+from .navgraph import NavGraph
 from .optimize import MilpResult
 from .progress import StepProgress
 from .route import Route
-from .scene import Scene, load_scene
+from .scene import Scene
 from .steps import (
     coverage,
     covering_tour,
@@ -40,10 +40,9 @@ from .steps import (
     survey_problem,
     survey_sessions,
     walked_sessions,
-    warn_enclosed,
 )
-from .survey import Survey
-from .visibility import Visibility, compute_visibility
+from .survey import Survey, build_survey
+from .visibility import Visibility
 
 __all__ = ["Plan", "plan"]
 
@@ -328,7 +327,12 @@ def plan(
     limit = config.session_limit_m
     began = time.perf_counter()
     steps = StepProgress(
-        STEPS + ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth, progress
+        STEPS[:4]
+        + ("completion",) * config.complete
+        + STEPS[4:]
+        + ("sessions",) * (limit is not None)
+        + ("smoothing",) * config.smooth,
+        progress,
     )
     # the engine first: an unreachable scheduler is reported before any work
     engine = (
@@ -338,7 +342,7 @@ def plan(
     )
     try:
         with engine as workers:
-            survey = _survey(area, source, config, steps)
+            survey = build_survey(area, source, config, steps)
             with steps.step("solve"):
                 posed = survey_problem(survey, config)
                 solved = solved_problem(posed, config, steps.solver_progress())
@@ -366,23 +370,3 @@ def plan(
         timings=timings,
         covering_length_m=tour.route.length,
     )
-
-
-def _survey(
-    area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: StepProgress
-) -> Survey:
-    """The survey of an area, step by step: scene, façades, graph, visibility, access."""
-    with steps.step("scene"):
-        scene = area if isinstance(area, Scene) else load_scene(area, source=source, config=config)
-    with steps.step("facades"):
-        facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
-    with steps.step("navgraph"):
-        graph = navigation_graph(scene, facades, config)
-    scanner = config.scanner
-    with steps.step("visibility"):
-        visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
-    with steps.step("access"):
-        access = access_of(scene, graph, visibility.observes)
-        warn_enclosed(access, facades, config)
-    weight = visibility.weights(graph.length, config.weighting)
-    return Survey(scene, facades, graph, visibility, access, weight, scanner)

@@ -22,7 +22,15 @@ from .facades import Facades
 from .scanner import Scanner
 from .scene import Scene
 
-__all__ = ["SIGHT_STANDOFF", "Sightings", "seeing_band", "sight", "sight_blockers"]
+__all__ = [
+    "SIGHT_STANDOFF",
+    "Sightings",
+    "seeing_band",
+    "sight",
+    "sight_blocker_kinds",
+    "sight_blockers",
+    "sight_lines",
+]
 
 #: The sight line stops this far (m) in front of the wall, so the wall itself does not block it.
 SIGHT_STANDOFF = 0.01
@@ -57,6 +65,13 @@ def sight_blockers(scene: Scene) -> NDArray[np.object_]:
     return np.concatenate([scene.targets.geometry.to_numpy(), others, blockers])
 
 
+def sight_blocker_kinds(scene: Scene) -> NDArray[np.str_]:
+    """The kind of every polygon of :func:`sight_blockers`: ``building``, or the obstacle's."""
+    buildings = len(scene.targets) + int((~scene.buildings.is_target).sum())
+    blockers = scene.obstacles.kind[scene.obstacles.role == "blocker"].to_numpy(dtype=str)
+    return np.concatenate([np.full(buildings, "building"), blockers]).astype(str)
+
+
 def sight(
     points: NDArray[np.float64],
     ends: NDArray[np.float64],
@@ -88,14 +103,19 @@ def sight(
     return Sightings(p_idx, e_idx, in_range, in_view, seen)
 
 
+def sight_lines(origins: NDArray[np.float64], targets: NDArray[np.float64]) -> NDArray[np.object_]:
+    """The sight lines from each origin to just before its target (:data:`SIGHT_STANDOFF`)."""
+    beam = origins - targets
+    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])[:, None]
+    stop = targets + beam / dist * SIGHT_STANDOFF
+    return shapely.linestrings(np.stack([origins, stop], axis=1))
+
+
 def _clear_sight(
     origins: NDArray[np.float64], targets: NDArray[np.float64], blockers: NDArray[np.object_]
 ) -> NDArray[np.bool_]:
     """True where the sight line from origin to (just before) target crosses no blocker."""
-    beam = origins - targets
-    dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])[:, None]
-    stop = targets + beam / dist * SIGHT_STANDOFF
-    lines = shapely.linestrings(np.stack([origins, stop], axis=1))
+    lines = sight_lines(origins, targets)
     blocked = shapely.STRtree(blockers).query(lines, predicate="intersects")[0]
     clear = np.ones(len(lines), dtype=bool)
     clear[blocked] = False

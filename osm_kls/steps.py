@@ -27,10 +27,12 @@ from .engine import Engine
 from .facades import Facades
 from .navgraph import NavGraph
 from .optimize import MilpResult, SurveyProblem, build_problem, solve
+from .reasons import unreached_reasons
 from .route import Route, euler_route
 from .scene import Scene
 from .smoothing import WalkRules, smooth_sessions
 from .survey import SessionRules, Survey
+from .visibility import Unobservable
 
 __all__ = [
     "UNREACHABLE",
@@ -48,8 +50,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Why a segment is left out that some edge observes, but none the tour can reach.
-UNREACHABLE = "seen only from unconnected space"
+#: Why a segment is left out that some edge observes, but none the tour can reach (unless a
+#: barrier alone cuts those edges off: :data:`.Unobservable.BEHIND_BARRIER`).
+UNREACHABLE = Unobservable.UNCONNECTED.value
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,7 +139,7 @@ def survey_problem(survey: Survey, config: PlanConfig) -> CoveringProblem:
         unreachable = np.union1d(unreachable, enclosed)
     # a campaign without a depot gives the cut-off parts sessions of their own
     if config.session_limit_m is None or config.depot is not None:
-        reason[unreachable] = UNREACHABLE
+        reason[unreachable] = _cut_off_reasons(survey, problem, unreachable)
         if len(unreachable):
             _warn_unreachable(survey.facades, unreachable, config)
     reason = reason.astype(str)
@@ -247,26 +250,6 @@ def coverage(
     return times_seen, np.where(times_seen > 0, "", reason).astype(str)
 
 
-def warn_enclosed(access: Access, facades: Facades, config: PlanConfig) -> None:
-    """Say in one line what the enclosed parts hold, and what the plan does with them."""
-    segments = access.enclosed_segments
-    if not len(segments):
-        return
-    what = (
-        "left out of the plan (--enclosed sessions plans them)"
-        if config.enclosed == "report"
-        else "planned as sessions marked access='not mapped'"
-    )
-    log.warning(
-        "%d enclosed parts (courtyards, light wells, yards) that no mapped way reaches hold %d "
-        "façade segments (%.1f m of façade): %s; they are in the layer 'enclosed'",
-        len(access.enclosures),
-        len(segments),
-        float(facades.length[segments].sum()),
-        what,
-    )
-
-
 def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str) -> int:
     """The navigation node nearest a lon/lat point, in open space within one grid step."""
     x, y = scene.frame.to_local(lonlat[0], lonlat[1])
@@ -287,6 +270,18 @@ def _snap(scene: Scene, graph: NavGraph, lonlat: tuple[float, float], what: str)
             "move it into open space"
         )
     return node
+
+
+def _cut_off_reasons(
+    survey: Survey, problem: SurveyProblem, segments: NDArray[np.int64]
+) -> NDArray[np.object_]:
+    """Why the tour cannot reach the edges that observe each segment: a barrier, or nothing."""
+    graph, seen_by = survey.graph, survey.observes.tocsc()
+    seeing = [
+        graph.xy[np.unique(graph.edges[seen_by.indices[seen_by.indptr[s] : seen_by.indptr[s + 1]]])]
+        for s in segments
+    ]
+    return unreached_reasons(survey.scene, graph.xy[problem.nodes], seeing)
 
 
 def _warn_unreachable(facades: Facades, segments: NDArray[np.int64], config: PlanConfig) -> None:

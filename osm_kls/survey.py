@@ -2,7 +2,7 @@
 
 A :class:`Survey` holds the scene, its façade segments, the navigation graph, the visibility
 between them, the parts a mapped way reaches, the objective weight of every edge and the
-scanner model; it is built once (:func:`osm_kls.steps.survey_of`) and passed whole to the
+scanner model; it is built once (:func:`build_survey`) and passed whole to the
 steps that follow (problem, tour, sessions, walk). :class:`SessionRules` are the campaign
 options that travel together: the session limit and the depot, the overlap, walking speed,
 setup time, platforms, and the solve options of every session.
@@ -10,21 +10,29 @@ setup time, platforms, and the solve options of every session.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .access import Access
-from .facades import Facades
-from .navgraph import NavGraph
+from .access import ENCLOSED, Access, access_of
+from .area import AreaLike
+from .completion import complete_graph
+from .config import PlanConfig
+from .facades import Facades, segment_facades
+from .navgraph import NavGraph, navigation_graph
+from .progress import StepProgress
 from .scanner import Scanner
-from .scene import Scene
-from .visibility import Visibility
+from .scene import Scene, load_scene
+from .visibility import Visibility, compute_visibility
 
-__all__ = ["SessionRules", "Survey"]
+__all__ = ["SessionRules", "Survey", "build_survey"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +68,13 @@ class Survey:
     def observes(self) -> sp.csr_matrix:
         """Boolean ``(n_edges, n_segments)``: which segments each edge observes."""
         return self.visibility.observes
+
+    def unobservable_counts(self) -> dict[str, int]:
+        """How many segments no edge observes, by reason; those of enclosed parts by theirs."""
+        reason = self.visibility.reason.astype(object)
+        reason[self.access.enclosed_segments] = ENCLOSED
+        kinds, counts = np.unique(reason[reason != ""].astype(str), return_counts=True)
+        return {str(k): int(c) for k, c in zip(kinds, counts, strict=True)}
 
 
 @dataclass(frozen=True)
@@ -100,3 +115,59 @@ class SessionRules:
     def minutes(self, metres: float) -> float:
         """Minutes it takes to walk ``metres`` at :attr:`speed`."""
         return metres / self.speed / 60.0
+
+
+def build_survey(
+    area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: StepProgress
+) -> Survey:
+    """The survey of an area, step by step: scene, façades, graph, visibility, completion, access.
+
+    Parameters
+    ----------
+    area
+        The area (see :func:`osm_kls.plan.plan`), or a scene loaded before.
+    source
+        OSM or scene file; ``None`` queries Overpass.
+    config
+        The plan's parameters (:attr:`~.PlanConfig.complete` decides the completion).
+    steps
+        Where each step reports its progress and time.
+    """
+    with steps.step("scene"):
+        scene = area if isinstance(area, Scene) else load_scene(area, source=source, config=config)
+    with steps.step("facades"):
+        facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
+    with steps.step("navgraph"):
+        graph = navigation_graph(scene, facades, config)
+    scanner = config.scanner
+    with steps.step("visibility"):
+        visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
+    if config.complete:
+        with steps.step("completion"):
+            done = complete_graph(scene, facades, graph, visibility, scanner, config.l_safe)
+            graph, visibility = done.graph, done.visibility
+    with steps.step("access"):
+        access = access_of(scene, graph, visibility.observes)
+        _warn_enclosed(access, facades, config)
+    weight = visibility.weights(graph.length, config.weighting)
+    return Survey(scene, facades, graph, visibility, access, weight, scanner)
+
+
+def _warn_enclosed(access: Access, facades: Facades, config: PlanConfig) -> None:
+    """Say in one line what the enclosed parts hold, and what the plan does with them."""
+    segments = access.enclosed_segments
+    if not len(segments):
+        return
+    what = (
+        "left out of the plan (--enclosed sessions plans them)"
+        if config.enclosed == "report"
+        else "planned as sessions marked access='not mapped'"
+    )
+    log.warning(
+        "%d enclosed parts (courtyards, light wells, yards) that no mapped way reaches hold %d "
+        "façade segments (%.1f m of façade): %s; they are in the layer 'enclosed'",
+        len(access.enclosures),
+        len(segments),
+        float(facades.length[segments].sum()),
+        what,
+    )

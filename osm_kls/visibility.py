@@ -64,6 +64,19 @@ class Unobservable(StrEnum):
     OCCLUDED = "occluded"
     #: Both end points are seen, but never both from one edge.
     ENDS_APART = "ends not seen from one edge"
+    #: Seen only from free space that a walk reaches only across a wall, fence or hedge.
+    BEHIND_BARRIER = "reachable only through a barrier"
+    #: Seen only from free space that no walk from the tour's part reaches.
+    UNCONNECTED = "seen only from unconnected space"
+
+    @staticmethod
+    def occluded_by(kind: str) -> str:
+        """The reason ``"occluded by <kind>"`` of a segment hidden from all free space.
+
+        ``kind`` is that of the obstacles that block the most sight lines (``building``,
+        ``tree``, ``fence``, …).
+        """
+        return f"{Unobservable.OCCLUDED.value} by {kind}"
 
 
 @dataclass(frozen=True)

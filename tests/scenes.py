@@ -30,18 +30,27 @@ def make_scene(
     buildings: Sequence[Polygon],
     *,
     fences: Sequence[BaseGeometry] = (),
+    trees: Sequence[BaseGeometry] = (),
+    water: Sequence[Polygon] = (),
     area: Polygon | None = None,
     d_max: float = 20.0,
+    crown: float = 2.0,
 ) -> osm_kls.Scene:
-    """A scene of target buildings and fences given in local metres around (0, 0)."""
-    geoms = [at(b) for b in buildings] + [at(f) for f in fences]
+    """A scene of target buildings, fences, trees and water given in local metres around (0, 0).
+
+    Fences are 0.5 m thick, tree crowns (``natural=tree`` points) ``crown`` m across; water
+    blocks walking only.
+    """
+    groups = (buildings, fences, trees, water)
+    geoms = [at(g) for group in groups for g in group]
+    n_b, n_f, n_t, n_w = (len(group) for group in groups)
     features = gpd.GeoDataFrame(
         {
             "osm_id": [f"way/{i}" for i in range(len(geoms))],
-            "role": ["building"] * len(buildings) + ["blocker"] * len(fences),
-            "kind": ["yes"] * len(buildings) + ["fence"] * len(fences),
-            "shape": ["area"] * len(buildings) + ["line"] * len(fences),
-            "half_width": [0.0] * len(buildings) + [0.25] * len(fences),
+            "role": ["building"] * n_b + ["blocker"] * (n_f + n_t) + ["no_go"] * n_w,
+            "kind": ["yes"] * n_b + ["fence"] * n_f + ["tree"] * n_t + ["water"] * n_w,
+            "shape": ["area"] * n_b + ["line"] * n_f + ["point"] * n_t + ["area"] * n_w,
+            "half_width": [0.0] * n_b + [0.25] * n_f + [crown / 2] * n_t + [0.0] * n_w,
         },
         geometry=geoms,
         crs=CRS,

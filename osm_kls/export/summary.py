@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..steps import UNREACHABLE
+from ..visibility import Unobservable
 from .contract import PlanLike
 
 __all__ = ["plan_summary"]
@@ -20,8 +21,11 @@ def _number(value: float | None, digits: int = 6) -> float | None:
 
 
 def _unreachable(plan: PlanLike) -> dict[str, float]:
-    """Segments left out because only graph parts the tour cannot reach observe them."""
-    left_out = plan.segment_reason == UNREACHABLE
+    """Segments left out because only graph parts the tour cannot reach observe them.
+
+    Those that only a barrier cuts off included.
+    """
+    left_out = np.isin(plan.segment_reason, [UNREACHABLE, Unobservable.BEHIND_BARRIER.value])
     return {
         "n_segments": int(np.count_nonzero(left_out)),
         "facade_m": round(float(plan.facades.length[left_out].sum()), 3),

@@ -18,12 +18,21 @@ from numpy.typing import NDArray
 
 from ..graphs import adjacency
 
-__all__ = ["OPENING_INDEX", "PASSAGE_INDEX", "NavGraph", "edge_lengths", "edge_lines"]
+__all__ = [
+    "COMPLETION_INDEX",
+    "OPENING_INDEX",
+    "PASSAGE_INDEX",
+    "NavGraph",
+    "edge_lengths",
+    "edge_lines",
+]
 
 #: ``grid_ij`` of the extra nodes placed at gates and entrances.
 OPENING_INDEX = -(10**9)
 #: ``grid_ij`` of the extra nodes placed along passages.
 PASSAGE_INDEX = -(10**9) + 1
+#: ``grid_ij`` of the positions the completion adds (:mod:`osm_kls.completion`).
+COMPLETION_INDEX = -(10**9) + 2
 
 
 def edge_lines(xy: NDArray[np.float64], edges: NDArray[np.int64]) -> NDArray[np.object_]:
