@@ -205,9 +205,10 @@ def _seen_by(
     end_seen: tuple[sp.csc_matrix, sp.csc_matrix], segment: int
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """The reached positions that see the first and the second end of a segment."""
-    return tuple(  # type: ignore[return-value]
+    first, second = (
         m.indices[m.indptr[segment] : m.indptr[segment + 1]].astype(np.int64) for m in end_seen
     )
+    return first, second
 
 
 def _spread(seen_by: NDArray[np.int64], walks: Reach) -> NDArray[np.int64]:
@@ -273,7 +274,7 @@ def _pulled(
     ]
     index = np.array(pairs, dtype=np.int64).reshape(-1, 3)
     nodes = np.array([(paths[k][i], paths[k][j]) for i, j, k in pairs], dtype=np.int64)
-    ok = passable_edges(scene, xy, nodes.reshape(-1, 2), l_safe) if len(nodes) else []
+    ok = passable_edges(scene, xy, nodes.reshape(-1, 2), l_safe)
     straight = {tuple(row) for row, fine in zip(index.tolist(), ok, strict=True) if fine}
     pulled = []
     for k, path in enumerate(paths):

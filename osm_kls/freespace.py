@@ -298,8 +298,8 @@ def _graph_joins(
         joins = np.column_stack([node[at, rank], len(graph.xy) + at])
         ok[at, rank] = passable_edges(scene, both, joins, l_safe)
         untried[at[ok[at, rank]]] = False
-    position, rank = np.nonzero(ok)
-    distance, node = distance[position, rank], node[position, rank]
+    position, which = np.nonzero(ok)
+    distance, node = distance[position, which], node[position, which]
     entry = np.full(k, -1, dtype=np.int64)
     join_m = np.full(k, np.inf)
     entry[position], join_m[position] = node, distance  # one join per position at most
