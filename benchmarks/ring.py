@@ -4,8 +4,9 @@ The ring of a scene goes :data:`RING_OFFSET` outside every block of target build
 the blocks by the minimum spanning tree of straight connectors between their rings, each walked
 there and back. The dense check applies the planner's scanner model
 (:func:`osm_kls.visibility.observed_from_points`) to points that lie on no navigation graph: a
-lattice over the routable space (what any walk could observe), and points every metre along a
-route (what that route observes), so the ring and our tour are counted the same way.
+lattice over the routable space (what any walk could observe; :func:`lattice_points`, or its
+points a surveyor can stand at and walk to, :func:`reachable_lattice`), and points every metre
+along a route (what that route observes), so the ring and our tour are counted the same way.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 
 import osm_kls
 from osm_kls.facades import Facades
+from osm_kls.freespace import lattice_points, positions, reach
+from osm_kls.navgraph import NavGraph
 from osm_kls.scanner import Scanner
 from osm_kls.visibility import observed_from_points
 
@@ -100,23 +103,19 @@ def _connectors(rings: NDArray[np.object_]) -> NDArray[np.object_]:
     return shapely.shortest_line(rings[first], rings[second])
 
 
-def free_lattice(scene: osm_kls.Scene, *, spacing: float = DENSE_SPACING) -> NDArray[np.float64]:
-    """Points ``(k, 2)`` of a square lattice inside the boundary, outside buildings and obstacles.
+def reachable_lattice(
+    scene: osm_kls.Scene, graph: NavGraph, l_safe: float, *, spacing: float = DENSE_SPACING
+) -> NDArray[np.float64]:
+    """Points ``(k, 2)`` of a square lattice where a surveyor can stand and walk to.
 
-    The lattice is aligned with the local CRS at whole multiples of ``spacing`` (m).
+    The lattice of :func:`osm_kls.freespace.lattice_points` (inside the boundary, outside
+    buildings and obstacles, at whole multiples of ``spacing``), its points ``l_safe`` clear of
+    everything (:func:`~osm_kls.freespace.positions`) that a walk from some node of ``graph``
+    reaches (:func:`~osm_kls.freespace.reach`).
     """
-    west, south, east, north = scene.boundary.bounds
-    x, y = np.meshgrid(
-        np.arange(np.floor(west / spacing) * spacing, east, spacing),
-        np.arange(np.floor(south / spacing) * spacing, north, spacing),
-    )
-    x, y = x.ravel(), y.ravel()
-    solid = shapely.union_all(
-        np.concatenate([scene.buildings.geometry.to_numpy(), scene.obstacles.geometry.to_numpy()])
-    )
-    shapely.prepare(solid)
-    free = shapely.contains_xy(scene.boundary, x, y) & ~shapely.intersects_xy(solid, x, y)
-    return np.column_stack([x[free], y[free]])
+    xy = lattice_points(scene, spacing=spacing)
+    xy = xy[positions(scene, xy, l_safe)]
+    return xy[reach(scene, graph, xy, l_safe).reached]
 
 
 def route_samples(

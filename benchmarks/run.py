@@ -33,7 +33,7 @@ from osm_kls.optimize.tours.construction import _greedy_cover, _joined
 from osm_kls.visibility import compute_visibility, observability_reference
 from tests.scenes import grid_problem
 
-from .ring import RING_OFFSET, free_lattice, hand_ring, route_samples, segments_seen
+from .ring import RING_OFFSET, hand_ring, reachable_lattice, route_samples, segments_seen
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "helsinki.osm.pbf"
 CAMPUS = (24.94459, 60.17498, 24.94991, 60.17641)
@@ -381,10 +381,11 @@ def _ring_case(name: str, time_limit: float) -> list[object]:
     """One scene's row: the ring, our tour, and what each observes by the dense check."""
     scene = osm_kls.load_scene(AREAS[name], source=DATA)
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    observable = segments_seen(scene, facades, free_lattice(scene), VISIBILITY)
     ring = hand_ring(scene)
     ring_sees = segments_seen(scene, facades, route_samples(ring.lines), VISIBILITY)
     plan = osm_kls.plan(scene, config=osm_kls.PlanConfig(time_limit=time_limit), progress=False)
+    lattice = reachable_lattice(scene, plan.graph, plan.config.l_safe)
+    observable = segments_seen(scene, facades, lattice, VISIBILITY)
     walks = np.array([shapely.linestrings(s.walk_xy) for s in plan.sessions])
     tour_sees = segments_seen(scene, facades, route_samples(walks), VISIBILITY)
     ratio = plan.walked_m / ring.length
@@ -408,6 +409,7 @@ def _ring_case(name: str, time_limit: float) -> list[object]:
         int(tour_sees.sum()),
         int(np.count_nonzero(plan.segment_status == "covered")),
         int((ring_sees & ~tour_sees).sum()),
+        int((observable & (plan.segment_status != "covered")).sum()),
         f"{ratio:.2f}",
         "yes" if met else "no",
     ]
@@ -419,7 +421,7 @@ def bench_ring(time_limit: float) -> str:
     header = [
         "scene",
         "segments",
-        "observable (1 m lattice)",
+        "observable (reachable 1 m lattice)",
         "ring m",
         "ring through buildings m",
         "ring through obstacles m",
@@ -429,6 +431,7 @@ def bench_ring(time_limit: float) -> str:
         "tour covers",
         "plan's own count",
         "ring covers, tour misses",
+        "lattice observes, plan leaves out",
         "tour / ring",
         "target met",
     ]
@@ -442,7 +445,8 @@ def bench_ring(time_limit: float) -> str:
         "plan with the defaults (`PlanConfig()`, the time limit above), walked as smoothed. "
         "Coverage, for all alike, by the planner's scanner model from single points "
         "(`observed_from_points`: both ends of a segment seen from one point): observable = seen "
-        "from some point of a 1 m lattice over the free routable space; a route covers what it "
+        "from some point of a 1 m lattice over the free routable space that keeps the clearance "
+        "and that a walk from the graph reaches (`reachable_lattice`); a route covers what it "
         "sees from points every 1 m along it. The plan's own count: the segments it reports "
         "covered by its edge model on its navigation graph "
         f"(the default {osm_kls.PlanConfig().grid} grid), for comparison; the rest of the "
@@ -517,6 +521,10 @@ GRAPHS = (
     ("uniform 7.5 m", {"grid": "uniform", "l_grid": 7.5}),
     ("uniform 5 m", {"grid": "uniform", "l_grid": 5.0}),
     ("seeing 10 m, 5 m in the band", {"grid": "seeing", "l_grid": 10.0, "grid_refine": 2}),
+    (
+        "seeing 10 m, 5 m in the band, not completed",
+        {"grid": "seeing", "l_grid": 10.0, "grid_refine": 2, "complete": False},
+    ),
     ("seeing 15 m, 7.5 m in the band", {"grid": "seeing", "l_grid": 15.0, "grid_refine": 2}),
     ("seeing 15 m, 5 m in the band", {"grid": "seeing", "l_grid": 15.0, "grid_refine": 3}),
 )

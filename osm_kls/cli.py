@@ -266,8 +266,13 @@ def _run_info(args: argparse.Namespace) -> int:
     stats["unobservable_segments"] = survey.unobservable_counts()
     if args.json:
         print(json.dumps(stats, indent=2))
-    else:
-        for key, value in stats.items():
+        return EXIT_OK
+    for key, value in stats.items():
+        if isinstance(value, dict) and key == "unobservable_segments":
+            print(f"{key:>18}:")
+            for reason, count in value.items():
+                print(f"{'':>20}{reason}: {count}")
+        else:
             print(f"{key:>18}: {value}")
     return EXIT_OK
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -112,6 +113,17 @@ def test_info_prints_scene_statistics(capsys):
     out = capsys.readouterr().out
     assert "target_buildings: 11" in out
     assert "EPSG:32635" in out
+    # why the segments the completed graph cannot observe are left, counted by reason
+    assert "unobservable_segments:" in out
+    assert "occluded by fence: " in out
+
+
+def test_info_json_counts_unobservable_segments_by_reason(capsys):
+    assert main(["info", "--area", CAMPUS_TEXT, "--osm", str(PBF), "--json"]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    counts = stats["unobservable_segments"]
+    assert counts and all(n > 0 for n in counts.values())
+    assert sum(counts.values()) < stats["facade_segments"]
 
 
 def test_console_script_help_teaches_units_and_defaults():

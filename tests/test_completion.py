@@ -10,12 +10,20 @@ import shapely
 from shapely.geometry import LineString, Point, box
 
 import osm_kls
+from benchmarks.ring import reachable_lattice, segments_seen
 from osm_kls.completion import complete_graph
 from osm_kls.facades import Facades, segment_facades
-from osm_kls.navgraph import COMPLETION_INDEX, NavGraph, build_navgraph, passable_edges
+from osm_kls.navgraph import (
+    COMPLETION_INDEX,
+    NavGraph,
+    build_navgraph,
+    navigation_graph,
+    passable_edges,
+)
 from osm_kls.scanner import Scanner
 from osm_kls.visibility import Unobservable, Visibility, compute_visibility
 
+from . import conftest
 from .scenes import ORIGIN, at, make_scene
 
 SCANNER = Scanner(l_eval=1.0, d_min=2.0, d_max=20.0, min_incidence=30.0)
@@ -24,9 +32,10 @@ L_SAFE = 1.0
 BUILDING = box(0, 0, 30, 10)
 FENCE = LineString([(-3, -2.75), (33, -2.75)])  # 0.5 m thick: its face is 2.5 m from the wall
 #: A row of trees 3 m apart, crowns 2.6 m across (0.4 m gaps), 2.7 m in front of the south wall.
-TREES = [Point(x, -4.0) for x in np.arange(-3.0, 34.0, 3.0)]
+TREE_ROW = [Point(x, -4.0) for x in np.arange(-3.0, 34.0, 3.0)]
 CROWN = 2.6
 AREA = box(-40, -40, 70, 50)
+AREA_NAMES = ["campus", "trees", "hedges", "dense"]
 
 
 def _south(facades: Facades) -> np.ndarray:
@@ -71,11 +80,12 @@ def test_a_facade_facing_a_fence_is_occluded_on_the_grid_and_observed_once_compl
 
 
 def test_a_wall_behind_a_row_of_trees_is_occluded_on_the_grid_and_observed_once_completed():
-    scene = make_scene([BUILDING], trees=TREES, area=AREA, crown=CROWN)
+    scene = make_scene([BUILDING], trees=TREE_ROW, area=AREA, crown=CROWN)
     # through the 0.4 m gaps the grid sees one end of a segment at a time, never both
     _check_completed(scene, box(-3, -2.7, 33, 0), {Unobservable.ENDS_APART.value})
 
 
+@pytest.mark.slow
 def test_the_plan_covers_the_wall_behind_the_fence_only_with_completion():
     scene = make_scene([BUILDING], fences=[FENCE], area=AREA)
     config = osm_kls.PlanConfig(l_grid=10.0, time_limit=30)
@@ -154,3 +164,36 @@ def test_a_yard_closed_by_water_beyond_its_fence_is_seen_only_from_unconnected_s
     scene = make_scene([BUILDING], fences=[YARD], water=[moat], area=AREA)
     reasons = _completed_reasons(scene)
     assert set(reasons[1:-1]) == {Unobservable.UNCONNECTED.value}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "area", [conftest.CAMPUS, conftest.TREES, conftest.HEDGES, conftest.DENSE], ids=AREA_NAMES
+)
+def test_on_every_bench_scene_the_completed_graph_observes_what_the_reachable_lattice_does(area):
+    scene = osm_kls.load_scene(area, source=conftest.PBF)
+    config = osm_kls.PlanConfig()
+    facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
+    graph = navigation_graph(scene, facades, config)
+    visibility = compute_visibility(scene, facades, graph.xy, graph.edges, config.scanner)
+    done = complete_graph(scene, facades, graph, visibility, config.scanner, config.l_safe)
+    lattice = reachable_lattice(scene, graph, config.l_safe)
+    observable = segments_seen(scene, facades, lattice, config.scanner)
+    assert not (observable & ~done.visibility.observable).any()
+    assert done.visibility.observable.sum() >= visibility.observable.sum()
+    added = done.graph.edges[len(graph.edges) :]
+    assert passable_edges(scene, done.graph.xy, added, config.l_safe).all()
+
+
+@pytest.mark.slow
+def test_a_plan_says_a_wide_fenced_yard_is_reachable_only_through_a_barrier():
+    # the yard is deep enough for grid nodes of its own: the graph sees the wall from a part
+    # cut off from the tour, which only the fence closes
+    yard = LineString([(2, 0), (2, -12), (28, -12), (28, 0)])
+    scene = make_scene([BUILDING], fences=[yard], area=AREA)
+    plan = osm_kls.plan(
+        scene, config=osm_kls.PlanConfig(l_grid=10.0, time_limit=20), progress=False
+    )
+    south = _south(plan.facades)
+    assert set(plan.segment_reason[south[1:-1]]) == {Unobservable.BEHIND_BARRIER.value}
+    assert plan.summary()["unreachable"]["n_segments"] >= len(south) - 2

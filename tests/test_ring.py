@@ -9,8 +9,9 @@ import pytest
 import shapely
 from shapely.geometry import LineString, box
 
-from benchmarks.ring import free_lattice, hand_ring, route_samples, segments_seen
+from benchmarks.ring import hand_ring, route_samples, segments_seen
 from osm_kls.facades import segment_facades
+from osm_kls.freespace import lattice_points
 from osm_kls.scanner import Scanner
 from osm_kls.visibility import compute_visibility, observed_from_points
 
@@ -89,7 +90,7 @@ def _south(facades) -> np.ndarray:
 def test_dense_check_sees_what_some_lattice_point_sees(fences, hidden):
     scene = make_scene([SQUARE], fences=list(fences))
     facades = segment_facades(scene.targets, 5.0)
-    lattice = free_lattice(scene)
+    lattice = lattice_points(scene)
     assert not shapely.intersects_xy(scene.obstacles.geometry.union_all(), *lattice.T).any()
     expected = ~_south(facades) if hidden == "south" else np.ones(len(facades), dtype=bool)
     # from the lattice: the south wall is hidden behind the fence, or too close and grazing
