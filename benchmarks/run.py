@@ -1,8 +1,9 @@
 """``make bench``: the geometry core, the greedy warm start and the solvers, measured in one run.
 
 Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run
-[--part geometry|warmstart|solver|campaign|ring|all] [--time-limit S] [--solvers cbc,highs,scip]``;
-a run replaces the sections it measures and keeps the others.
+[--part geometry|warmstart|solver|campaign|ring|graphs|levers|quality|all] [--time-limit S]
+[--solvers cbc,highs,scip]``; a run replaces the sections it measures and keeps the others.
+The quality part lives in ``benchmarks/quality.py``.
 """
 
 from __future__ import annotations
@@ -563,11 +564,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
         "--part",
-        choices=("geometry", "warmstart", "solver", "campaign", "ring", "graphs", "levers", "all"),
+        choices=(
+            "geometry",
+            "warmstart",
+            "solver",
+            "campaign",
+            "ring",
+            "graphs",
+            "levers",
+            "quality",
+            "all",
+        ),
         default="all",
     )
     parser.add_argument(
-        "--time-limit", type=float, default=30.0, help="seconds per solve (default 30)"
+        "--time-limit",
+        type=float,
+        default=None,
+        help="seconds per solve (default 30; 60 for the quality part)",
     )
     parser.add_argument(
         "--solvers",
@@ -576,6 +590,7 @@ def main() -> None:
         "cbc,highs,scip for all, about 20 to 25 minutes each)",
     )
     args = parser.parse_args()
+    time_limit = 30.0 if args.time_limit is None else args.time_limit
     logging.basicConfig(level=logging.ERROR)
     parts = [
         f"# osm_kls benchmarks\n\nMachine: {platform.machine()}, Python "
@@ -586,15 +601,19 @@ def main() -> None:
     if args.part in ("warmstart", "all"):
         parts.append(bench_warm_start())
     if args.part in ("solver", "all"):
-        parts.append(bench_solver(args.time_limit, tuple(args.solvers.split(","))))
+        parts.append(bench_solver(time_limit, tuple(args.solvers.split(","))))
     if args.part in ("campaign", "all"):
-        parts.append(bench_campaign(args.time_limit))
+        parts.append(bench_campaign(time_limit))
     if args.part in ("ring", "all"):
-        parts.append(bench_ring(args.time_limit))
+        parts.append(bench_ring(time_limit))
     if args.part in ("graphs", "all"):
-        parts.append(bench_graphs(args.time_limit))
+        parts.append(bench_graphs(time_limit))
     if args.part in ("levers", "all"):
-        parts.append(bench_levers(args.time_limit))
+        parts.append(bench_levers(time_limit))
+    if args.part in ("quality", "all"):
+        from .quality import TIME_LIMIT, bench_quality  # it imports this module's scenes
+
+        parts.append(bench_quality(TIME_LIMIT if args.time_limit is None else args.time_limit))
     results = Path(__file__).resolve().parent / "results.md"
     text = _merged(results, parts)
     print(text)
