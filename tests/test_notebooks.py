@@ -121,3 +121,19 @@ def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
     scale = [t for t in tables if "whole extract" in t]
     assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 3  # 1 and 4 tiles, extract
     assert sum("image/png" in o.get("data", {}) for o in results) >= 2
+
+
+def test_point_cloud_quality_compares_both_weightings(plain_kernel):
+    results = outputs(run_notebook("point_cloud_quality.ipynb", plain_kernel))
+    assert not [o for o in results if o.get("output_type") == "error"]
+    tables = [o.get("data", {}).get("text/html", "") for o in results]
+    summary = [t for t in tables if "walked m" in t and "completeness" in t]
+    assert summary and ">length<" in summary[0] and ">vrf<" in summary[0]  # side by side
+    layer = [t for t in tables if all(c in t for c in ("density_p10", "incidence_median"))]
+    assert layer and layer[0].split("<tbody>")[1].count("<tr>") == 10  # facade_quality rows
+    # the completeness map, both walks, density against height with incidences, the scatter
+    assert sum("image/png" in o.get("data", {}) for o in results) >= 4
+    printed = " ".join(o.get("text", "") for o in results if o.get("output_type") == "stream")
+    found = re.search(r"VRF walks ([+-]\d+\.\d)% and scans (\d+) of (\d+) segments denser", printed)
+    assert found, printed
+    assert 0 <= int(found.group(2)) <= int(found.group(3)) > 0
