@@ -1,9 +1,11 @@
 """``make bench``: the geometry core, the greedy warm start and the solvers, measured in one run.
 
 Writes ``benchmarks/results.md``. Usage: ``python -m benchmarks.run
-[--part geometry|warmstart|solver|campaign|ring|graphs|levers|quality|all] [--time-limit S]
+[--part geometry|warmstart|solver|campaign|ring|graphs|levers|quality|completion|all]
+[--time-limit S]
 [--solvers cbc,highs,scip]``; a run replaces the sections it measures and keeps the others.
-The quality part lives in ``benchmarks/quality.py``.
+The quality part lives in ``benchmarks/quality.py``, the completion part in
+``benchmarks/completion.py``.
 """
 
 from __future__ import annotations
@@ -581,6 +583,7 @@ def main() -> None:
             "graphs",
             "levers",
             "quality",
+            "completion",
             "all",
         ),
         default="all",
@@ -618,6 +621,10 @@ def main() -> None:
         parts.append(bench_graphs(time_limit))
     if args.part in ("levers", "all"):
         parts.append(bench_levers(time_limit))
+    if args.part in ("completion", "all"):
+        from .completion import bench_completion  # it imports this module's scenes
+
+        parts.append(bench_completion(time_limit))
     if args.part in ("quality", "all"):
         from .quality import TIME_LIMIT, bench_quality  # it imports this module's scenes
 
