@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from .campaign import Session
 from .facades import Facades
 from .navgraph import NavGraph, passable_edges
+from .nearer_band import within_bands
 from .route import Route
 from .scanner import Scanner
 from .scene import Scene
@@ -66,12 +67,16 @@ class WalkRules:
     l_safe
         Clearance from buildings and obstacles (m); a straight leg keeps
         :data:`CLEARANCE_MARGIN` more.
+    bands
+        Per segment, the range within which a leg must see it (:attr:`.Survey.bands`), or
+        ``None``.
     """
 
     scene: Scene
     facades: Facades
     scanner: Scanner
     l_safe: float
+    bands: NDArray[np.float64] | None = None
 
     def clear(self, xy: NDArray[np.float64], legs: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Which straight legs (node index pairs into ``xy``) keep the clearance."""
@@ -79,7 +84,10 @@ class WalkRules:
 
     def observed(self, xy: NDArray[np.float64], legs: NDArray[np.int64]) -> sp.csr_matrix:
         """The segments each straight leg observes: boolean ``(n_legs, n_segments)``."""
-        return compute_visibility(self.scene, self.facades, xy, legs, self.scanner).observes
+        seen = compute_visibility(self.scene, self.facades, xy, legs, self.scanner).observes
+        if self.bands is None:
+            return seen
+        return within_bands(seen, self.scene, self.facades, (xy, legs), self.scanner, self.bands)
 
 
 def smooth_route(

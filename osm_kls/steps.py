@@ -220,7 +220,7 @@ def walked_sessions(
         sessions,
         survey.graph,
         survey.observes,
-        WalkRules(survey.scene, survey.facades, survey.scanner, config.l_safe),
+        WalkRules(survey.scene, survey.facades, survey.scanner, config.l_safe, survey.bands),
         tie_nodes=[node for node, _ in posed.tie_nodes],
         speed=config.walking_speed,
     )

@@ -46,6 +46,10 @@ class Survey:
         Objective weight of every edge (:meth:`.Visibility.weights` of the plan's weighting).
     scanner
         The scanner model that :attr:`visibility` was computed with.
+    bands
+        Per segment, the largest range (m) from which it must be observed, where the quality
+        loop asks for a nearer band than the scanner's ``d_max`` (:mod:`osm_kls.nearer_band`);
+        ``None``: ``d_max`` for all.
     """
 
     scene: Scene
@@ -55,6 +59,7 @@ class Survey:
     access: Access
     weight: NDArray[np.float64]
     scanner: Scanner
+    bands: NDArray[np.float64] | None = None
 
     @property
     def observes(self) -> sp.csr_matrix:
