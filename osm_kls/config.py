@@ -114,6 +114,21 @@ class PlanConfig:
         ``"report"`` lists them and leaves them out of the plan; ``"sessions"`` plans them too,
         as sessions marked ``access = "not mapped"`` (started at an OSM entrance where one is
         mapped on their walls).
+    min_density
+        Closing the loop (:mod:`osm_kls.quality_loop`): after planning, simulate the walk and
+        re-plan every covered segment whose simulated density median (pts/m²) stays below
+        this from a nearer band; ``None``: no loop. At most one of ``min_density`` and
+        ``min_completeness``.
+    min_completeness
+        The same with the share of a segment's wall in cells of at least 100 pts/m²
+        (:data:`osm_kls.simulate.quality.MIN_DENSITY`), in ``(0, 1]``.
+    quality_rounds
+        Plans simulated at most by the loop, the first one included (integer >= 1).
+    quality_scanner
+        Scanner preset or TOML file of the loop's simulation (:mod:`osm_kls.simulate.scanners`).
+    quality_decimate
+        The loop's simulation fires every ``quality_decimate``-th pulse only (densities stay
+        those of the full rate).
     """
 
     l_seg: float = 5.0
@@ -149,6 +164,11 @@ class PlanConfig:
     scheduler: str | None = None
     workers: int = 0
     enclosed: Enclosed = "report"
+    min_density: float | None = None
+    min_completeness: float | None = None
+    quality_rounds: int = 3
+    quality_scanner: str = "vlp16"
+    quality_decimate: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -214,6 +234,7 @@ class PlanConfig:
             f"session_setup_minutes must be >= 0, got {self.session_setup_minutes}",
         )
         object.__setattr__(self, "start_time", _start_times(self.start_time, self.platforms))
+        _check_quality(self)
 
     @property
     def scanner(self) -> Scanner:
@@ -224,6 +245,11 @@ class PlanConfig:
             min_incidence=self.min_incidence,
             l_eval=self.l_eval,
         )
+
+    @property
+    def closes_loop(self) -> bool:
+        """Whether the plan is simulated and re-planned to a quality target (``min_density``)."""
+        return self.min_density is not None or self.min_completeness is not None
 
     @property
     def finest_grid_m(self) -> float:
@@ -309,6 +335,30 @@ def _start_times(times: str | tuple[str, ...], platforms: int) -> tuple[str, ...
         f"got {len(given)}",
     )
     return tuple(str(t) for t in given)
+
+
+def _check_quality(config: PlanConfig) -> None:
+    """The options of the quality loop: one target, in range, and a scanner that loads."""
+    density, completeness = config.min_density, config.min_completeness
+    _require(
+        density is None or completeness is None,
+        "give min_density or min_completeness, not both (completeness is counted at "
+        "100 pts/m² cells; to ask for density, give min_density alone)",
+    )
+    _require(density is None or density > 0, f"min_density must be > 0 pts/m², got {density}")
+    _require(
+        completeness is None or 0 < completeness <= 1,
+        f"min_completeness must be a share in (0, 1], got {completeness}",
+    )
+    for name in ("quality_rounds", "quality_decimate"):
+        value = getattr(config, name)
+        _require(
+            isinstance(value, int) and value >= 1, f"{name} must be an integer >= 1, got {value}"
+        )
+    if config.closes_loop:
+        from .simulate.scanners import load_scanner
+
+        load_scanner(config.quality_scanner)  # an unknown or bad scanner fails before planning
 
 
 def _is_lonlat(lon: float, lat: float) -> bool:

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import time
 from contextlib import nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta
-from functools import cached_property
+from functools import cached_property, partial
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
 from .optimize import MilpResult
 from .progress import StepProgress
+from .quality_loop import QualityLoop, close_quality_loop
 from .route import Route
 from .scene import Scene, load_scene
 from .steps import (
@@ -80,6 +81,8 @@ class Plan:
         Seconds per pipeline step.
     covering_length_m
         Length of the covering tour of the whole area (m), which a campaign splits.
+    quality_loop
+        What closing the loop on the simulated cloud did (:mod:`osm_kls.quality_loop`), or ``None``.
     """
 
     config: PlanConfig
@@ -93,6 +96,7 @@ class Plan:
     heuristic_length_m: float | None
     timings: dict[str, float] = field(default_factory=dict)
     covering_length_m: float = float("nan")
+    quality_loop: QualityLoop | None = None
 
     @property
     def scene(self) -> Scene:
@@ -203,7 +207,8 @@ class Plan:
         """Key figures of the plan (the content of ``summary.json``)."""
         from .export.summary import plan_summary
 
-        return plan_summary(self)
+        loop = {} if self.quality_loop is None else {"quality_loop": self.quality_loop.summary()}
+        return {**plan_summary(self), **loop}
 
     def to_geodataframes(self) -> dict[str, gpd.GeoDataFrame]:
         """Every GeoPackage layer as a GeoDataFrame, keyed by layer name."""
@@ -327,9 +332,8 @@ def plan(
         area = parse_area(area, max_km2=config.max_area_km2)
     limit = config.session_limit_m
     began = time.perf_counter()
-    steps = StepProgress(
-        STEPS + ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth, progress
-    )
+    extra = ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth
+    steps = StepProgress(STEPS + extra + ("quality",) * config.closes_loop, progress)
     # the engine first: an unreachable scheduler is reported before any work
     engine = (
         connect(config.scheduler, workers=config.workers, progress=progress)
@@ -339,19 +343,28 @@ def plan(
     try:
         with engine as workers:
             survey = _survey(area, source, config, steps)
-            with steps.step("solve"):
-                posed = survey_problem(survey, config)
-                solved = solved_problem(posed, config, steps.solver_progress())
-            with steps.step("route"):
-                tour = covering_tour(survey, posed, solved)
-            with steps.step("sessions"):
-                sessions = survey_sessions(survey, posed, tour, config, workers)
-            if config.smooth:
-                with steps.step("smoothing"):
-                    sessions = walked_sessions(survey, sessions, posed, config)
+            planned = _planned(survey, config, steps, workers)
+            with steps.step("quality"):  # the re-plans count here, untimed on their own
+                quiet = StepProgress((), show=False)
+                replan = partial(_planned, config=config, steps=quiet, workers=workers)
+                planned = close_quality_loop(planned, config, replan)
     finally:
         steps.close()
-    timings = {**steps.timings, "total": time.perf_counter() - began}
+    return replace(planned, timings={**steps.timings, "total": time.perf_counter() - began})
+
+
+def _planned(survey: Survey, config: PlanConfig, steps: StepProgress, workers: Engine) -> Plan:
+    """The steps after the survey: problem, tour, sessions, walk, and the plan they make."""
+    with steps.step("solve"):
+        posed = survey_problem(survey, config)
+        solved = solved_problem(posed, config, steps.solver_progress())
+    with steps.step("route"):
+        tour = covering_tour(survey, posed, solved)
+    with steps.step("sessions"):
+        sessions = survey_sessions(survey, posed, tour, config, workers)
+    if config.smooth:
+        with steps.step("smoothing"):
+            sessions = walked_sessions(survey, sessions, posed, config)
     times_seen, reason = coverage(survey, sessions, posed.reason)
     return Plan(
         config=config,
@@ -363,7 +376,6 @@ def plan(
         times_seen=times_seen,
         tie_nodes=posed.tie_nodes,
         heuristic_length_m=tour.heuristic_length_m,
-        timings=timings,
         covering_length_m=tour.route.length,
     )
 

@@ -184,7 +184,9 @@ def plan_summary(plan: PlanLike) -> dict[str, Any]:
         "unobservable_reasons": {
             str(r): int(n)
             for r, n in zip(
-                *np.unique(plan.segment_reason[plan.segment_reason != ""], return_counts=True),
+                *np.unique(
+                    plan.segment_reason[plan.segment_status == "unobservable"], return_counts=True
+                ),
                 strict=True,
             )
         },

@@ -1,0 +1,96 @@
+"""Closing the loop: plans whose simulated cloud misses a quality target are planned again.
+
+One real building of the campus (:data:`SMALL_BUILDING`, 23 façade segments), the real solver
+(stopped at the first tour within 20 % of its bound, about a second) and the real simulation at
+every 20th pulse (each count stands for 20; a round is a few seconds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+import osm_kls
+
+from .conftest import PBF, SMALL_BUILDING
+
+FAST = {"mip_gap": 0.2, "time_limit": 30.0, "quality_decimate": 20}
+
+
+@pytest.fixture(scope="module")
+def building() -> osm_kls.Scene:
+    return osm_kls.load_scene(SMALL_BUILDING, source=PBF)
+
+
+@pytest.fixture(scope="module")
+def plain(building: osm_kls.Scene) -> osm_kls.Plan:
+    """The building planned without a quality target."""
+    return osm_kls.plan(building, config=osm_kls.PlanConfig(**FAST), progress=False)
+
+
+@pytest.fixture(scope="module")
+def looped(building: osm_kls.Scene) -> osm_kls.Plan:
+    """The building planned to 8000 pts/m² with the profile scanner (3 rounds at most)."""
+    config = osm_kls.PlanConfig(**FAST, min_density=8000.0, quality_scanner="profile")
+    return osm_kls.plan(building, config=config, progress=False)
+
+
+def densities(plan: osm_kls.Plan, scanner: str) -> np.ndarray:
+    """Density median of every segment in the plan's simulated cloud (pts/m²), by segment id."""
+    layer = plan.simulate(scanner=scanner, decimate=20).layer
+    return layer.set_index("segment_id").density_median.sort_index().to_numpy()
+
+
+@pytest.mark.slow  # two plans and a simulation (about 20 s on a loaded machine)
+def test_a_target_the_first_plan_meets_takes_one_round_and_changes_nothing(building, plain):
+    floor = 0.5 * densities(plain, "vlp16").min()  # 40 pts/m² at the least: the floor is 20
+    assert floor > 0
+    config = osm_kls.PlanConfig(**FAST, min_density=float(floor))
+    looped = osm_kls.plan(building, config=config, progress=False)
+    loop = looped.quality_loop
+    assert loop is not None and (loop.rounds, loop.chosen, len(loop.below)) == (1, 1, 0)
+    np.testing.assert_array_equal(looped.legs, plain.legs)
+    np.testing.assert_array_equal(looped.segment_reason, plain.segment_reason)
+    assert looped.walked_m == pytest.approx(plain.walked_m)
+    block = looped.summary()["quality_loop"]
+    assert block["rounds"] == 1 and block["n_below"] == 0 and block["below"] == []
+
+
+@pytest.mark.slow  # three plans and four simulations
+def test_a_target_the_first_plan_misses_raises_the_weak_segments_or_says_why(plain, looped):
+    floor = 8000.0  # the profile scanner leaves 7 of the 23 segments below it in the first plan
+    before = densities(plain, "profile")
+    weak = np.flatnonzero(before < floor)
+    assert len(weak) >= 3
+    loop = looped.quality_loop
+    assert loop is not None and loop.rounds > 1
+    after = densities(looped, "profile")
+    np.testing.assert_allclose(after, loop.value)  # the plan returned is the one measured
+    # fewer segments below the target, and the weak ones denser on the whole
+    assert len(loop.below) < len(weak)
+    assert after[weak].sum() > before[weak].sum()
+    assert (loop.best[weak] >= before[weak]).all()
+    # every segment still below says so, and stays covered
+    for s in loop.below:
+        assert looped.segment_reason[s].startswith(
+            f"below 8000 pts/m² after {loop.rounds} rounds (best "
+        )
+        assert looped.segment_status[s] == "covered"
+    assert (looped.segment_reason[loop.value >= floor] == "").all()
+    assert len(looped.summary()["quality_loop"]["below"]) == len(loop.below)
+    assert looped.summary()["unobservable_reasons"] == {}  # a quality reason is no such reason
+
+
+@pytest.mark.slow  # the plan of the test before
+def test_the_walk_passes_every_segment_given_a_nearer_band_within_it(looped):
+    loop = looped.quality_loop
+    assert loop is not None
+    banded = np.flatnonzero(loop.band < looped.config.d_max)
+    assert len(banded) and looped.survey.bands is not None
+    np.testing.assert_array_equal(looped.survey.bands, loop.band)
+    walk = shapely.linestrings(looped.sessions[0].walk_xy)
+    facades = looped.facades
+    for ends in (facades.start[banded], facades.end[banded]):
+        # the smoothed walk too: its shortcuts keep every band the grid tour keeps
+        assert (shapely.distance(shapely.points(ends), walk) <= loop.band[banded] + 1e-9).all()
