@@ -25,6 +25,7 @@ from ._errors import (
     OutputExistsError,
     SolverError,
 )
+from ._quality_cli import QUALITY_OPTIONS, add_quality_options, quality_line
 from ._simulate_cli import add_simulate_command, run_simulate
 from .config import PlanConfig
 from .engine import PROGRESS_LOG
@@ -210,6 +211,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_campaign_options(plan, defaults, _lonlat)
+    add_quality_options(plan, defaults)
 
     verify = commands.add_parser(
         "verify",
@@ -235,7 +237,7 @@ def _config(args: argparse.Namespace) -> PlanConfig:
         "mip_gap weighting grid_alignment start formulation solver threads seed strict smooth "
         "max_session_length max_session_minutes walking_speed platforms depot session_overlap "
         "session_setup_minutes start_time scheduler workers enclosed"
-    ).split()
+    ).split() + list(QUALITY_OPTIONS)
     given: dict[str, Any] = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
     if args.tie_points:
         given["tie_points"] = tuple(args.tie_points)
@@ -278,9 +280,10 @@ def _run_plan(args: argparse.Namespace) -> int:
     print(
         f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m{_walked(s)} over "
         f"{s['n_selected_edges']} edges ({_proof(s)}), {s['n_covered']}/{s['n_segments']} façade "
-        f"segments covered, {s['n_unobservable']} unobservable; written to {args.out}"
+        f"segments covered, {s['n_unobservable']} unobservable{quality_line(s)}; written to "
+        f"{args.out}"
         if s["n_sessions"] == 1
-        else campaign_line(s, _walked(s)) + f"; written to {args.out}"
+        else campaign_line(s, _walked(s)) + f"{quality_line(s)}; written to {args.out}"
     )
     return EXIT_OK
 

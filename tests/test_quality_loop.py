@@ -7,15 +7,21 @@ every 20th pulse (each count stands for 20; a round is a few seconds).
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
+import geopandas as gpd
 import numpy as np
 import pytest
 import shapely
 
 import osm_kls
+from osm_kls.cli import main
 
 from .conftest import PBF, SMALL_BUILDING
 
 FAST = {"mip_gap": 0.2, "time_limit": 30.0, "quality_decimate": 20}
+AREA = ",".join(map(str, SMALL_BUILDING))
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +100,67 @@ def test_the_walk_passes_every_segment_given_a_nearer_band_within_it(looped):
     for ends in (facades.start[banded], facades.end[banded]):
         # the smoothed walk too: its shortcuts keep every band the grid tour keeps
         assert (shapely.distance(shapely.points(ends), walk) <= loop.band[banded] + 1e-9).all()
+
+
+@pytest.mark.slow  # two plans of two rounds each, from the command line
+def test_an_unreachable_target_reports_every_segment_and_strict_fails_with_exit_3(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+):
+    args = [
+        "plan",
+        "--area",
+        AREA,
+        "--osm",
+        str(PBF),
+        "--mip-gap",
+        "0.2",
+        "--min-density",
+        "1e9",
+        "--quality-scanner",
+        "profile",
+        "--quality-decimate",
+        "20",
+        "--quality-rounds",
+        "2",
+        "--no-progress",
+    ]
+    out = tmp_path / "plan"
+    assert main([*args, "--out", str(out)]) == 0
+    line = capsys.readouterr().out.strip()
+    assert "23 below 1e+09 pts/m² after 2 rounds" in line
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["quality_loop"]["n_below"] == summary["n_covered"] == 23
+    facades = gpd.read_file(out / "plan.gpkg", layer="facades")
+    assert (facades.status == "covered").all()
+    assert facades.reason.str.startswith("below 1e+09 pts/m² after 2 rounds (best ").all()
+    assert facades.reason.str.contains("already, no nearer band above d_min").any()
+
+    strict = tmp_path / "strict"
+    assert main([*args, "--out", str(strict), "--strict"]) == 3
+    error = capsys.readouterr().err.strip().splitlines()
+    assert error[-1].startswith("osm-kls: infeasible: 23 façade segments stay below 1e+09")
+    assert not strict.exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--min-density", "-5"], "min_density must be > 0 pts/m², got -5.0"),
+        (["--min-completeness", "1.5"], "min_completeness must be a share in (0, 1], got 1.5"),
+        (
+            ["--min-density", "50", "--min-completeness", "0.5"],
+            "give min_density or min_completeness, not both",
+        ),
+        (["--min-density", "50", "--quality-rounds", "0"], "quality_rounds must be an integer"),
+        (["--min-density", "50", "--quality-scanner", "nope"], "unknown scanner 'nope'"),
+    ],
+)
+def test_bad_quality_options_give_one_line_exit_2_and_write_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], message: str
+):
+    out = tmp_path / "plan"
+    code = main(["plan", "--area", AREA, "--osm", str(PBF), "--out", str(out), *flags])
+    error = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(error) == 1
+    assert error[0].startswith("osm-kls: error: ") and message in error[0]
+    assert not out.exists()
