@@ -257,15 +257,9 @@ def close_quality_loop(first: P, config: PlanConfig, replan: Callable[[Survey], 
         )
         if not weak.any() or len(rounds) == target.rounds:
             break
-        wanted, note = _next_bands(band, weak, _seen_from(plan), survey.scanner)
-        stronger, asked = nearer_survey(survey, wanted, band)
-        note[(wanted < band) & (asked == band)] = [
-            f"no edge the tour can walk sees it within {d:.1f} m"
-            for d in wanted[(wanted < band) & (asked == band)]
-        ]
-        why = np.where(note != "", note, why)
+        stronger, asked, note = _stronger(survey, plan, band, weak)
         gained = asked < band
-        why[gained] = ""
+        why = np.where(gained, "", np.where(note != "", note, why))
         if not gained.any():
             break  # nothing stronger left to ask
         band = asked
@@ -273,6 +267,17 @@ def close_quality_loop(first: P, config: PlanConfig, replan: Callable[[Survey], 
     chosen, loop = _chosen(rounds, target, best, why, covered)
     loop.check_strict(config.strict)
     return chosen
+
+
+def _stronger(
+    survey: Survey, plan: _Simulated, band: NDArray[np.float64], weak: NDArray[np.bool_]
+) -> tuple[Survey, NDArray[np.float64], NDArray[np.object_]]:
+    """The survey of the next round, the bands it asks, and why a weak segment gets none nearer."""
+    wanted, note = _next_bands(band, weak, _seen_from(plan), survey.scanner)
+    stronger, asked = nearer_survey(survey, wanted, band)
+    refused = (wanted < band) & (asked == band)
+    note[refused] = [f"no edge the tour can walk sees it within {d:.1f} m" for d in wanted[refused]]
+    return stronger, asked, note
 
 
 def _seen_from(plan: _Simulated) -> NDArray[np.float64]:

@@ -7,6 +7,7 @@ every 20th pulse (each count stands for 20; a round is a few seconds).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -17,6 +18,8 @@ import shapely
 
 import osm_kls
 from osm_kls.cli import main
+from osm_kls.nearer_band import nearer_survey
+from osm_kls.visibility import compute_visibility
 
 from .conftest import PBF, SMALL_BUILDING
 
@@ -102,6 +105,48 @@ def test_the_walk_passes_every_segment_given_a_nearer_band_within_it(looped):
         assert (shapely.distance(shapely.points(ends), walk) <= loop.band[banded] + 1e-9).all()
 
 
+def test_a_nearer_band_keeps_of_a_column_the_edges_that_see_the_segment_within_it(plain):
+    survey = plain.survey
+    n = len(survey.facades)
+    full = np.full(n, survey.scanner.d_max)
+    wanted = full.copy()
+    wanted[[15, 16]] = 5.0  # two segments that the tour passes at 8-12 m
+    stronger, bands = nearer_survey(survey, wanted, full)
+    np.testing.assert_array_equal(bands, wanted)
+    before, after = survey.observes.toarray(), stronger.observes.toarray()
+    near = compute_visibility(
+        survey.scene,
+        survey.facades,
+        survey.graph.xy,
+        survey.graph.edges,
+        dataclasses.replace(survey.scanner, d_max=5.0),
+    ).observes.toarray()
+    np.testing.assert_array_equal(after[:, [15, 16]], near[:, [15, 16]])
+    assert after[:, [15, 16]].sum() < before[:, [15, 16]].sum()
+    assert not (after & ~before).any()  # a subset of what the edges observed
+    others = np.setdiff1d(np.arange(n), [15, 16])
+    np.testing.assert_array_equal(after[:, others], before[:, others])
+    # a band no edge sees within falls back to the band given instead
+    wanted[3] = 2.1
+    _, bands = nearer_survey(survey, wanted, full)
+    assert bands[3] == survey.scanner.d_max and (bands[[15, 16]] == 5.0).all()
+
+
+@pytest.mark.slow  # a plan and a simulation
+def test_a_completeness_target_in_one_round_reports_the_share_of_each_weak_wall(building):
+    config = osm_kls.PlanConfig(**FAST, min_completeness=0.9, quality_rounds=1)
+    looped = osm_kls.plan(building, config=config, progress=False)
+    loop = looped.quality_loop
+    assert loop is not None and loop.rounds == 1 and len(loop.below)
+    layer = looped.simulate(scanner="vlp16", decimate=20).layer.set_index("segment_id")
+    np.testing.assert_array_equal(loop.below, np.flatnonzero(layer.completeness.sort_index() < 0.9))
+    for s in loop.below:
+        best = f"{100 * layer.completeness[s]:.0f} %"
+        assert looped.segment_reason[s] == (
+            f"below completeness 90 % (at 100 pts/m²) after 1 round (best {best})"
+        )
+
+
 @pytest.mark.slow  # two plans of two rounds each, from the command line
 def test_an_unreachable_target_reports_every_segment_and_strict_fails_with_exit_3(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -136,7 +181,7 @@ def test_an_unreachable_target_reports_every_segment_and_strict_fails_with_exit_
     assert facades.reason.str.contains("already, no nearer band above d_min").any()
 
     strict = tmp_path / "strict"
-    assert main([*args, "--out", str(strict), "--strict"]) == 3
+    assert main([*args, "--out", str(strict), "--strict", "--quality-rounds", "1"]) == 3
     error = capsys.readouterr().err.strip().splitlines()
     assert error[-1].startswith("osm-kls: infeasible: 23 façade segments stay below 1e+09")
     assert not strict.exists()
