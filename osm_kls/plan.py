@@ -324,8 +324,8 @@ def plan(
     InvalidAreaError, SourceError, EmptySceneError
         Bad input.
     InfeasiblePlanError
-        No tour meets the constraints; :class:`UnobservableFacadesError` in strict mode when
-        some façade cannot be seen.
+        No tour meets the constraints; in strict mode, some façade cannot be seen
+        (:class:`UnobservableFacadesError`) or stays below ``min_density``/``min_completeness``.
     """
     config = config or PlanConfig()
     if not isinstance(area, Scene):
