@@ -31,6 +31,7 @@ from itertools import pairwise
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from .facades import Facades
 from .freespace import Reach, free_positions, reach
@@ -46,6 +47,8 @@ __all__ = ["Completion", "complete_graph"]
 
 log = logging.getLogger(__name__)
 
+#: Positions closer than this (m) to a graph node are that node.
+_SAME_M = 1e-3
 #: For a segment that no single position observes, this many positions seeing each end are
 #: paired (spread evenly over those that see it), nearest the graph first.
 PAIR_CANDIDATES = 24
@@ -239,7 +242,9 @@ def _joined(
     xy = np.concatenate([graph.xy, walks.xy])
     edges = [edge for path in _pulled(scene, xy, paths, l_safe) for edge in pairwise(path)]
     edges += [(n + c[0], n + c[1]) for c in chosen if len(c) == 2]
-    added = np.unique(np.sort(np.array(edges, dtype=np.int64), axis=1), axis=0)
+    added = _on_graph_nodes(graph, walks, np.array(edges, dtype=np.int64))
+    added = np.unique(np.sort(added, axis=1), axis=0)
+    added = added[added[:, 0] != added[:, 1]]
     new = np.unique(added[added >= n])
     number = np.arange(n + len(walks.xy))
     number[new] = n + np.arange(len(new))
@@ -256,6 +261,19 @@ def _joined(
         edges=np.concatenate([graph.edges, added]),
         edge_passage=np.concatenate([graph.edge_passage, np.zeros(len(added), dtype=bool)]),
     )
+
+
+def _on_graph_nodes(graph: NavGraph, walks: Reach, edges: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The edges with every position on a graph node (within a millimetre) put on that node.
+
+    So no edge of length zero is added.
+    """
+    n = graph.n_nodes
+    gap, node = cKDTree(graph.xy).query(walks.xy, distance_upper_bound=_SAME_M)
+    number = np.arange(n + len(walks.xy))
+    on_node = np.flatnonzero(np.isfinite(gap))
+    number[n + on_node] = node[on_node]
+    return number[edges]
 
 
 def _pulled(

@@ -137,7 +137,7 @@ def free_positions(
     """
     lattice = lattice_points(scene, near=near, radius=radius)
     edge = _clear_edge_points(scene, near, radius, l_safe + EDGE_MARGIN)
-    xy = np.concatenate([lattice, edge])
+    xy = np.unique(np.round(np.concatenate([lattice, edge]), 3), axis=0)  # each place once
     return xy[positions(scene, xy, l_safe)]
 
 
