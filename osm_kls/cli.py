@@ -316,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if args.verbose < 2:
-        if args.command == "plan":
+        if args.command in ("plan", "simulate"):
             import distributed  # noqa: F401 (its import sets its loggers to INFO: quiet them after)
         for noisy in ("pyogrio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)

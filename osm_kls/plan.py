@@ -222,10 +222,13 @@ class Plan:
     ) -> Any:
         """Simulate the laser scan of the walks in 3D (:mod:`osm_kls.simulate`).
 
-        ``scanner`` is a preset name or a TOML file; the returns go to ``laz_path`` when given.
+        ``scanner`` is a preset name or a TOML file; the returns go to ``laz_path`` when given
+        (a campaign's sessions to ``<stem>_s01<suffix>`` … beside it), sessions one after the
+        other in this process.
         Returns an :class:`osm_kls.simulate.run.Simulation` (``layer``: ``facade_quality``,
         ``summary``: the ``quality`` block).
         """
+        from .simulate.options import SimulationOptions
         from .simulate.run import simulate_layers
         from .simulate.scanners import load_scanner
 
@@ -233,9 +236,8 @@ class Plan:
             self.to_geodataframes(),
             load_scanner(scanner).with_mount_height(mount_height),
             walking_speed=self.config.walking_speed,
-            points=points,  # type: ignore[arg-type]
+            options=SimulationOptions(points=points, decimate=decimate),  # type: ignore[arg-type]
             laz_path=None if laz_path is None else Path(laz_path),
-            decimate=decimate,
         )
 
     def save(self, out_dir: str | Path, *, overwrite: bool = False) -> Path:

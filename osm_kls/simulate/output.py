@@ -1,26 +1,28 @@
 """Simulate a saved plan folder and write the results beside the plan.
 
-Writes ``points.laz``, the ``facade_quality`` layer of ``plan.gpkg`` (with its QGIS style), a
-``quality`` block in ``summary.json`` and ``quality.png``. Everything is checked before
-anything is written, and each file is written to a temporary name and moved into place, so bad
-input or a failure leaves the folder as it was.
+Writes the cloud (``points.laz``, or ``points_s01.laz`` … one per session of a campaign), the
+``facade_quality`` layer of ``plan.gpkg`` (with its QGIS style), a ``quality`` block in
+``summary.json`` and ``quality.png``. Everything is checked before anything is written, and
+every file is written into a hidden staging folder inside the plan folder and moved into place
+once all are, so bad input or a failure leaves the folder as it was.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
-from contextlib import suppress
 from pathlib import Path
 
 import geopandas as gpd
 import pyogrio
 
 from .._errors import OsmKlsError, OutputExistsError
+from ..engine import Engine
 from ..export.gpkg import append_layer
 from .figure import write_quality_map
 from .helios import write_helios
-from .run import POINTS, Points, Simulation, simulate_layers
+from .options import SimulationOptions
+from .run import Simulation, simulate_layers
 from .scanners import ScannerModel
 from .scene3d import build_scene3d
 
@@ -28,8 +30,10 @@ __all__ = ["NEEDED_LAYERS", "OUTPUTS", "simulate_plan_folder"]
 
 #: Layers of ``plan.gpkg`` the simulation reads.
 NEEDED_LAYERS = ("route", "facades", "buildings", "obstacles", "boundary")
-#: Files the simulation writes into the plan folder (``plan.gpkg`` and ``summary.json`` gain).
+#: Files the simulation writes into the plan folder (``plan.gpkg`` and ``summary.json`` gain);
+#: a campaign's clouds are ``points_s01.laz`` … (:data:`CLOUDS` matches every one).
 OUTPUTS = ("points.laz", "quality.png")
+CLOUDS = "points*.laz"
 #: Building columns a plan needs (plans from before heights were read lack them).
 _HEIGHT_COLUMNS = ("height", "min_height")
 
@@ -73,7 +77,9 @@ def _check_folder(folder: Path) -> dict:
 
 def _check_outputs(folder: Path, summary: dict, overwrite: bool, helios: bool) -> None:
     layers = set(pyogrio.list_layers(folder / "plan.gpkg")[:, 0])
-    there = [name for name in OUTPUTS if (folder / name).exists()]
+    there = sorted(
+        {p.name for p in folder.glob(CLOUDS)} | {n for n in OUTPUTS if (folder / n).exists()}
+    )
     there += ["facade_quality layer"] if "facade_quality" in layers else []
     there += ["summary quality block"] if "quality" in summary else []
     there += ["helios/"] if helios and (folder / "helios").exists() else []
@@ -88,64 +94,56 @@ def simulate_plan_folder(
     folder: Path,
     scanner: ScannerModel,
     *,
-    points: Points = "facades",
-    decimate: int = 1,
-    overwrite: bool = False,
-    progress: bool = False,
-    helios: bool = False,
+    options: SimulationOptions | None = None,
+    engine: Engine | None = None,
 ) -> Simulation:
     """Simulate the plan saved in ``folder`` and write the results into it.
 
-    With ``helios``, also the HELIOS++ hand-off in ``helios/`` (:mod:`.helios`).
+    With ``options.helios``, also the HELIOS++ hand-off in ``helios/`` (:mod:`.helios`); with
+    ``options.scan_transfers`` the ``route_legs`` layer is read too. ``engine`` runs the
+    sessions (:func:`.run.simulate_layers`; default: this process).
 
     Raises
     ------
     PlanFolderError
         A missing or incomplete plan folder.
     OutputExistsError
-        The folder holds a simulation already and ``overwrite`` is false.
-    InvalidConfigError
-        ``points`` or ``decimate`` out of range.
+        The folder holds a simulation already and ``options.overwrite`` is false.
     """
-    from .._errors import InvalidConfigError
-
-    if points not in POINTS:
-        raise InvalidConfigError(f"--points must be one of {', '.join(POINTS)}, got {points!r}")
-    if decimate < 1:
-        raise InvalidConfigError(f"--decimate must be >= 1, got {decimate}")
-    folder = Path(folder)
+    options = options or SimulationOptions()
+    folder = Path(folder).resolve()  # the workers of a cluster write the clouds into it
     summary = _check_folder(folder)
-    _check_outputs(folder, summary, overwrite, helios)
-    layers = {name: gpd.read_file(folder / "plan.gpkg", layer=name) for name in NEEDED_LAYERS}
-    names = (*OUTPUTS, "plan.gpkg", "summary.json")
-    staged = [folder / f".{Path(name).stem}.part{Path(name).suffix}" for name in names]
-    laz, png, gpkg, summary_part = staged
+    _check_outputs(folder, summary, options.overwrite, options.helios)
+    names = (*NEEDED_LAYERS, "route_legs") if options.scan_transfers else NEEDED_LAYERS
+    available = set(pyogrio.list_layers(folder / "plan.gpkg")[:, 0])
+    layers = {n: gpd.read_file(folder / "plan.gpkg", layer=n) for n in names if n in available}
+    speed = float(summary["config"]["walking_speed"])
+    staging = folder / ".simulation.part"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
     try:
         simulation = simulate_layers(
             layers,
             scanner,
-            walking_speed=float(summary["config"]["walking_speed"]),
-            points=points,
-            laz_path=laz if points != "none" else None,
-            decimate=decimate,
-            progress=progress,
+            walking_speed=speed,
+            options=options,
+            laz_path=staging / "points.laz",
+            engine=engine,
         )
-        shutil.copyfile(folder / "plan.gpkg", gpkg)
-        append_layer(gpkg, "facade_quality", simulation.layer, "LineString")
-        write_quality_map(simulation.layer, layers, png)
+        shutil.copyfile(folder / "plan.gpkg", staging / "plan.gpkg")
+        append_layer(staging / "plan.gpkg", "facade_quality", simulation.layer, "LineString")
+        write_quality_map(simulation.layer, layers, staging / "quality.png")
         summary["quality"] = simulation.summary
-        summary_part.write_text(json.dumps(summary, indent=2), encoding="utf-8")
-        if points == "none":
-            with suppress(FileNotFoundError):
-                (folder / "points.laz").unlink()
-        if helios:
-            _write_helios_folder(folder, layers, scanner, float(summary["config"]["walking_speed"]))
-        for part, name in zip(staged, names, strict=True):
-            if part.exists():
-                part.replace(folder / name)
+        text = json.dumps(summary, indent=2)
+        (staging / "summary.json").write_text(text, encoding="utf-8")
+        if options.helios:
+            _write_helios_folder(folder, layers, scanner, speed)
+        for old in folder.glob(CLOUDS):
+            old.unlink()
+        for part in staging.iterdir():
+            part.replace(folder / part.name)
     finally:
-        for part in staged:
-            part.unlink(missing_ok=True)
+        shutil.rmtree(staging, ignore_errors=True)
     return simulation
 
 

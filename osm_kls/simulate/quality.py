@@ -3,10 +3,14 @@
 Each segment's wall (its length, from its foot to its height in the 3D scene) is cut into
 cells of :data:`CELL_M`; a return on the segment counts in its cell. Densities are points per
 m² at the scanner's full rate (with ``decimate`` N every count stands for N pulses). Medians of
-incidence and range come from histograms, so nothing per point is kept between chunks.
+incidence and range come from histograms, so nothing per point is kept between chunks. The
+sums of one session (:meth:`FacadeQuality.sums`, only the segments it saw) merge into those of
+a campaign (:meth:`FacadeQuality.merge`) as if its returns had been added there.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import geopandas as gpd
 import numpy as np
@@ -16,7 +20,7 @@ from numpy.typing import NDArray
 from .rays import Returns
 from .scene3d import Scene3D
 
-__all__ = ["CELL_M", "MIN_DENSITY", "PASS_GAP_S", "FacadeQuality"]
+__all__ = ["CELL_M", "MIN_DENSITY", "PASS_GAP_S", "FacadeQuality", "QualitySums"]
 
 #: Side of a cell of the façade plane (m).
 CELL_M = 1.0
@@ -27,6 +31,26 @@ MIN_DENSITY = 100.0
 PASS_GAP_S = 10.0
 _INCIDENCE_BIN = 0.5
 _RANGE_BIN = 0.25
+
+
+@dataclass(frozen=True)
+class QualitySums:
+    """What one scan added to the per-segment sums of :class:`FacadeQuality`, sparsely.
+
+    ``cells`` and ``counts``: the cells hit and their (weighted) counts; per segment it saw
+    (``segments``): its ``incidence`` and ``range`` histogram rows, ``highest`` return, the
+    GPS times of its ``first`` and ``last`` return and its ``passes``.
+    """
+
+    cells: NDArray[np.int64]
+    counts: NDArray[np.float64]
+    segments: NDArray[np.int64]
+    incidence: NDArray[np.float64]
+    range: NDArray[np.float64]
+    highest: NDArray[np.float64]
+    first: NDArray[np.float64]
+    last: NDArray[np.float64]
+    passes: NDArray[np.int64]
 
 
 class FacadeQuality:
@@ -75,6 +99,7 @@ class FacadeQuality:
         self.highest = np.full(n, np.nan)
         self.incidence = np.zeros((n, int(90 / _INCIDENCE_BIN) + 1))
         self.range = np.zeros((n, int(np.ceil(range_max / _RANGE_BIN)) + 1))
+        self.first_time = np.full(n, np.inf)
         self.last_time = np.full(n, -np.inf)
         self.passes = np.zeros(n, np.int64)
 
@@ -113,11 +138,44 @@ class FacadeQuality:
         starts = np.flatnonzero(first)
         top = np.maximum.reduceat(z[order], starts)
         self.highest[seg[starts]] = np.fmax(self.highest[seg[starts]], top)
+        self.first_time[seg[starts]] = np.fmin(self.first_time[seg[starts]], time[starts])
         previous = np.where(first, self.last_time[seg], np.r_[-np.inf, time[:-1]])
         new = np.abs(time - previous) > PASS_GAP_S
         np.add.at(self.passes, seg[new], 1)
         last = np.r_[seg[1:] != seg[:-1], True]
         self.last_time[seg[last]] = time[last]
+
+    def sums(self) -> QualitySums:
+        """The sums of the cells and segments hit so far (to :meth:`merge` elsewhere)."""
+        seen = np.flatnonzero(self.last_time > -np.inf)
+        cells = np.flatnonzero(self.counts)
+        return QualitySums(
+            cells=cells,
+            counts=self.counts[cells],
+            segments=seen,
+            incidence=self.incidence[seen],
+            range=self.range[seen],
+            highest=self.highest[seen],
+            first=self.first_time[seen],
+            last=self.last_time[seen],
+            passes=self.passes[seen],
+        )
+
+    def merge(self, part: QualitySums) -> None:
+        """Add the sums of a later scan, as if its returns had been added here.
+
+        A segment's first pass in ``part`` continues its last pass here when the two are at
+        most :data:`PASS_GAP_S` apart, as :meth:`add` would count it.
+        """
+        seg = part.segments
+        self.counts[part.cells] += part.counts
+        self.incidence[seg] += part.incidence
+        self.range[seg] += part.range
+        self.highest[seg] = np.fmax(self.highest[seg], part.highest)
+        continued = np.abs(part.first - self.last_time[seg]) <= PASS_GAP_S
+        self.passes[seg] += part.passes - continued
+        self.first_time[seg] = np.fmin(self.first_time[seg], part.first)
+        self.last_time[seg] = part.last
 
     def _cells(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
         """Segment, column along it and row up its wall of every cell."""

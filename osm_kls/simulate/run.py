@@ -1,8 +1,11 @@
-"""Simulate the scan of a plan's walks: the cloud (optional ``points.laz``) and its quality.
+"""Simulate the scan of a plan's walks: the clouds (optional ``points*.laz``) and their quality.
 
 Reads only a plan's layers (:func:`osm_kls.export.layers.plan_layers`, or ``plan.gpkg``), the
-scanner model and the walking speed; never changes the plan. Sessions are scanned one after
-the other along their ``route`` (the smoothed walk); transfers scan nothing.
+scanner model and the walking speed; never changes the plan. Each session is scanned along its
+``route`` (the smoothed walk) as a task of its own on the engine (:mod:`osm_kls.engine`, as the
+session solves): it writes its own cloud file and hands back its per-segment sums, which are
+merged session after session into the campaign's ``facade_quality``. Transfers scan nothing
+unless asked (:attr:`SimulationOptions.scan_transfers`).
 """
 
 from __future__ import annotations
@@ -10,29 +13,25 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from datetime import datetime
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import geopandas as gpd
 import numpy as np
 import pyproj
-import shapely
 
-from .cloud import CloudWriter, gps_seconds
+from ..engine import Engine
 from .compare import foot_misses
-from .quality import CELL_M, MIN_DENSITY, FacadeQuality
-from .rays import RayEngine, cast_walk
+from .options import SimulationOptions
+from .quality import CELL_M, FacadeQuality
+from .rays import RayEngine
 from .scanners import ScannerModel
 from .scene3d import build_scene3d
+from .sessions import ScanResult, ScanSetup, cloud_paths, scan_session, session_scans
 
-__all__ = ["POINTS", "Simulation", "simulate_layers"]
+__all__ = ["Simulation", "simulate_layers"]
 
 log = logging.getLogger(__name__)
-
-#: Which returns ``points.laz`` keeps.
-POINTS = ("facades", "all", "none")
-Points = Literal["facades", "all", "none"]
 
 
 @dataclass(frozen=True)
@@ -43,97 +42,115 @@ class Simulation:
     summary: dict[str, Any]
 
 
-def _walks(layers: dict[str, gpd.GeoDataFrame]) -> list[tuple[int, np.ndarray, float]]:
-    """Per session: its id, its walk's vertices and the GPS time its walk begins."""
-    route = layers["route"]
-    return [
-        (
-            int(row.session),
-            shapely.get_coordinates(row.geometry),
-            gps_seconds(datetime.fromisoformat(str(row.start_time))),
-        )
-        for row in route.itertuples()
-    ]
-
-
 def simulate_layers(
     layers: dict[str, gpd.GeoDataFrame],
     scanner: ScannerModel,
     *,
     walking_speed: float,
-    points: Points = "facades",
+    options: SimulationOptions | None = None,
     laz_path: Path | None = None,
-    decimate: int = 1,
-    min_density: float = MIN_DENSITY,
-    progress: bool = False,
+    engine: Engine | None = None,
 ) -> Simulation:
     """Scan every session's walk of a plan and sum the returns per façade segment.
 
     Parameters
     ----------
     layers
-        The plan's layers (``route``, ``buildings``, ``obstacles``, ``facades``, ``boundary``).
+        The plan's layers (``route``, ``buildings``, ``obstacles``, ``facades``, ``boundary``;
+        ``route_legs`` to scan transfers).
     scanner
         The scanner model and its mount.
     walking_speed
         Platform speed (m/s): the plan's.
-    points, laz_path
-        Which returns to write (:data:`POINTS`) to ``laz_path``; nothing without a path.
-    decimate
-        Fire every ``decimate``-th pulse only (densities stay those of the full rate).
-    min_density
-        Density (pts/m²) at which a cell of a façade counts as complete.
-    progress
-        Show a progress bar over the simulated seconds.
+    options
+        What to scan and write (:class:`SimulationOptions`; default: its defaults).
+    laz_path
+        The cloud file of a single session; a campaign's sessions write theirs beside it, as
+        ``<stem>_s01<suffix>`` … (:func:`.sessions.cloud_paths`). Nothing without a path.
+    engine
+        Where the sessions run, one task each, and whether progress bars show (default: this
+        process, no bar). Dask workers must see ``laz_path``'s folder.
     """
-    from tqdm.auto import tqdm
-
+    options = options or SimulationOptions()
+    engine = engine or Engine()
     began = time.perf_counter()
     scene = build_scene3d(layers)
-    engine = RayEngine(scene)
-    quality = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
-    walks = [(s, xy - scene.origin[:2], t) for s, xy, t in _walks(layers)]
-    seconds = sum(float(np.hypot(*np.diff(xy, axis=0).T).sum()) for _, xy, _ in walks)
-    seconds /= walking_speed
-    writer = None
-    if laz_path is not None and points != "none":
-        writer = CloudWriter(laz_path, pyproj.CRS(layers["boundary"].crs), scene.origin)
-    n_returns = n_pulses = 0
-    bar = tqdm(
-        total=round(seconds), desc="simulate (s)", unit="s", disable=not progress, leave=False
+    sessions = [int(s) for s in layers["route"].session]
+    clouds = None
+    if laz_path is not None and options.writes_points:
+        clouds = cloud_paths(Path(laz_path), sessions)
+    setup = ScanSetup(
+        scene=scene,
+        facades=layers["facades"],
+        scanner=scanner,
+        walking_speed=walking_speed,
+        options=options,
+        crs=pyproj.CRS(layers["boundary"].crs).to_wkt(),
+        progress=engine.progress and engine.client is None,
     )
-    try:
-        for session, walk, gps_start in walks:
-            done = 0.0
-            for t1, returns in cast_walk(
-                engine, scanner, walk, walking_speed, decimate=decimate, seed=session
-            ):
-                quality.add(returns, gps_start, weight=float(decimate))
-                n_returns += len(returns.time)
-                if writer is not None:
-                    writer.write(
-                        returns if points == "all" else returns.select(returns.segment >= 0),
-                        session,
-                        gps_start,
-                    )
-                bar.update(round(t1) - round(done))
-                done = t1
-    finally:
-        bar.close()
-        if writer is not None:
-            writer.__exit__(None, None, None)
-    layer = quality.layer(min_density)
-    complete, total = quality.complete_area(min_density)
-    wall_s = time.perf_counter() - began
-    n_pulses = round(seconds * scanner.pulse_rate_hz / decimate)
-    summary: dict[str, Any] = {
+    tasks = session_scans(layers, setup, clouds)
+    results: list[ScanResult] = engine.map(scan_session, tasks, what="simulate sessions")
+    quality = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
+    for result in results:
+        quality.merge(result.sums)
+    layer = quality.layer(options.min_density)
+    summary = {
+        **_scan_figures(scanner, options, results, clouds),
+        **_quality_figures(quality, layer, options.min_density),
+        "covered_2d_without_foot_points": foot_misses(layers, layer, RayEngine(scene), scanner),
+        "wall_s": round(time.perf_counter() - began, 2),
+    }
+    log.info(
+        "simulated %.0f s of walk in %d sessions (%s, every %d-th pulse): %d returns, façade "
+        "completeness %.1f %% at %g pts/m², in %.1f s",
+        summary["simulated_s"],
+        len(results),
+        scanner.name,
+        options.decimate,
+        summary["returns"],
+        100 * float(summary["completeness"]),
+        options.min_density,
+        summary["wall_s"],
+    )
+    return Simulation(layer=layer, summary=summary)
+
+
+def _scan_figures(
+    scanner: ScannerModel,
+    options: SimulationOptions,
+    results: list[ScanResult],
+    clouds: dict[int, Path] | None,
+) -> dict[str, Any]:
+    """The scan's part of the ``quality`` block: scanner, pulses, returns, and per session."""
+    seconds = sum(r.seconds for r in results)
+    return {
         "scanner": scanner.name,
         "mount_height_m": scanner.mount_height_m,
-        "decimate": decimate,
+        "decimate": options.decimate,
+        "scan_transfers": options.scan_transfers,
         "simulated_s": round(seconds, 1),
-        "pulses": n_pulses,
-        "returns": n_returns,
-        "points_written": 0 if writer is None else writer.count,
+        "pulses": round(seconds * scanner.pulse_rate_hz / options.decimate),
+        "returns": sum(r.returns for r in results),
+        "points_written": sum(r.points_written for r in results),
+        "sessions": [
+            {
+                "session": r.session,
+                "simulated_s": round(r.seconds, 1),
+                "returns": r.returns,
+                "points_written": r.points_written,
+                "cloud": None if clouds is None else clouds[r.session].name,
+            }
+            for r in results
+        ],
+    }
+
+
+def _quality_figures(
+    quality: FacadeQuality, layer: gpd.GeoDataFrame, min_density: float
+) -> dict[str, Any]:
+    """The façades' part of the ``quality`` block: area, completeness, medians."""
+    complete, total = quality.complete_area(min_density)
+    return {
         "cell_m": CELL_M,
         "min_density": min_density,
         "facade_area_m2": round(total, 1),
@@ -143,18 +160,4 @@ def simulate_layers(
         if layer.points.any()
         else None,
         "segments_without_points": int((layer.points == 0).sum()),
-        "covered_2d_without_foot_points": foot_misses(layers, layer, engine, scanner),
-        "wall_s": round(wall_s, 2),
     }
-    log.info(
-        "simulated %.0f s of walk (%s, every %d-th pulse): %d returns, façade completeness %.1f %% "
-        "at %g pts/m², in %.1f s",
-        seconds,
-        scanner.name,
-        decimate,
-        n_returns,
-        100 * float(summary["completeness"]),
-        min_density,
-        wall_s,
-    )
-    return Simulation(layer=layer, summary=summary)

@@ -1,0 +1,152 @@
+"""The simulation in the pipeline: a campaign session by session on Dask, on a real building
+(:data:`SMALL_BUILDING`)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import geopandas as gpd
+import laspy
+import numpy as np
+import pandas as pd
+import pytest
+
+from osm_kls.cli import main
+from osm_kls.simulate.cloud import gps_seconds
+
+from .conftest import PBF, SMALL_BUILDING
+from .test_cluster import cluster  # noqa: F401 (the fixture: a dask scheduler, two workers)
+
+DECIMATE = "20"
+
+
+def plan_argv(out: Path, *extra: str) -> list[str]:
+    """``osm-kls plan`` of :data:`SMALL_BUILDING` on the uniform grid (a 122 m tour)."""
+    area = ",".join(map(str, SMALL_BUILDING))
+    return [
+        "plan", "--area", area, "--osm", str(PBF), "--out", str(out), "--grid", "uniform",
+        "--time-limit", "10", "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+def simulate(folder: Path, *extra: str) -> int:
+    return main(["simulate", str(folder), "--decimate", DECIMATE, "--no-progress", *extra])
+
+
+def quality_block(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())["quality"]
+
+
+def facade_quality(folder: Path) -> pd.DataFrame:
+    return pd.DataFrame(gpd.read_file(folder / "plan.gpkg", layer="facade_quality"))
+
+
+@pytest.fixture(scope="module")
+def campaign_folder(tmp_path_factory) -> Path:
+    """A campaign of 61 m sessions on one platform (4 sessions, 3 transfers), not simulated."""
+    out = tmp_path_factory.mktemp("campaign") / "plan"
+    argv = plan_argv(out, "--max-session-length", "61", "--scheduler", "in-process")
+    assert main(argv) == 0
+    return out
+
+
+def copy_of(folder: Path, tmp_path: Path, name: str) -> Path:
+    shutil.copytree(folder, tmp_path / name)
+    return tmp_path / name
+
+
+@pytest.mark.slow
+def test_a_campaign_on_a_cluster_writes_one_cloud_per_session_and_the_single_process_quality(
+    campaign_folder, tmp_path, request
+):
+    from distributed import Client
+
+    address, _ = request.getfixturevalue("cluster")
+    on_cluster = copy_of(campaign_folder, tmp_path, "cluster")
+    in_process = copy_of(campaign_folder, tmp_path, "in-process")
+    assert simulate(on_cluster, "--scheduler", address) == 0
+    assert simulate(in_process, "--scheduler", "in-process") == 0
+    with Client(address, timeout=30) as client:
+        keys = client.run_on_scheduler(
+            lambda dask_scheduler: {str(t[0]) for t in dask_scheduler.transition_log}
+        )
+    assert sum(key.startswith("scan_session-") for key in keys) >= 4  # one task per session
+    route = gpd.read_file(on_cluster / "plan.gpkg", layer="route")
+    sessions = route.session.tolist()
+    assert len(sessions) >= 3
+    names = [f"points_s{s:02d}.laz" for s in sessions]
+    assert sorted(p.name for p in on_cluster.glob("points*.laz")) == names
+    written = {s["session"]: s for s in quality_block(on_cluster)["sessions"]}
+    for session, name in zip(sessions, names, strict=True):
+        cloud = laspy.read(on_cluster / name)
+        assert len(cloud.points) == written[session]["points_written"] > 1000
+        assert set(np.unique(cloud.session)) == {session}
+        assert (np.asarray(cloud.facade_segment) >= 0).all()
+        start = route.start_time[route.session == session].iloc[0]
+        assert cloud.gps_time.min() >= gps_seconds(pd.Timestamp(start).to_pydatetime())
+        alone = laspy.read(in_process / name)  # the same returns, whichever process cast them
+        np.testing.assert_array_equal(cloud.points.array, alone.points.array)
+    pd.testing.assert_frame_equal(facade_quality(on_cluster), facade_quality(in_process))
+    cluster_block, alone_block = quality_block(on_cluster), quality_block(in_process)
+    for key in ("returns", "points_written", "completeness", "simulated_s", "sessions"):
+        assert cluster_block[key] == alone_block[key], key
+
+
+@pytest.mark.slow
+def test_transfers_are_scanned_only_when_asked_into_the_cloud_of_the_session_they_lead_to(
+    campaign_folder, tmp_path
+):
+    plain = copy_of(campaign_folder, tmp_path, "plain")
+    walked = copy_of(campaign_folder, tmp_path, "transfers")
+    assert simulate(plain, "--scheduler", "in-process") == 0
+    assert simulate(walked, "--scheduler", "in-process", "--scan-transfers") == 0
+    legs = gpd.read_file(walked / "plan.gpkg", layer="route_legs")
+    route = gpd.read_file(walked / "plan.gpkg", layer="route")
+    transfer_m = legs[legs.kind == "transfer"].groupby("session").length_m.sum()
+    assert len(transfer_m) >= 2
+    speed = json.loads((walked / "summary.json").read_text())["config"]["walking_speed"]
+    without = {s["session"]: s for s in quality_block(plain)["sessions"]}
+    with_transfers = {s["session"]: s for s in quality_block(walked)["sessions"]}
+    for row in route.itertuples():
+        extra_s = transfer_m.get(row.session, 0.0) / speed
+        assert without[row.session]["simulated_s"] == pytest.approx(row.walked_m / speed, abs=0.1)
+        assert with_transfers[row.session]["simulated_s"] == pytest.approx(
+            (row.walked_m / speed) + extra_s, abs=0.1
+        )
+        # the transfer is walked before the session's setup: its returns come earlier
+        cloud = laspy.read(walked / f"points_s{row.session:02d}.laz")
+        start = gps_seconds(pd.Timestamp(row.start_time).to_pydatetime())
+        early = cloud.gps_time < start - 60 * row.setup_minutes + 1e-3
+        assert early.any() == (extra_s > 0), row.session
+    assert quality_block(walked)["scan_transfers"] and not quality_block(plain)["scan_transfers"]
+    assert (facade_quality(walked).points >= facade_quality(plain).points).all()
+
+
+@pytest.mark.slow
+def test_merged_session_sums_equal_the_sums_of_all_returns_added_in_one_place(campaign_folder):
+    from osm_kls.simulate.output import NEEDED_LAYERS
+    from osm_kls.simulate.quality import FacadeQuality
+    from osm_kls.simulate.rays import RayEngine, cast_walk
+    from osm_kls.simulate.scanners import load_scanner
+    from osm_kls.simulate.scene3d import build_scene3d
+
+    layers = {n: gpd.read_file(campaign_folder / "plan.gpkg", layer=n) for n in NEEDED_LAYERS}
+    scene, scanner = build_scene3d(layers), load_scanner("vlp16")
+    engine = RayEngine(scene)
+    whole = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
+    merged = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
+    gps_start = 0.0
+    for k, row in enumerate(layers["route"].itertuples()):
+        walk = np.asarray(row.geometry.coords) - scene.origin[:2]
+        part = FacadeQuality.of_scene(layers["facades"], scene, scanner.range_max_m)
+        for _, returns in cast_walk(engine, scanner, walk, 1.0, decimate=50, seed=k):
+            whole.add(returns, gps_start, weight=50.0)
+            part.add(returns, gps_start, weight=50.0)
+        merged.merge(part.sums())
+        # the next session starts 4 s after this one ends (30 s after the odd ones): passes
+        # over a segment seen at the end of one and the start of the next are one pass
+        gps_start += row.geometry.length + (4.0 if k % 2 == 0 else 30.0)
+    pd.testing.assert_frame_equal(pd.DataFrame(merged.layer()), pd.DataFrame(whole.layer()))
+    assert merged.complete_area() == whole.complete_area()
