@@ -1,4 +1,4 @@
-"""The ``osm-kls simulate`` command: the point clouds a saved plan will give, and their quality."""
+"""The simulation on the command line: ``osm-kls simulate``, and ``plan``/``verify --simulate``."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 from .engine import Engine, connect
 
 if TYPE_CHECKING:
+    from .config import PlanConfig
     from .simulate.options import SimulationOptions
     from .simulate.scanners import ScannerModel
 
@@ -20,6 +21,7 @@ __all__ = [
     "add_simulate_command",
     "run_simulate",
     "scan_request",
+    "shared_engine",
     "simulation_line",
 ]
 
@@ -115,6 +117,17 @@ def scan_request(args: argparse.Namespace) -> tuple[ScannerModel, SimulationOpti
         overwrite=getattr(args, "overwrite", False) and args.command == "simulate",
     )
     return scanner, options
+
+
+def shared_engine(config: PlanConfig, progress: bool) -> AbstractContextManager[Engine]:
+    """The engine that solves a plan's sessions and then simulates them.
+
+    A campaign's (``config.session_limit_m``): its scheduler, connected once for both; a
+    single tour: this process.
+    """
+    if config.session_limit_m is not None:
+        return connect(config.scheduler, workers=config.workers, progress=progress)
+    return nullcontext(Engine(progress=progress))
 
 
 def _folder_engine(args: argparse.Namespace, progress: bool) -> AbstractContextManager[Engine]:

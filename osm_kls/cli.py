@@ -12,6 +12,7 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -25,7 +26,14 @@ from ._errors import (
     OutputExistsError,
     SolverError,
 )
-from ._simulate_cli import add_simulate_command, run_simulate
+from ._simulate_cli import (
+    add_scan_options,
+    add_simulate_command,
+    run_simulate,
+    scan_request,
+    shared_engine,
+    simulation_line,
+)
 from .config import PlanConfig
 from .engine import PROGRESS_LOG
 
@@ -210,6 +218,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_campaign_options(plan, defaults, _lonlat)
+    simulation = plan.add_argument_group(
+        "simulation", "simulate the laser scan of the plan in 3D (as osm-kls simulate OUT)"
+    )
+    simulation.add_argument(
+        "--simulate", action="store_true", help="simulate the plan's scan into --out"
+    )
+    add_scan_options(simulation)
 
     verify = commands.add_parser(
         "verify",
@@ -225,6 +240,13 @@ def _build_parser() -> argparse.ArgumentParser:
         help="route to check: .gpkg (layer 'route' or the first), .gpx (track) or .kml; "
         "default: the plan's own route",
     )
+    verify.add_argument(
+        "--simulate",
+        action="store_true",
+        help="also simulate the route's scan in 3D and report each segment's completeness "
+        "beside its 2D coverage",
+    )
+    add_scan_options(verify, writes=False)
     add_simulate_command(commands)
     return parser
 
@@ -261,19 +283,23 @@ def _run_info(args: argparse.Namespace) -> int:
 
 def _run_plan(args: argparse.Namespace) -> int:
     from .plan import plan
+    from .simulate.output import simulate_plan_folder
 
     config = _config(args)
+    scan = scan_request(args) if args.simulate else None  # a bad scanner: before any work
     if args.out.exists() and not args.overwrite:
         raise OutputExistsError(
             f"output folder {args.out} exists; choose another --out or pass --overwrite"
         )
-    result = plan(
-        args.area,
-        config=config,
-        source=args.osm,
-        progress=not args.no_progress and sys.stderr.isatty(),
-    )
-    result.save(args.out, overwrite=args.overwrite)
+    progress = not args.no_progress and sys.stderr.isatty()
+    with shared_engine(config, progress) if scan else nullcontext(None) as engine:
+        result = plan(args.area, config=config, source=args.osm, progress=progress, engine=engine)
+        result.save(args.out, overwrite=args.overwrite)
+        simulated = (
+            None
+            if scan is None
+            else simulate_plan_folder(args.out, scan[0], options=scan[1], engine=engine)
+        )
     s = result.summary()
     print(
         f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m{_walked(s)} over "
@@ -282,6 +308,8 @@ def _run_plan(args: argparse.Namespace) -> int:
         if s["n_sessions"] == 1
         else campaign_line(s, _walked(s)) + f"; written to {args.out}"
     )
+    if simulated is not None:
+        print(simulation_line(simulated.summary, args.out))
     return EXIT_OK
 
 
@@ -302,10 +330,16 @@ def _proof(summary: dict) -> str:
 
 
 def _run_verify(args: argparse.Namespace) -> int:
-    from .verify import verify_route
+    from .simulate.compare import completeness_lines
+    from .verify import simulate_route, verify_route
 
+    scan = scan_request(args) if args.simulate else None
     check = verify_route(args.plan_gpkg, args.route)
-    for line in check.lines():
+    lines = check.lines()
+    if scan is not None:
+        simulation = simulate_route(args.plan_gpkg, args.route, scanner=scan[0], options=scan[1])
+        lines[-1:-1] = completeness_lines(simulation.layer, simulation.summary, check.covered)
+    for line in lines:
         print(line)
     return EXIT_OK if check.ok else EXIT_INFEASIBLE
 

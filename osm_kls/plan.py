@@ -301,6 +301,7 @@ def plan(
     config: PlanConfig | None = None,
     source: str | Path | None = None,
     progress: bool = True,
+    engine: Engine | None = None,
 ) -> Plan:
     """Plan the shortest (or VRF-weighted) covering survey tour of an area.
 
@@ -315,6 +316,9 @@ def plan(
         OSM or scene file; ``None`` queries Overpass.
     progress
         Show a progress bar (terminal or notebook) and the solver's progress in the log.
+    engine
+        An open engine for a campaign's session solves, e.g. to simulate on it afterwards;
+        default: one opened from ``config.scheduler`` and closed at the end.
 
     Raises
     ------
@@ -333,13 +337,15 @@ def plan(
         STEPS + ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth, progress
     )
     # the engine first: an unreachable scheduler is reported before any work
-    engine = (
-        connect(config.scheduler, workers=config.workers, progress=progress)
+    opened = (
+        nullcontext(engine)
+        if engine is not None
+        else connect(config.scheduler, workers=config.workers, progress=progress)
         if limit
         else nullcontext(Engine(progress=progress))
     )
     try:
-        with engine as workers:
+        with opened as workers:
             survey = _survey(area, source, config, steps)
             with steps.step("solve"):
                 posed = survey_problem(survey, config)

@@ -4,7 +4,8 @@ The route is the ``route`` layer of a plan (one row per session), or any route e
 and saved as GeoPackage, GPX or KML. Every leg (pair of consecutive vertices) is sampled and
 tested against the plan's façades, buildings and obstacles with the same visibility rules, and
 against the clearance; every session must be closed and within the plan's session limit, and
-all sessions together must observe every segment the plan covers.
+all sessions together must observe every segment the plan covers. :func:`simulate_route`
+scans the same route in 3D (:mod:`osm_kls.simulate`), for its completeness beside the coverage.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import geopandas as gpd
 import numpy as np
@@ -28,7 +30,15 @@ from .export.layers import facades_from_layers, scene_from_layers
 from .navgraph import passable_edges
 from .visibility import compute_visibility
 
-__all__ = ["SessionCheck", "Verification", "verify_route"]
+if TYPE_CHECKING:
+    from .simulate.options import SimulationOptions
+    from .simulate.run import Simulation
+    from .simulate.scanners import ScannerModel
+
+__all__ = ["SessionCheck", "Verification", "simulate_route", "verify_route"]
+
+#: GPS start of a session a hand-drawn route adds (the plans' default start time).
+_DEFAULT_START = "2000-01-01T00:00:00.000+00:00"
 
 
 @dataclass(frozen=True)
@@ -191,6 +201,48 @@ def verify_route(
         closed=all(c.closed for c in checks),
         sessions=tuple(checks),
     )
+
+
+def simulate_route(
+    plan_gpkg: str | Path,
+    route: str | Path | None = None,
+    *,
+    scanner: ScannerModel,
+    options: SimulationOptions | None = None,
+) -> Simulation:
+    """Scan each session of a route in 3D on the plan's scene, in this process; write nothing.
+
+    ``route`` as for :func:`verify_route`; its sessions start when the plan's sessions of the
+    same number do (else at the plan's default start) and are walked at the plan's
+    ``walking_speed`` (:func:`osm_kls.simulate.run.simulate_layers`), through the start of
+    each of their legs and the end of the last.
+    """
+    from .simulate.options import SimulationOptions
+    from .simulate.run import simulate_layers
+
+    plan_gpkg = Path(plan_gpkg)
+    layers = _read_layers(plan_gpkg)
+    crs = pyproj.CRS(layers["facades"].crs)
+    plan_route = layers["route"]
+    starts = {}
+    if {"session", "start_time"} <= set(plan_route.columns):  # plans since start times
+        starts = dict(zip(plan_route.session, plan_route.start_time, strict=True))
+    sessions = _route_sessions(route, plan_route, crs)
+    layers["route"] = gpd.GeoDataFrame(
+        {
+            "session": [session for session, _ in sessions],
+            "start_time": [starts.get(session, _DEFAULT_START) for session, _ in sessions],
+        },
+        geometry=[
+            shapely.LineString(np.vstack([legs[:, 0], legs[-1:, 1]])) for _, legs in sessions
+        ],
+        crs=crs,
+    )
+    summary = plan_gpkg.with_name("summary.json")
+    saved = json.loads(summary.read_text(encoding="utf-8")) if summary.is_file() else {}
+    speed = saved.get("config", {}).get("walking_speed", PlanConfig().walking_speed)
+    options = options or SimulationOptions(points="none")
+    return simulate_layers(layers, scanner, walking_speed=float(speed), options=options)
 
 
 def _session_limit(sessions: gpd.GeoDataFrame | None) -> float | None:

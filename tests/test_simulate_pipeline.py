@@ -1,5 +1,5 @@
-"""The simulation in the pipeline: a campaign session by session on Dask, on a real building
-(:data:`SMALL_BUILDING`)."""
+"""The simulation in the pipeline: a campaign session by session on Dask, ``plan``/``verify
+--simulate``, on a real building (:data:`SMALL_BUILDING`)."""
 
 from __future__ import annotations
 
@@ -122,6 +122,79 @@ def test_transfers_are_scanned_only_when_asked_into_the_cloud_of_the_session_the
         assert early.any() == (extra_s > 0), row.session
     assert quality_block(walked)["scan_transfers"] and not quality_block(plain)["scan_transfers"]
     assert (facade_quality(walked).points >= facade_quality(plain).points).all()
+
+
+@pytest.fixture(scope="module")
+def planned_and_simulated(tmp_path_factory) -> Path:
+    """``osm-kls plan … --simulate`` of the single tour."""
+    out = tmp_path_factory.mktemp("plan") / "plan"
+    assert main(plan_argv(out, "--simulate", "--decimate", DECIMATE)) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_plan_simulate_writes_what_simulate_writes_into_the_plan_folder(
+    planned_and_simulated, tmp_path, capsys
+):
+    out = planned_and_simulated
+    assert (out / "points.laz").is_file() and (out / "quality.png").is_file()
+    assert not list(out.glob(".*"))  # no staging left behind
+    again = copy_of(out, tmp_path, "again")
+    assert simulate(again, "--overwrite") == 0
+    assert sorted(p.name for p in again.iterdir()) == sorted(p.name for p in out.iterdir())
+    pd.testing.assert_frame_equal(facade_quality(out), facade_quality(again))
+    first, second = laspy.read(out / "points.laz"), laspy.read(again / "points.laz")
+    np.testing.assert_array_equal(first.points.array, second.points.array)
+    block = quality_block(out)
+    assert block["decimate"] == int(DECIMATE) and block["sessions"][0]["cloud"] == "points.laz"
+
+
+@pytest.mark.slow
+def test_verify_simulate_puts_each_segments_3d_completeness_beside_its_2d_coverage(
+    planned_and_simulated, capsys
+):
+    out = planned_and_simulated
+    capsys.readouterr()
+    argv = ["verify", str(out / "plan.gpkg"), "--simulate", "--decimate", DECIMATE]
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    quality = facade_quality(out)  # what plan --simulate wrote: the same route, scanner, pulses
+    per_segment = [line for line in lines if line.startswith("segment ")]
+    assert len(per_segment) == len(quality)
+    for line, row in zip(per_segment, quality.itertuples(), strict=True):
+        assert line.startswith(f"segment {row.segment_id}: 2D covered, ")
+        assert f"3D completeness {row.completeness:.0%}" in line
+        assert f"{row.points} points" in line
+    total = quality_block(out)["completeness"]
+    (totals,) = [line for line in lines if line.startswith("3D (vlp16 at 1.8 m)")]
+    assert f"façade completeness {total:.1%}" in totals
+    assert f"the {len(quality)} segments covered in 2D" in totals
+    assert lines[-1] == "OK"
+    assert not (out / "points_s01.laz").exists()  # verify writes nothing
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--scanner", "vlp99"], "unknown scanner 'vlp99'"),
+        (["--decimate", "0"], "--decimate must be >= 1, got 0"),
+    ],
+)
+def test_plan_simulate_with_bad_scan_options_exits_2_before_planning(
+    options, message, tmp_path, capsys
+):
+    out = tmp_path / "plan"
+    assert main(plan_argv(out, "--simulate", *options)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("osm-kls: error: ") and message in err[0], err
+    assert list(tmp_path.iterdir()) == []  # no plan folder, not even a staging one
+
+
+def test_verify_simulate_with_an_unknown_scanner_exits_2_with_one_line(tmp_path, capsys):
+    argv = ["verify", str(tmp_path / "plan.gpkg"), "--simulate", "--scanner", "vlp99"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown scanner 'vlp99'" in err[0], err
 
 
 @pytest.mark.slow

@@ -2,6 +2,8 @@
 
 For each such segment one sight line is cast, from the nearest point of any walk (at the mount
 height) to the middle of the segment's lowest 1 m of wall; what it meets first is the reason.
+:func:`completeness_lines` puts each segment's 3D completeness beside its 2D coverage, for
+``osm-kls verify --simulate``.
 """
 
 from __future__ import annotations
@@ -9,12 +11,13 @@ from __future__ import annotations
 import geopandas as gpd
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from .rays import RayEngine
 from .scanners import ScannerModel
 from .scene3d import KINDS
 
-__all__ = ["foot_misses"]
+__all__ = ["completeness_lines", "foot_misses"]
 
 _NAMES = {code: name for name, code in KINDS.items()}
 
@@ -59,3 +62,36 @@ def foot_misses(
             reason = "in sight, but no pulse of the scan pattern reaches its foot"
         reasons.append({"segment_id": int(segment), "reason": reason})
     return reasons
+
+
+def completeness_lines(
+    quality: gpd.GeoDataFrame, summary: dict[str, object], covered_2d: NDArray[np.int64]
+) -> list[str]:
+    """One line per façade segment (2D coverage, 3D completeness and density), then totals.
+
+    ``quality`` is the ``facade_quality`` layer and ``summary`` the ``quality`` block of a
+    simulation; ``covered_2d`` the segments the 2D model says the route observes.
+    """
+    ids = quality.segment_id.to_numpy()
+    seen = np.isin(ids, covered_2d)
+    lines = [
+        f"segment {segment}: 2D {'covered' if in_2d else 'not covered'}, 3D completeness "
+        f"{complete:.0%}, density median {density:.0f} pts/m², {points} points"
+        for segment, in_2d, complete, density, points in zip(
+            ids,
+            seen,
+            quality.completeness,
+            quality.density_median,
+            quality.points,
+            strict=True,
+        )
+    ]
+    no_foot = int((seen & (quality.foot_points.to_numpy() == 0)).sum())
+    median = float(np.median(quality.completeness[seen])) if seen.any() else 0.0
+    lines.append(
+        f"3D ({summary['scanner']} at {summary['mount_height_m']:g} m): façade completeness "
+        f"{summary['completeness']:.1%} of {summary['facade_area_m2']:g} m² at "
+        f"{summary['min_density']:g} pts/m²; the {int(seen.sum())} segments covered in 2D: "
+        f"median completeness {median:.0%}, {no_foot} without a point in their lowest metre"
+    )
+    return lines
