@@ -223,3 +223,33 @@ def test_merged_session_sums_equal_the_sums_of_all_returns_added_in_one_place(ca
         gps_start += row.geometry.length + (4.0 if k % 2 == 0 else 30.0)
     pd.testing.assert_frame_equal(pd.DataFrame(merged.layer()), pd.DataFrame(whole.layer()))
     assert merged.complete_area() == whole.complete_area()
+
+
+@pytest.mark.slow
+def test_a_campaign_with_an_unreachable_scheduler_exits_2_and_leaves_the_folder_alone(
+    campaign_folder, tmp_path, capsys
+):
+    folder = copy_of(campaign_folder, tmp_path, "plan")
+    before = sorted((p.name, p.stat().st_mtime_ns) for p in folder.iterdir())
+    capsys.readouterr()
+    assert simulate(folder, "--scheduler", "tcp://127.0.0.1:9") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err[0], err
+    assert sorted((p.name, p.stat().st_mtime_ns) for p in folder.iterdir()) == before
+
+
+@pytest.mark.slow
+def test_a_campaign_simulated_again_without_clouds_keeps_none_of_the_earlier_ones(
+    campaign_folder, tmp_path, capsys
+):
+    folder = copy_of(campaign_folder, tmp_path, "plan")
+    assert simulate(folder, "--scheduler", "in-process") == 0
+    assert len(list(folder.glob("points_s*.laz"))) >= 3
+    capsys.readouterr()
+    assert simulate(folder, "--scheduler", "in-process") == 2  # not without --overwrite
+    assert "points_s01.laz" in capsys.readouterr().err
+    again = ["--scheduler", "in-process", "--points", "none", "--overwrite"]
+    assert simulate(folder, *again) == 0
+    assert list(folder.glob("points*.laz")) == []
+    block = quality_block(folder)
+    assert block["points_written"] == 0 and all(s["cloud"] is None for s in block["sessions"])
