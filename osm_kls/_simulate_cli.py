@@ -9,6 +9,7 @@ from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ._errors import InvalidConfigError
 from .engine import Engine, connect
 
 if TYPE_CHECKING:
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
 __all__ = [
     "add_scan_options",
     "add_simulate_command",
+    "requested_scan",
     "run_simulate",
     "scan_request",
     "shared_engine",
@@ -117,6 +119,35 @@ def scan_request(args: argparse.Namespace) -> tuple[ScannerModel, SimulationOpti
         overwrite=getattr(args, "overwrite", False) and args.command == "simulate",
     )
     return scanner, options
+
+
+#: The scan options of ``plan`` and ``verify``: flag, argument name, default.
+_SCAN_FLAGS = (
+    ("--scanner", "scanner", "vlp16"),
+    ("--mount-height", "mount_height", None),
+    ("--decimate", "decimate", 1),
+    ("--points", "points", "facades"),
+    ("--scan-transfers", "scan_transfers", False),
+    ("--helios", "helios", False),
+)
+
+
+def requested_scan(args: argparse.Namespace) -> tuple[ScannerModel, SimulationOptions] | None:
+    """:func:`scan_request` with ``--simulate``, else ``None``; scan options without it are bad.
+
+    Raises
+    ------
+    InvalidConfigError
+        A scan option given without ``--simulate`` (it would be ignored).
+    """
+    if args.simulate:
+        return scan_request(args)
+    given = [flag for flag, name, default in _SCAN_FLAGS if getattr(args, name, default) != default]
+    if given:
+        raise InvalidConfigError(
+            f"{', '.join(given)} only apply to a simulation; add --simulate or leave them out"
+        )
+    return None
 
 
 def shared_engine(config: PlanConfig, progress: bool) -> AbstractContextManager[Engine]:

@@ -29,8 +29,8 @@ from ._errors import (
 from ._simulate_cli import (
     add_scan_options,
     add_simulate_command,
+    requested_scan,
     run_simulate,
-    scan_request,
     shared_engine,
     simulation_line,
 )
@@ -286,7 +286,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     from .simulate.output import simulate_plan_folder
 
     config = _config(args)
-    scan = scan_request(args) if args.simulate else None  # a bad scanner: before any work
+    scan = requested_scan(args)  # a bad scanner: before any work
     if args.out.exists() and not args.overwrite:
         raise OutputExistsError(
             f"output folder {args.out} exists; choose another --out or pass --overwrite"
@@ -333,7 +333,7 @@ def _run_verify(args: argparse.Namespace) -> int:
     from .simulate.compare import completeness_lines
     from .verify import simulate_route, verify_route
 
-    scan = scan_request(args) if args.simulate else None
+    scan = requested_scan(args)
     check = verify_route(args.plan_gpkg, args.route)
     lines = check.lines()
     if scan is not None:

@@ -176,15 +176,16 @@ def test_verify_simulate_puts_each_segments_3d_completeness_beside_its_2d_covera
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        (["--scanner", "vlp99"], "unknown scanner 'vlp99'"),
-        (["--decimate", "0"], "--decimate must be >= 1, got 0"),
+        (["--simulate", "--scanner", "vlp99"], "unknown scanner 'vlp99'"),
+        (["--simulate", "--decimate", "0"], "--decimate must be >= 1, got 0"),
+        (["--scanner", "profile", "--points", "all"], "--scanner, --points only apply to a sim"),
     ],
 )
 def test_plan_simulate_with_bad_scan_options_exits_2_before_planning(
     options, message, tmp_path, capsys
 ):
     out = tmp_path / "plan"
-    assert main(plan_argv(out, "--simulate", *options)) == 2
+    assert main(plan_argv(out, *options)) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("osm-kls: error: ") and message in err[0], err
     assert list(tmp_path.iterdir()) == []  # no plan folder, not even a staging one
