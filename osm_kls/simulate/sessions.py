@@ -122,17 +122,21 @@ def session_scans(
         start = gps_seconds(datetime.fromisoformat(str(row.start_time)))
         walks = [(shapely.get_coordinates(row.geometry) - origin, start, session)]
         if setup.options.scan_transfers and legs is not None:
-            moves = legs[(legs.session == session) & (legs.kind == "transfer")].sort_values("seq")
+            moves = legs[(legs.session == session) & (legs.kind == "transfer")]
             if len(moves):
-                ends = shapely.get_coordinates(moves.geometry.to_numpy()).reshape(-1, 2, 2)
-                xy = np.vstack([ends[:, 0], ends[-1:, 1]]) - origin
-                setup_s = 60.0 * float(getattr(row, "setup_minutes", 0.0) or 0.0)
+                xy = _transfer_walk(moves) - origin
                 walked_s = float(np.hypot(*np.diff(xy, axis=0).T).sum()) / setup.walking_speed
-                begins = start - setup_s - walked_s
-                walks.insert(0, (xy, begins, _TRANSFER_SEED + session))
+                setup_s = 60.0 * float(getattr(row, "setup_minutes", 0.0) or 0.0)
+                walks.insert(0, (xy, start - setup_s - walked_s, _TRANSFER_SEED + session))
         cloud = None if clouds is None else clouds[session]
         tasks.append(SessionScan(session, tuple(walks), cloud, setup))
     return tasks
+
+
+def _transfer_walk(moves: gpd.GeoDataFrame) -> NDArray[np.float64]:
+    """Vertices ``(n, 2)`` of a transfer: its legs (``route_legs`` rows) in ``seq`` order."""
+    ends = shapely.get_coordinates(moves.sort_values("seq").geometry.to_numpy()).reshape(-1, 2, 2)
+    return np.vstack([ends[:, 0], ends[-1:, 1]])
 
 
 def scan_session(task: SessionScan) -> ScanResult:
