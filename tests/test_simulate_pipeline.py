@@ -254,3 +254,39 @@ def test_a_campaign_simulated_again_without_clouds_keeps_none_of_the_earlier_one
     assert list(folder.glob("points*.laz")) == []
     block = quality_block(folder)
     assert block["points_written"] == 0 and all(s["cloud"] is None for s in block["sessions"])
+
+
+def test_completeness_lines_name_why_a_segment_covered_in_2d_has_no_point_at_its_foot():
+    from shapely.geometry import LineString
+
+    from osm_kls.simulate.compare import completeness_lines
+
+    quality = gpd.GeoDataFrame(
+        {
+            "segment_id": [0, 1, 2],
+            "completeness": [0.8, 0.0, 0.0],
+            "density_median": [250.0, 0.0, 0.0],
+            "points": [5000, 0, 0],
+            "foot_points": [400, 0, 0],
+        },
+        geometry=[LineString([(k, 0), (k + 1, 0)]) for k in range(3)],
+    )
+    summary = {
+        "scanner": "vlp16",
+        "mount_height_m": 1.8,
+        "completeness": 0.25,
+        "facade_area_m2": 30.0,
+        "min_density": 100.0,
+        "covered_2d_without_foot_points": [{"segment_id": 1, "reason": "hidden by a crown"}],
+    }
+    lines = completeness_lines(quality, summary, np.array([0, 1]))
+    assert lines[0] == (
+        "segment 0: 2D covered, 3D completeness 80%, density median 250 pts/m², 5000 points"
+    )
+    assert lines[1].startswith("segment 1: 2D covered, 3D completeness 0%")
+    assert lines[1].endswith("; none at its foot: hidden by a crown")
+    assert lines[2].startswith("segment 2: 2D not covered, ") and "foot" not in lines[2]
+    assert lines[3] == (
+        "3D (vlp16 at 1.8 m): façade completeness 25.0% of 30 m² at 100 pts/m²; the 2 "
+        "segments covered in 2D: median completeness 40%, 1 without a point in their lowest metre"
+    )

@@ -8,6 +8,8 @@ height) to the middle of the segment's lowest 1 m of wall; what it meets first i
 
 from __future__ import annotations
 
+from typing import Any
+
 import geopandas as gpd
 import numpy as np
 import shapely
@@ -65,18 +67,23 @@ def foot_misses(
 
 
 def completeness_lines(
-    quality: gpd.GeoDataFrame, summary: dict[str, object], covered_2d: NDArray[np.int64]
+    quality: gpd.GeoDataFrame, summary: dict[str, Any], covered_2d: NDArray[np.int64]
 ) -> list[str]:
     """One line per façade segment (2D coverage, 3D completeness and density), then totals.
 
     ``quality`` is the ``facade_quality`` layer and ``summary`` the ``quality`` block of a
-    simulation; ``covered_2d`` the segments the 2D model says the route observes.
+    simulation; ``covered_2d`` the segments the 2D model says the route observes. A segment
+    the plan calls covered without a return in its lowest metre gets its reason
+    (:func:`foot_misses`).
     """
     ids = quality.segment_id.to_numpy()
     seen = np.isin(ids, covered_2d)
+    misses = summary.get("covered_2d_without_foot_points") or []
+    why = {int(m["segment_id"]): f"; none at its foot: {m['reason']}" for m in misses}
     lines = [
         f"segment {segment}: 2D {'covered' if in_2d else 'not covered'}, 3D completeness "
         f"{complete:.0%}, density median {density:.0f} pts/m², {points} points"
+        + why.get(int(segment), "")
         for segment, in_2d, complete, density, points in zip(
             ids,
             seen,
