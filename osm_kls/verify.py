@@ -216,12 +216,22 @@ def simulate_route(
     same number do (else at the plan's default start) and are walked at the plan's
     ``walking_speed`` (:func:`osm_kls.simulate.run.simulate_layers`), through the start of
     each of their legs and the end of the last.
+
+    Raises
+    ------
+    SourceError
+        ``plan_gpkg`` is no plan, or one whose buildings have no heights (an older plan).
     """
     from .simulate.options import SimulationOptions
     from .simulate.run import simulate_layers
 
     plan_gpkg = Path(plan_gpkg)
     layers = _read_layers(plan_gpkg)
+    if not {"height", "min_height"} <= set(layers["buildings"].columns):
+        raise SourceError(
+            f"{plan_gpkg}: its buildings have no heights (a plan from an older osm_kls); "
+            "write it again with 'osm-kls plan' to simulate it"
+        )
     crs = pyproj.CRS(layers["facades"].crs)
     plan_route = layers["route"]
     starts = {}

@@ -290,3 +290,17 @@ def test_completeness_lines_name_why_a_segment_covered_in_2d_has_no_point_at_its
         "3D (vlp16 at 1.8 m): façade completeness 25.0% of 30 m² at 100 pts/m²; the 2 "
         "segments covered in 2D: median completeness 40%, 1 without a point in their lowest metre"
     )
+
+
+@pytest.mark.slow
+def test_verify_simulate_of_a_plan_without_heights_exits_2_naming_it(
+    planned_and_simulated, tmp_path, capsys
+):
+    gpkg = tmp_path / "plan.gpkg"
+    shutil.copyfile(planned_and_simulated / "plan.gpkg", gpkg)
+    buildings = gpd.read_file(gpkg, layer="buildings").drop(columns=["height", "min_height"])
+    buildings.to_file(gpkg, layer="buildings", driver="GPKG")  # as plans before heights
+    capsys.readouterr()
+    assert main(["verify", str(gpkg), "--simulate", "--decimate", DECIMATE]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "buildings have no heights" in err[0], err
