@@ -9,6 +9,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 __all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_ERROR",
+    "EXIT_INFEASIBLE",
+    "EXIT_OK",
     "EmptySceneError",
     "InfeasiblePlanError",
     "InvalidAreaError",
@@ -19,6 +23,10 @@ __all__ = [
     "SourceError",
     "UnobservableFacadesError",
 ]
+
+
+#: The exit codes of ``osm-kls``: done, an internal error, bad input, no plan meets the demands.
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
 
 
 class OsmKlsError(Exception):

@@ -12,12 +12,17 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, NoReturn
 
 from . import __version__
 from ._campaign_cli import add_campaign_options, campaign_line
 from ._errors import (
+    EXIT_BAD_INPUT,
+    EXIT_ERROR,
+    EXIT_INFEASIBLE,
+    EXIT_OK,
     InfeasiblePlanError,
     InvalidAreaError,
     InvalidConfigError,
@@ -26,13 +31,19 @@ from ._errors import (
     SolverError,
 )
 from ._quality_cli import QUALITY_OPTIONS, add_quality_options, quality_line
-from ._simulate_cli import add_simulate_command, run_simulate
+from ._simulate_cli import (
+    add_scan_options,
+    add_simulate_command,
+    requested_scan,
+    run_simulate,
+    shared_engine,
+    simulation_line,
+)
+from ._verify_cli import add_verify_command, run_verify
 from .config import PlanConfig
 from .engine import PROGRESS_LOG
 
 __all__ = ["main"]
-
-EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
 
 _EXAMPLES = """
 examples:
@@ -220,21 +231,15 @@ def _build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_campaign_options(plan, defaults, _lonlat)
     add_quality_options(plan, defaults)
+    simulation = plan.add_argument_group(
+        "simulation", "simulate the laser scan of the plan in 3D (as osm-kls simulate OUT)"
+    )
+    simulation.add_argument(
+        "--simulate", action="store_true", help="simulate the plan's scan into --out"
+    )
+    add_scan_options(simulation)
 
-    verify = commands.add_parser(
-        "verify",
-        help="re-check which façades a route observes (e.g. one edited by hand in QGIS)",
-        description="Re-simulate the scanner along a route, independently of the solver: "
-        "exit 0 only when every façade segment the plan marks observable is covered, no leg "
-        "crosses a building or obstacle or comes closer than l_safe, and the tour is closed.",
-    )
-    verify.add_argument("plan_gpkg", type=Path, metavar="PLAN.gpkg", help="plan written by plan")
-    verify.add_argument(
-        "--route",
-        type=Path,
-        help="route to check: .gpkg (layer 'route' or the first), .gpx (track) or .kml; "
-        "default: the plan's own route",
-    )
+    add_verify_command(commands)
     add_simulate_command(commands)
     return parser
 
@@ -281,19 +286,23 @@ def _run_info(args: argparse.Namespace) -> int:
 
 def _run_plan(args: argparse.Namespace) -> int:
     from .plan import plan
+    from .simulate.output import simulate_plan_folder
 
     config = _config(args)
+    scan = requested_scan(args)  # a bad scanner: before any work
     if args.out.exists() and not args.overwrite:
         raise OutputExistsError(
             f"output folder {args.out} exists; choose another --out or pass --overwrite"
         )
-    result = plan(
-        args.area,
-        config=config,
-        source=args.osm,
-        progress=not args.no_progress and sys.stderr.isatty(),
-    )
-    result.save(args.out, overwrite=args.overwrite)
+    progress = not args.no_progress and sys.stderr.isatty()
+    with shared_engine(config, progress) if scan else nullcontext(None) as engine:
+        result = plan(args.area, config=config, source=args.osm, progress=progress, engine=engine)
+        result.save(args.out, overwrite=args.overwrite)
+        simulated = (
+            None
+            if scan is None
+            else simulate_plan_folder(args.out, scan[0], options=scan[1], engine=engine)
+        )
     s = result.summary()
     print(
         f"{s['status'].replace('_', ' ')} tour of {s['length_m']:.1f} m{_walked(s)} over "
@@ -303,6 +312,8 @@ def _run_plan(args: argparse.Namespace) -> int:
         if s["n_sessions"] == 1
         else campaign_line(s, _walked(s)) + f"{quality_line(s)}; written to {args.out}"
     )
+    if simulated is not None:
+        print(simulation_line(simulated.summary, args.out))
     return EXIT_OK
 
 
@@ -322,22 +333,13 @@ def _proof(summary: dict) -> str:
     return f"objective length/VRF {summary['objective']:.2f}, bound {bound}, gap {gap}"
 
 
-def _run_verify(args: argparse.Namespace) -> int:
-    from .verify import verify_route
-
-    check = verify_route(args.plan_gpkg, args.route)
-    for line in check.lines():
-        print(line)
-    return EXIT_OK if check.ok else EXIT_INFEASIBLE
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     args = _build_parser().parse_args(argv)
     level = logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if args.verbose < 2:
-        if args.command == "plan":
+        if args.command in ("plan", "simulate"):
             import distributed  # noqa: F401 (its import sets its loggers to INFO: quiet them after)
         for noisy in ("pyogrio", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
@@ -346,7 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {
         "info": _run_info,
         "plan": _run_plan,
-        "verify": _run_verify,
+        "verify": run_verify,
         "simulate": run_simulate,
     }
     try:

@@ -226,10 +226,13 @@ class Plan:
     ) -> Any:
         """Simulate the laser scan of the walks in 3D (:mod:`osm_kls.simulate`).
 
-        ``scanner`` is a preset name or a TOML file; the returns go to ``laz_path`` when given.
+        ``scanner`` is a preset name or a TOML file; the returns go to ``laz_path`` when given
+        (a campaign's sessions to ``<stem>_s01<suffix>`` … beside it), sessions one after the
+        other in this process.
         Returns an :class:`osm_kls.simulate.run.Simulation` (``layer``: ``facade_quality``,
         ``summary``: the ``quality`` block).
         """
+        from .simulate.options import SimulationOptions
         from .simulate.run import simulate_layers
         from .simulate.scanners import load_scanner
 
@@ -237,9 +240,8 @@ class Plan:
             self.to_geodataframes(),
             load_scanner(scanner).with_mount_height(mount_height),
             walking_speed=self.config.walking_speed,
-            points=points,  # type: ignore[arg-type]
+            options=SimulationOptions(points=points, decimate=decimate),  # type: ignore[arg-type]
             laz_path=None if laz_path is None else Path(laz_path),
-            decimate=decimate,
         )
 
     def save(self, out_dir: str | Path, *, overwrite: bool = False) -> Path:
@@ -303,6 +305,7 @@ def plan(
     config: PlanConfig | None = None,
     source: str | Path | None = None,
     progress: bool = True,
+    engine: Engine | None = None,
 ) -> Plan:
     """Plan the shortest (or VRF-weighted) covering survey tour of an area.
 
@@ -317,6 +320,9 @@ def plan(
         OSM or scene file; ``None`` queries Overpass.
     progress
         Show a progress bar (terminal or notebook) and the solver's progress in the log.
+    engine
+        An open engine for a campaign's session solves, e.g. to simulate on it afterwards;
+        default: one opened from ``config.scheduler`` and closed at the end.
 
     Raises
     ------
@@ -335,13 +341,15 @@ def plan(
     extra = ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth
     steps = StepProgress(survey_steps + extra + ("quality",) * config.closes_loop, progress)
     # the engine first: an unreachable scheduler is reported before any work
-    engine = (
-        connect(config.scheduler, workers=config.workers, progress=progress)
+    opened = (
+        nullcontext(engine)
+        if engine is not None
+        else connect(config.scheduler, workers=config.workers, progress=progress)
         if limit
         else nullcontext(Engine(progress=progress))
     )
     try:
-        with engine as workers:
+        with opened as workers:
             survey = build_survey(area, source, config, steps)
             planned = _planned(survey, config, steps, workers)
             with steps.step("quality"):  # the re-plans count here, untimed on their own
