@@ -57,7 +57,8 @@ def _rows(name: str, time_limit: float) -> list[list]:
         plan = osm_kls.plan(scene, config=config, progress=False)
         plan_s = time.perf_counter() - began
         if lattice is None:  # from the graph as built: the completion must not move the check
-            lattice = reachable_lattice(scene, plan.graph, config.l_safe)
+            tour = np.concatenate([s.route.nodes for s in plan.sessions])
+            lattice = reachable_lattice(scene, plan.graph, config.l_safe, tour=tour)
         observable = segments_seen(scene, plan.facades, lattice, config.scanner)
         covered = plan.segment_status == "covered"
         left_out = observable & ~covered & (plan.segment_reason != ENCLOSED)
@@ -94,8 +95,8 @@ def bench_completion(time_limit: float) -> str:
         + "\n\nEvery scene planned with the defaults (the seeing grid), without and with the "
         "completion (`osm_kls/completion.py`), one plan at a time in one run. *Observable*: "
         "the dense check of `benchmarks/ring.py` from the points of a 1 m lattice that keep the "
-        "clearance and that a walk from the graph reaches; *leaves* counts those the plan does "
-        "not cover (enclosed parts aside). *Geometry*: façades, graph, visibility and "
-        f"completion, the best of {REPEATS} runs. *Ring*: the hand-drawn ring of the ring "
+        "clearance and that a walk from the tour's part of the graph reaches; *leaves* counts "
+        "those the plan does not cover (enclosed parts aside). *Geometry*: façades, graph, "
+        f"visibility and completion, the best of {REPEATS} runs. *Ring*: the hand-drawn ring of the ring "
         "table.\n"
     )

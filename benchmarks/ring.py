@@ -20,7 +20,8 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 
 import osm_kls
 from osm_kls.facades import Facades
-from osm_kls.freespace import lattice_points, positions, reach
+from osm_kls.freespace import OTHER_PART_PENALTY, lattice_points, positions, reach
+from osm_kls.graphs import components
 from osm_kls.navgraph import NavGraph
 from osm_kls.scanner import Scanner
 from osm_kls.visibility import observed_from_points
@@ -104,18 +105,28 @@ def _connectors(rings: NDArray[np.object_]) -> NDArray[np.object_]:
 
 
 def reachable_lattice(
-    scene: osm_kls.Scene, graph: NavGraph, l_safe: float, *, spacing: float = DENSE_SPACING
+    scene: osm_kls.Scene,
+    graph: NavGraph,
+    l_safe: float,
+    *,
+    tour: NDArray[np.int64] | None = None,
+    spacing: float = DENSE_SPACING,
 ) -> NDArray[np.float64]:
     """Points ``(k, 2)`` of a square lattice where a surveyor can stand and walk to.
 
     The lattice of :func:`osm_kls.freespace.lattice_points` (inside the boundary, outside
     buildings and obstacles, at whole multiples of ``spacing``), its points ``l_safe`` clear of
     everything (:func:`~osm_kls.freespace.positions`) that a walk from some node of ``graph``
-    reaches (:func:`~osm_kls.freespace.reach`).
+    reaches (:func:`~osm_kls.freespace.reach`); with ``tour`` (nodes a tour walks), from a node
+    of their connected part of the graph.
     """
     xy = lattice_points(scene, spacing=spacing)
     xy = xy[positions(scene, xy, l_safe)]
-    return xy[reach(scene, graph, xy, l_safe).reached]
+    if tour is None:
+        return xy[reach(scene, graph, xy, l_safe).reached]
+    label = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
+    walks = reach(scene, graph, xy, l_safe, np.isin(label, label[tour]))
+    return xy[walks.distance < OTHER_PART_PENALTY]
 
 
 def route_samples(
