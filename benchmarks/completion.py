@@ -97,6 +97,6 @@ def bench_completion(time_limit: float) -> str:
         "the dense check of `benchmarks/ring.py` from the points of a 1 m lattice that keep the "
         "clearance and that a walk from the tour's part of the graph reaches; *leaves* counts "
         "those the plan does not cover (enclosed parts aside). *Geometry*: façades, graph, "
-        f"visibility and completion, the best of {REPEATS} runs. *Ring*: the hand-drawn ring of the ring "
-        "table.\n"
+        f"visibility and completion, the best of {REPEATS} runs. *Ring*: the hand-drawn "
+        "ring of the ring table.\n"
     )
