@@ -20,10 +20,12 @@ import shapely
 
 import osm_kls
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import build_navgraph
+from osm_kls.navgraph import GridSpec, build_navgraph
 from osm_kls.optimize import (
+    CandidateEdges,
     Levers,
     MilpResult,
+    SolveOptions,
     SurveyProblem,
     build_problem,
     greedy_tour,
@@ -57,7 +59,7 @@ def geometry_core(scene: osm_kls.Scene, l_grid: float) -> dict[str, float]:
     t0 = time.perf_counter()
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     t1 = time.perf_counter()
-    graph = build_navgraph(scene, l_grid, 1.0)
+    graph = build_navgraph(scene, GridSpec(l_grid, 1.0))
     t2 = time.perf_counter()
     vis = compute_visibility(scene, facades, graph.xy, graph.edges, VISIBILITY)
     t3 = time.perf_counter()
@@ -112,7 +114,7 @@ def bench_geometry() -> str:
     )
     small = osm_kls.load_scene(AREAS["trees"], source=DATA)
     facades = segment_facades(small.targets, 5.0, small.neighbour_walls)
-    graph = build_navgraph(small, 10.0, 1.0)
+    graph = build_navgraph(small, GridSpec(10.0, 1.0))
     t0 = time.perf_counter()
     fast = compute_visibility(small, facades, graph.xy, graph.edges, VISIBILITY).observes.toarray()
     t1 = time.perf_counter()
@@ -157,13 +159,12 @@ def bench_problems() -> list[tuple[str, int, int, int, SurveyProblem]]:
         scene = osm_kls.load_scene(area, source=DATA)
         facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
         for l_grid in (10.0, 7.5):
-            graph = build_navgraph(scene, l_grid, 1.0)
+            graph = build_navgraph(scene, GridSpec(l_grid, 1.0))
             vis = compute_visibility(scene, facades, graph.xy, graph.edges, VISIBILITY)
             for weighting in ("length", "vrf"):
                 weight = vis.weights(graph.length, weighting)
-                problem, _ = build_problem(
-                    graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length
-                )
+                candidates = CandidateEdges(graph.n_nodes, graph.edges, weight, graph.length)
+                problem, _ = build_problem(candidates, vis.observes)
                 label = f"{name} {l_grid:g} m {weighting}"
                 problems.append((label, graph.n_nodes, len(graph.edges), len(facades), problem))
     return problems
@@ -177,9 +178,13 @@ def bench_solver(time_limit: float, solvers: tuple[str, ...]) -> str:
     for solver in solvers:
         ratios, proven = [], 0
         for label, nodes, edges, segments, problem in problems:
-            result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=time_limit)
+            result, _ = solve(
+                problem, SolveOptions(formulation="cuts", solver=solver, time_limit=time_limit)
+            )
             limit = baseline_limit(time_limit, result)
-            base, _ = solve(problem, formulation="flow", solver=solver, time_limit=limit)
+            base, _ = solve(
+                problem, SolveOptions(formulation="flow", solver=solver, time_limit=limit)
+            )
             ratio, shown = speed_up(base, result)
             print(
                 f"{label}, {solver}: cuts {result.status} in {result.seconds:.1f} s, "
@@ -489,7 +494,7 @@ def bench_levers(time_limit: float) -> str:
     rows = []
     for label in LEVER_CASES:
         for variant, levers in LEVER_VARIANTS.items():
-            result, _ = solve(problems[label], time_limit=time_limit, levers=levers)
+            result, _ = solve(problems[label], SolveOptions(time_limit=time_limit, levers=levers))
             print(f"levers {label}, {variant}: {result.status}", file=sys.stderr, flush=True)
             rows.append(
                 [

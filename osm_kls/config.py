@@ -15,13 +15,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ._errors import InvalidConfigError
+from .optimize.options import DEFAULT_OPTIONS, Formulation, SolveOptions, Solver
 from .scanner import Scanner
 
 __all__ = ["PlanConfig"]
 
 Weighting = Literal["length", "vrf"]
-Formulation = Literal["flow", "cuts"]
-Solver = Literal["cbc", "highs", "scip"]
 Grid = Literal["seeing", "uniform"]
 Enclosed = Literal["report", "sessions"]
 #: The start of every platform when no ``start_time`` is given.
@@ -129,12 +128,12 @@ class PlanConfig:
     weighting: Weighting = "length"
     tie_points: tuple[tuple[float, float, int], ...] = field(default_factory=tuple)
     start: tuple[float, float] | None = None
-    formulation: Formulation = "cuts"
-    solver: Solver = "cbc"
-    time_limit: float = 600.0
-    mip_gap: float = 0.0
-    threads: int = 0
-    seed: int = 0
+    formulation: Formulation = DEFAULT_OPTIONS.formulation
+    solver: Solver = DEFAULT_OPTIONS.solver
+    time_limit: float = DEFAULT_OPTIONS.time_limit
+    mip_gap: float = DEFAULT_OPTIONS.mip_gap
+    threads: int = DEFAULT_OPTIONS.threads
+    seed: int = DEFAULT_OPTIONS.seed
     max_area_km2: float = 25.0
     strict: bool = False
     smooth: bool = True
@@ -159,19 +158,16 @@ class PlanConfig:
             if point is not None:
                 object.__setattr__(self, name, (float(point[0]), float(point[1])))
         _ = self.scanner  # validates d_min, d_max, min_incidence and l_eval
-        for name in ("l_seg", "l_grid", "time_limit", "max_area_km2"):
+        _ = self.solve_options  # validates formulation, solver, time_limit, mip_gap and threads
+        for name in ("l_seg", "l_grid", "max_area_km2"):
             _require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("l_safe", "mip_gap"):
-            _require(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
+        _require(self.l_safe >= 0, f"l_safe must be >= 0, got {self.l_safe}")
         _require(self.grid in ("seeing", "uniform"), f"unknown grid {self.grid!r}")
         _require(
             isinstance(self.grid_refine, int) and self.grid_refine >= 1,
             f"grid_refine must be an integer >= 1, got {self.grid_refine}",
         )
         _require(self.weighting in ("length", "vrf"), f"unknown weighting {self.weighting!r}")
-        _require(self.formulation in ("flow", "cuts"), f"unknown formulation {self.formulation!r}")
-        _require(self.solver in ("cbc", "highs", "scip"), f"unknown solver {self.solver!r}")
-        _require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
         alignment = self.grid_alignment
         if isinstance(alignment, str) and alignment not in ("longest-facade", "north"):
             try:
@@ -223,6 +219,18 @@ class PlanConfig:
             d_max=self.d_max,
             min_incidence=self.min_incidence,
             l_eval=self.l_eval,
+        )
+
+    @property
+    def solve_options(self) -> SolveOptions:
+        """How the plan's MILP is solved: formulation, solver, limits and seed as one object."""
+        return SolveOptions(
+            formulation=self.formulation,
+            solver=self.solver,
+            time_limit=self.time_limit,
+            mip_gap=self.mip_gap,
+            threads=self.threads,
+            seed=self.seed,
         )
 
     @property

@@ -14,7 +14,14 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["adjacency", "capped_passes", "components", "edge_between", "predecessor_path"]
+__all__ = [
+    "adjacency",
+    "arcs_both_ways",
+    "capped_passes",
+    "components",
+    "edge_between",
+    "predecessor_path",
+]
 
 
 def adjacency(
@@ -35,6 +42,16 @@ def adjacency(
         data = np.concatenate([data, data])
         tail, head = np.concatenate([tail, head]), np.concatenate([head, tail])
     return sp.csr_matrix((data, (tail, head)), shape=(n_nodes, n_nodes))
+
+
+def arcs_both_ways(edges: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Every undirected edge ``(m, 2)`` as its two arcs, and the edge of each arc.
+
+    The arcs are ``(2m, 2)``: every edge forwards, then every edge backwards. The navigation
+    graph and the candidate edges of a survey problem both lay their arcs out so, and a
+    problem's arc ids therefore index the graph's arcs.
+    """
+    return np.concatenate([edges, edges[:, ::-1]]), np.tile(np.arange(len(edges)), 2)
 
 
 def components(n_nodes: int, tail: NDArray[np.int64], head: NDArray[np.int64]) -> NDArray[np.int64]:

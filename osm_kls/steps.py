@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 import shapely
@@ -26,7 +25,7 @@ from .config import PlanConfig
 from .engine import Engine
 from .facades import Facades
 from .navgraph import NavGraph
-from .optimize import MilpResult, SurveyProblem, build_problem, solve
+from .optimize import CandidateEdges, MilpResult, SurveyProblem, build_problem, solve
 from .route import Route, euler_route
 from .scene import Scene
 from .smoothing import WalkRules, smooth_sessions
@@ -39,7 +38,6 @@ __all__ = [
     "coverage",
     "covering_tour",
     "session_rules",
-    "solve_options",
     "solved_problem",
     "survey_problem",
     "survey_sessions",
@@ -87,17 +85,6 @@ class CoveringTour:
     heuristic_length_m: float | None
 
 
-def solve_options(config: PlanConfig) -> dict[str, Any]:
-    """The keyword arguments of :func:`osm_kls.optimize.solve` that the config sets."""
-    return {
-        "formulation": config.formulation,
-        "solver": config.solver,
-        "time_limit": config.time_limit,
-        "mip_gap": config.mip_gap,
-        "seed": config.seed,
-    }
-
-
 def survey_problem(survey: Survey, config: PlanConfig) -> CoveringProblem:
     """Pose the covering problem: snap the start and tie points, say what is left out.
 
@@ -119,12 +106,8 @@ def survey_problem(survey: Survey, config: PlanConfig) -> CoveringProblem:
         (_snap(scene, graph, (lon, lat), "tie point"), m_t) for lon, lat, m_t in config.tie_points
     )
     problem, unreachable = build_problem(
-        graph.arcs,
-        graph.arc_edge,
-        graph.n_nodes,
+        CandidateEdges(graph.n_nodes, graph.edges, survey.weight, graph.length),
         access.walkable(survey.observes, graph.edges),
-        survey.weight,
-        graph.length,
         tie_nodes=tie_nodes,
         root=start_node,
     )
@@ -155,9 +138,7 @@ def solved_problem(
 ) -> tuple[MilpResult, float | None]:
     """Solve the covering problem: the result, and the length of the heuristic's tour (m)."""
     problem = posed.problem
-    result, heuristic = solve(
-        problem, threads=config.threads, progress=progress, **solve_options(config)
-    )
+    result, heuristic = solve(problem, config.solve_options, progress=progress)
     return result, None if heuristic is None else float(problem.length[heuristic].sum())
 
 
@@ -179,7 +160,7 @@ def session_rules(config: PlanConfig, limit: float, start_node: int | None) -> S
         speed=config.walking_speed,
         setup_minutes=config.session_setup_minutes,
         platforms=config.platforms,
-        solve={**solve_options(config), "threads": 1},
+        solve=config.solve_options.replace(threads=1),
     )
 
 

@@ -10,8 +10,7 @@ setup time, platforms, and the solve options of every session.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -20,6 +19,7 @@ from numpy.typing import NDArray
 from .access import Access
 from .facades import Facades
 from .navgraph import NavGraph
+from .optimize.options import DEFAULT_OPTIONS, SolveOptions
 from .scanner import Scanner
 from .scene import Scene
 from .visibility import Visibility
@@ -81,7 +81,7 @@ class SessionRules:
     platforms
         Platforms walking the sessions side by side.
     solve
-        Keyword arguments of :func:`osm_kls.optimize.solve` for every session's solve.
+        How every session's problem is solved (:class:`osm_kls.optimize.SolveOptions`).
     """
 
     limit: float
@@ -90,7 +90,7 @@ class SessionRules:
     speed: float = 1.0
     setup_minutes: float = 0.0
     platforms: int = 1
-    solve: dict[str, Any] = field(default_factory=dict)
+    solve: SolveOptions = DEFAULT_OPTIONS
 
     @property
     def setup_m(self) -> float:

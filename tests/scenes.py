@@ -13,8 +13,8 @@ from shapely.geometry.base import BaseGeometry
 
 import osm_kls
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import build_navgraph
-from osm_kls.optimize import SurveyProblem, build_problem
+from osm_kls.navgraph import GridSpec, build_navgraph
+from osm_kls.optimize import CandidateEdges, SurveyProblem, build_problem
 from osm_kls.visibility import compute_visibility
 
 CRS = pyproj.CRS.from_epsg(32635)
@@ -109,14 +109,10 @@ def grid_problem(size: int, *, spacing: int = 2, seed: int = 0) -> SurveyProblem
 def real_problem(scene: osm_kls.Scene, l_grid: float, weighting: str = "length") -> SurveyProblem:
     """The survey problem of a real scene on the uniform ``l_grid`` grid, the paper's scanner."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    graph = build_navgraph(scene, l_grid, 1.0)
+    graph = build_navgraph(scene, GridSpec(l_grid, 1.0))
     vis = compute_visibility(scene, facades, graph.xy, graph.edges, osm_kls.PlanConfig().scanner)
+    weight = vis.weights(graph.length, weighting)
     problem, _ = build_problem(
-        graph.arcs,
-        graph.arc_edge,
-        graph.n_nodes,
-        vis.observes,
-        vis.weights(graph.length, weighting),
-        graph.length,
+        CandidateEdges(graph.n_nodes, graph.edges, weight, graph.length), vis.observes
     )
     return problem

@@ -109,10 +109,10 @@ def test_a_scene_without_mapped_ways_says_nothing_about_access():
 
 def test_ways_that_reach_no_part_of_the_graph_say_nothing_about_access():
     from osm_kls.access import access_of
-    from osm_kls.navgraph import build_navgraph
+    from osm_kls.navgraph import GridSpec, build_navgraph
 
     scene = _block(LineString([(20, 2), (30, 2)]))  # a way mapped inside the block's wall
-    graph = build_navgraph(scene, 4.0, 1.0)
+    graph = build_navgraph(scene, GridSpec(4.0, 1.0))
     observes = sp.csr_matrix((len(graph.edges), 1), dtype=bool)
     access = access_of(scene, graph, observes)
     assert access.reached.all() and access.enclosures == ()

@@ -211,6 +211,7 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
 def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     from osm_kls import campaign
     from osm_kls.engine import Engine
+    from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
@@ -220,7 +221,7 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(36.0))
     assert len(shares) >= 3
-    options = {"time_limit": 20, "threads": 1}
+    options = SolveOptions(time_limit=20, threads=1)
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
         campaign.session_tour(graph, share, task, campaign.solve_draft(task), 36.0)
@@ -380,6 +381,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from osm_kls import campaign
     from osm_kls.campaign import merging
     from osm_kls.engine import Engine
+    from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
@@ -388,7 +390,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(limit))
-    options = {"time_limit": 20, "threads": 1}
+    options = SolveOptions(time_limit=20, threads=1)
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
         campaign.session_tour(graph, share, task, campaign.solve_draft(task), limit)

@@ -14,8 +14,8 @@ from shapely.geometry import LineString, box
 
 import osm_kls
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import OPENING_INDEX, build_navgraph
-from osm_kls.optimize import build_problem
+from osm_kls.navgraph import OPENING_INDEX, GridSpec, build_navgraph
+from osm_kls.optimize import CandidateEdges, build_problem
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band
 from osm_kls.visibility import Unobservable, compute_visibility, observability_reference
@@ -131,7 +131,7 @@ def test_grid_follows_the_longest_facade(turn, expected):
         shapely.affinity.rotate(box(0, 0, 12, 6), 60.0, origin=(0, 0)), 45, 0
     )
     scene = make_scene([long_block, small], d_max=10.0)
-    graph = build_navgraph(scene, 5.0, 1.0)
+    graph = build_navgraph(scene, GridSpec(5.0, 1.0))
     assert graph.angle_deg == pytest.approx(expected, abs=0.01)
     on_grid = (graph.grid_ij[graph.edges] != OPENING_INDEX).all(axis=(1, 2))
     edges = graph.edges[on_grid]
@@ -141,15 +141,15 @@ def test_grid_follows_the_longest_facade(turn, expected):
     # axis edges run at the façade angle (+90°), diagonals at +45°: all ≡ angle (mod 45°)
     offset = (edge_angle - expected) % 45
     assert np.all(np.minimum(offset, 45 - offset) < 0.1)
-    assert build_navgraph(scene, 5.0, 1.0, "north").angle_deg == 0.0
-    assert build_navgraph(scene, 5.0, 1.0, 100.0).angle_deg == pytest.approx(10.0)
+    assert build_navgraph(scene, GridSpec(5.0, 1.0, "north")).angle_deg == 0.0
+    assert build_navgraph(scene, GridSpec(5.0, 1.0, 100.0)).angle_deg == pytest.approx(10.0)
 
 
 def seeing_graph(scene: osm_kls.Scene, l_grid: float) -> osm_kls.NavGraph:
     """The seeing graph of a scene with the paper's scanner, 2x finer in its band."""
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     band = seeing_band(facades, PAPER)
-    return build_navgraph(scene, l_grid, 1.0, grid="seeing", band=band, refine=2)
+    return build_navgraph(scene, GridSpec(l_grid, 1.0, kind="seeing", refine=2), band)
 
 
 @pytest.mark.parametrize("kind", ["uniform 10 m", "uniform 5 m", "seeing 10 m"])
@@ -157,7 +157,7 @@ def test_no_edge_crosses_a_building_or_comes_closer_than_l_safe(campus_scene, ki
     if kind == "seeing 10 m":
         graph = seeing_graph(campus_scene, 10.0)
     else:
-        graph = build_navgraph(campus_scene, float(kind.split()[1]), 1.0)
+        graph = build_navgraph(campus_scene, GridSpec(float(kind.split()[1]), 1.0))
     lines = graph.lines()
     buildings = shapely.union_all(campus_scene.buildings.geometry.to_numpy())
     assert not shapely.intersects(lines, buildings).any()
@@ -174,7 +174,7 @@ def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[se
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
     vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     problem, _ = build_problem(
-        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, graph.length, graph.length
+        CandidateEdges(graph.n_nodes, graph.edges, graph.length, graph.length), vis.observes
     )
     return set(np.flatnonzero(vis.observable).tolist()), set(problem.required.tolist())
 
@@ -192,7 +192,10 @@ def observed_segments(scene: osm_kls.Scene, graph: osm_kls.NavGraph) -> tuple[se
 def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_coarse_walk(area):
     scene = osm_kls.load_scene(area, source=PBF)
     seeing = seeing_graph(scene, 10.0)
-    fine, coarse = build_navgraph(scene, 5.0, 1.0), build_navgraph(scene, 10.0, 1.0)
+    fine, coarse = (
+        build_navgraph(scene, GridSpec(5.0, 1.0)),
+        build_navgraph(scene, GridSpec(10.0, 1.0)),
+    )
     (seen, reached), (fine_seen, fine_reached) = (
         observed_segments(scene, seeing),
         observed_segments(scene, fine),
@@ -210,7 +213,7 @@ def test_the_seeing_graph_observes_all_the_fine_grid_observes_and_keeps_every_co
 
 def test_campus_open_facades_are_observable_and_the_rest_say_why(campus_scene):
     facades = segment_facades(campus_scene.targets, 5.0, campus_scene.neighbour_walls)
-    graph = build_navgraph(campus_scene, 5.0, 1.0)
+    graph = build_navgraph(campus_scene, GridSpec(5.0, 1.0))
     vis = compute_visibility(campus_scene, facades, graph.xy, graph.edges, PAPER)
     blocked = shapely.union_all(
         np.concatenate(
@@ -258,7 +261,7 @@ def test_vectorised_observability_equals_the_per_pair_reference(case):
     building, fences, scanner, l_seg, l_grid = case
     scene = make_scene([building], fences=fences, d_max=8.0)
     facades = segment_facades(scene.targets, l_seg)
-    graph = build_navgraph(scene, l_grid, 0.5)
+    graph = build_navgraph(scene, GridSpec(l_grid, 0.5))
     fast = compute_visibility(scene, facades, graph.xy, graph.edges, scanner).observes.toarray()
     slow = observability_reference(scene, facades, graph.xy, graph.edges, scanner)
     assert fast.shape == slow.shape
@@ -270,7 +273,7 @@ def test_unobservable_reasons_name_the_cause():
     block = box(0, 0, 30, 30).difference(box(12, 12, 16, 16))
     scene = make_scene([block], fences=[LineString([(-2, -1), (32, -1)])])
     facades = segment_facades(scene.targets, 5.0)
-    graph = build_navgraph(scene, 5.0, 0.5)
+    graph = build_navgraph(scene, GridSpec(5.0, 0.5))
     vis = compute_visibility(scene, facades, graph.xy, graph.edges, PAPER)
     assert set(vis.reason[facades.ring == 1]) == {"enclosed courtyard"}
     south = np.isclose((facades.start + facades.end)[:, 1] / 2 - ORIGIN[1], 0) & (facades.ring == 0)

@@ -16,7 +16,13 @@ from osm_kls.graphs import (
     edge_between,
     predecessor_path,
 )
-from osm_kls.navgraph import build_navgraph, navigation_graph, seeing_graph, uniform_graph
+from osm_kls.navgraph import (
+    GridSpec,
+    build_navgraph,
+    navigation_graph,
+    seeing_graph,
+    uniform_graph,
+)
 from osm_kls.sight import seeing_band
 
 from .test_passages import block_scene
@@ -77,11 +83,19 @@ def test_each_entry_point_builds_the_kind_it_is_asked_for() -> None:
     for graph, same in [
         (navigation_graph(scene, facades, config), seeing),
         (navigation_graph(scene, facades, osm_kls.PlanConfig(grid="uniform")), uniform),
-        (build_navgraph(scene, 10.0, 1.0, grid="seeing", band=band), seeing),
-        (build_navgraph(scene, 10.0, 1.0), uniform),
+        (build_navgraph(scene, GridSpec(10.0, 1.0, kind="seeing"), band), seeing),
+        (build_navgraph(scene, GridSpec(10.0, 1.0)), uniform),
     ]:
         assert np.array_equal(graph.xy, same.xy) and np.array_equal(graph.edges, same.edges)
     assert seeing.edge_passage.any() and uniform.edge_passage.any()  # both open the passage
+
+
+def test_a_plan_config_names_its_grid_field_by_field() -> None:
+    config = osm_kls.PlanConfig(
+        l_grid=7.5, l_safe=0.5, grid_alignment="north", grid="uniform", grid_refine=3
+    )
+    assert GridSpec.of(config) == GridSpec(7.5, 0.5, "north", "uniform", 3)
+    assert GridSpec.of(osm_kls.PlanConfig(grid_alignment="12.5")).alignment == 12.5
 
 
 def test_build_navgraph_refuses_a_band_without_the_seeing_kind_and_the_kind_without_it() -> None:
@@ -89,7 +103,7 @@ def test_build_navgraph_refuses_a_band_without_the_seeing_kind_and_the_kind_with
     band = seeing_band(
         segment_facades(scene.targets, 5.0, scene.neighbour_walls), osm_kls.PlanConfig().scanner
     )
-    with pytest.raises(ValueError, match="grid='seeing'"):
-        build_navgraph(scene, 10.0, 1.0, band=band)
+    with pytest.raises(ValueError, match="kind='seeing'"):
+        build_navgraph(scene, GridSpec(10.0, 1.0), band)
     with pytest.raises(ValueError, match="needs its band"):
-        build_navgraph(scene, 10.0, 1.0, grid="seeing")
+        build_navgraph(scene, GridSpec(10.0, 1.0, kind="seeing"))

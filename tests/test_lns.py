@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import osm_kls
-from osm_kls.optimize import Levers, greedy_tour, solve
+from osm_kls.optimize import Levers, SolveOptions, greedy_tour, solve
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.incumbent import Record
 from osm_kls.optimize.problem import ArcArray, SurveyProblem, arcs_for_passes
@@ -54,15 +54,8 @@ def searched(
         start=start,
         incumbent=lambda arcs, objective, bound: offered.append(objective),
     )
-    lns.window_search(
-        milp,
-        separator,
-        record,
-        until=math.inf,
-        radius=radius,
-        progress=lines.append,
-        done=lambda: len(lines) >= windows,
-    )
+    stop = lns.Windows(until=math.inf, radius=radius, done=lambda: len(lines) >= windows)
+    lns.window_search(milp, separator, record, stop, progress=lines.append)
     assert record.arcs is not None
     return record.arcs, lines, offered
 
@@ -139,7 +132,7 @@ def test_solve_runs_the_window_search_with_the_lns_lever(campus_scene):
     problem = real_problem(campus_scene, 10.0)
     messages: list[str] = []
     result, greedy = solve(
-        problem, time_limit=20, levers=Levers(lns=True), progress=messages.append
+        problem, SolveOptions(time_limit=20, levers=Levers(lns=True)), progress=messages.append
     )
     windows = [m for m in messages if m.startswith("LNS: window")]
     assert windows and windows[0].startswith("LNS: window 1, radius 40 m, ")

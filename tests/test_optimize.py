@@ -14,7 +14,7 @@ from shapely.geometry import box
 import osm_kls
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import NavGraph
-from osm_kls.optimize import build_problem, greedy_tour, solve
+from osm_kls.optimize import CandidateEdges, SolveOptions, build_problem, greedy_tour, solve
 from osm_kls.optimize.problem import SurveyProblem, pieces
 from osm_kls.optimize.result import tour_status
 from osm_kls.scanner import Scanner
@@ -62,11 +62,74 @@ def raw_optimum(graph, vis, weighting, **kwargs):
 
 def tiny_problem(graph, vis, weighting, **kwargs):
     weight = vis.weights(graph.length, weighting)
-    problem, unreachable = build_problem(
-        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length, **kwargs
-    )
+    candidates = CandidateEdges(graph.n_nodes, graph.edges, weight, graph.length)
+    problem, unreachable = build_problem(candidates, vis.observes, **kwargs)
     assert len(unreachable) == 0
     return problem
+
+
+def test_candidate_edges_lay_out_their_arcs_as_the_navigation_graph_does(tiny):
+    graph, vis = tiny
+    candidates = CandidateEdges(graph.n_nodes, graph.edges, graph.length, graph.length)
+    assert np.array_equal(candidates.arcs, graph.arcs)
+    assert np.array_equal(candidates.arc_edge, graph.arc_edge)
+    # so the problem's arc ids are the graph's arcs, as the steps read them
+    problem = tiny_problem(graph, vis, "length")
+    chosen = graph.arcs[problem.arc_ids]
+    assert np.array_equal(chosen, np.column_stack([problem.tail, problem.head]))
+
+
+def test_a_plan_config_gives_its_solve_options_whole_and_sessions_solve_on_one_thread():
+    import dataclasses
+
+    from osm_kls.steps import session_rules
+
+    fields = {"formulation": "flow", "solver": "scip", "time_limit": 42.0, "mip_gap": 0.01}
+    fields |= {"threads": 3, "seed": 7}
+    config = osm_kls.PlanConfig(**fields)
+    assert config.solve_options == SolveOptions(**fields)
+    assert osm_kls.PlanConfig().solve_options == SolveOptions()
+    assert session_rules(config, 100.0, None).solve == SolveOptions(**{**fields, "threads": 1})
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.solve_options.seed = 1  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"formulation": "greedy"}, "unknown formulation 'greedy'"),
+        ({"solver": "gurobi"}, "unknown solver 'gurobi'"),
+        ({"time_limit": 0.0}, "time_limit must be > 0, got 0.0"),
+        ({"mip_gap": -0.1}, "mip_gap must be >= 0, got -0.1"),
+        ({"threads": -1}, "threads must be >= 0, got -1"),
+    ],
+)
+def test_a_bad_solve_option_is_refused_by_name_from_the_options_and_the_config(change, message):
+    for make in (SolveOptions, SolveOptions().replace, osm_kls.PlanConfig):
+        with pytest.raises(osm_kls.InvalidConfigError) as raised:
+            make(**change)
+        assert str(raised.value) == message
+
+
+def test_the_options_reach_the_formulation_in_its_process_with_the_time_left(
+    tiny, monkeypatch, caplog
+):
+    from osm_kls import optimize
+
+    def show(problem, options, **kwargs):
+        raise ValueError(
+            f"{options.solver}, seed {options.seed}, {options.threads} thread(s), gap "
+            f"{options.mip_gap}, lns {options.levers.lns}, {options.time_limit:.0f} s"
+        )
+
+    monkeypatch.setitem(optimize.FORMULATIONS, "cuts", show)
+    graph, vis = tiny
+    options = SolveOptions(seed=7, threads=1, mip_gap=0.5, time_limit=30)
+    result, _ = solve(tiny_problem(graph, vis, "length"), options)
+    shown = "cbc, seed 7, 1 thread(s), gap 0.5, lns True, "
+    assert f"ValueError: {shown}30 s" in caplog.text or f"ValueError: {shown}29 s" in caplog.text
+    assert result.formulation == "flow"  # the next one, with the same options
+    assert result.status in ("optimal", "within_gap")
 
 
 #: The solvers besides the default CBC, for the slow lane only (``make test``).
@@ -84,7 +147,7 @@ def test_milp_optimum_equals_brute_force(tiny, weighting, formulation, solver, r
     assert vis.observable.all()
     problem = tiny_problem(graph, vis, weighting, root=root)
     expected = raw_optimum(graph, vis, weighting, root=root)
-    result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
+    result, _ = solve(problem, SolveOptions(formulation=formulation, solver=solver, time_limit=60))
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected, rel=1e-6)
     assert result.bound <= result.objective + 1e-6
@@ -101,7 +164,7 @@ def test_cuts_milp_alone_reaches_the_brute_force_optimum(tiny, weighting, solver
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # inherited by the forked solver process
     graph, vis = tiny
     problem = tiny_problem(graph, vis, weighting)
-    result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=60)
+    result, _ = solve(problem, SolveOptions(formulation="cuts", solver=solver, time_limit=60))
     assert result.status == "optimal"
     assert result.iterations >= 1  # the MILP ran
     assert result.objective == pytest.approx(raw_optimum(graph, vis, weighting), rel=1e-6)
@@ -112,7 +175,9 @@ def test_tie_point_and_root_are_respected_at_the_brute_force_optimum(tiny):
     problem = tiny_problem(graph, vis, "length", tie_nodes=((1, 2),), root=4)
     expected = raw_optimum(graph, vis, "length", tie_nodes=((1, 2),), root=4)
     for formulation, solver in (("cuts", "cbc"), ("flow", "cbc"), ("cuts", "scip")):
-        result, _ = solve(problem, formulation=formulation, solver=solver, time_limit=60)
+        result, _ = solve(
+            problem, SolveOptions(formulation=formulation, solver=solver, time_limit=60)
+        )
         assert result.objective == pytest.approx(expected, rel=1e-6)
         assert np.count_nonzero(problem.tail[result.arcs] == 1) >= 2
         assert 4 in problem.tail[result.arcs]
@@ -123,7 +188,7 @@ def test_improved_warm_start_still_passes_the_start_node(tiny):
     problem = tiny_problem(graph, vis, "length", root=4)
     arcs = greedy_tour(problem)  # improved: shortcut passes are re-joined through the root
     assert 4 in problem.tail[arcs]
-    result, _ = solve(problem, formulation="cuts", time_limit=30)
+    result, _ = solve(problem, SolveOptions(formulation="cuts", time_limit=30))
     assert result.objective == pytest.approx(raw_optimum(graph, vis, "length", root=4), rel=1e-6)
     assert 4 in problem.tail[result.arcs]
 
@@ -170,14 +235,14 @@ def test_a_failing_formulation_falls_back_to_the_other(tiny, monkeypatch, caplog
         raise mip.InterfacingError("simulated CBC failure")
 
     monkeypatch.setitem(optimize.FORMULATIONS, "cuts", crash)
-    result, _ = solve(problem, formulation="cuts", time_limit=30)
+    result, _ = solve(problem, SolveOptions(formulation="cuts", time_limit=30))
     assert result.formulation == "flow"
     assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
     assert "simulated CBC failure" in caplog.text
 
     # both fail: the greedy tour is the plan
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", crash)
-    result, heuristic = solve(problem, formulation="cuts", time_limit=30)
+    result, heuristic = solve(problem, SolveOptions(formulation="cuts", time_limit=30))
     assert result.status == "feasible"
     assert result.found_by == "greedy"
     assert np.array_equal(result.arcs, heuristic)
@@ -198,7 +263,7 @@ def test_a_solver_killed_after_its_first_incumbent_leaves_that_tour(campus_probl
     # and every solver process started after it (the next formulations)
     with SolverKiller() as killer:
         result, heuristic = solve(
-            problem, formulation="cuts", time_limit=10, progress=killer.report
+            problem, SolveOptions(formulation="cuts", time_limit=10), progress=killer.report
         )
     assert killer.killed
     assert result.status == "feasible"
@@ -226,18 +291,18 @@ def test_an_error_inside_scips_constraint_handler_falls_back_with_its_message(
         return []
 
     monkeypatch.setattr(separation.Separator, "separate", broken)
-    result, _ = solve(problem, formulation="cuts", solver="scip", time_limit=30)
+    result, _ = solve(problem, SolveOptions(formulation="cuts", solver="scip", time_limit=30))
     assert result.formulation == "flow"
     assert result.objective == pytest.approx(raw_optimum(graph, vis, "length"), rel=1e-6)
     assert "ValueError: simulated separation failure" in caplog.text
 
 
-def _abort(**kwargs):
+def _abort(*args, **kwargs):
     faulthandler.disable()  # pytest's handler would print the child's stack
     os.abort()  # what CBC does on heap corruption: SIGABRT
 
 
-def _hang(**kwargs):
+def _hang(*args, **kwargs):
     time.sleep(120)
 
 
@@ -250,7 +315,7 @@ def test_a_crashing_or_hanging_solver_ends_in_its_own_process(tiny, monkeypatch,
     problem = tiny_problem(graph, vis, "length")
     monkeypatch.setitem(optimize.FORMULATIONS, "cuts", failure)
     monkeypatch.setattr(_isolated, "grace", lambda time_limit: 1.0)
-    result, heuristic = solve(problem, formulation="cuts", time_limit=3)
+    result, heuristic = solve(problem, SolveOptions(formulation="cuts", time_limit=3))
     if failure is _abort:  # flow gets the time left
         assert "signal SIGABRT" in caplog.text
         assert result.formulation == "flow"
@@ -269,7 +334,7 @@ def test_solvers_that_die_before_any_incumbent_leave_the_greedy_tour(tiny, monke
     problem = tiny_problem(graph, vis, "vrf")
     monkeypatch.setitem(optimize.FORMULATIONS, "cuts", _abort)
     monkeypatch.setitem(optimize.FORMULATIONS, "flow", _abort)
-    result, heuristic = solve(problem, formulation="cuts", time_limit=10)
+    result, heuristic = solve(problem, SolveOptions(formulation="cuts", time_limit=10))
     assert caplog.text.count("failed (the solver process died (signal SIGABRT))") == 2
     assert (result.status, result.found_by) == ("feasible", "greedy")
     assert np.array_equal(result.arcs, heuristic)
@@ -291,7 +356,9 @@ def test_ctrl_c_ends_the_search_and_keeps_the_best_tour(hedges_problem, caplog):
             os.kill(os.getpid(), signal.SIGINT)
 
     began = time.perf_counter()
-    result, heuristic = solve(problem, formulation="cuts", time_limit=120, progress=interrupt)
+    result, heuristic = solve(
+        problem, SolveOptions(formulation="cuts", time_limit=120), progress=interrupt
+    )
     assert time.perf_counter() - began < 60
     assert result.formulation == "cuts"  # flow was not tried
     # the rounded root tour may already meet the root bound: its status is read off the numbers
@@ -367,7 +434,7 @@ def test_cbc_table_rows_become_progress_reports():
 def test_solver_progress_is_reported_while_solving(tiny):
     graph, vis = tiny
     messages: list[str] = []
-    solve(tiny_problem(graph, vis, "vrf"), time_limit=30, progress=messages.append)
+    solve(tiny_problem(graph, vis, "vrf"), SolveOptions(time_limit=30), progress=messages.append)
     assert messages[0].startswith("greedy tour")
     assert any(m.startswith("MILP round") for m in messages)
 
@@ -404,7 +471,9 @@ def test_improved_tour_is_valid_and_never_longer_on_a_real_scene(hedges_problem)
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 def test_edge_model_proves_an_optimum_on_a_real_scene(hedges_problem, solver):
-    result, heuristic = solve(hedges_problem, formulation="cuts", solver=solver, time_limit=120)
+    result, heuristic = solve(
+        hedges_problem, SolveOptions(formulation="cuts", solver=solver, time_limit=120)
+    )
     assert result.status == "optimal"
     assert result.bound >= result.objective - 0.01
     # the optimum proven here in ~10 s; flow ends its 30 s bench limit far above it
@@ -420,7 +489,9 @@ def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     # times the dearest seeing metre in the VRF weighting; the cuts must find the islands'
     # boundaries for a bound above the cost of those 15 m
     problem = _hedges(7.5, "vrf")
-    result, heuristic = solve(problem, formulation="cuts", solver=solver, time_limit=120)
+    result, heuristic = solve(
+        problem, SolveOptions(formulation="cuts", solver=solver, time_limit=120)
+    )
     assert result.status == "optimal"
     assert result.bound >= result.objective - 0.01
     per_metre = problem.weight / problem.length
@@ -433,7 +504,7 @@ def test_edge_model_proves_a_tour_that_must_cross_blind_edges(solver):
     assert len(pieces(problem, result.arcs)) == 1
 
 
-def two_squares() -> tuple[np.ndarray, np.ndarray, object, np.ndarray]:
+def two_squares() -> tuple[CandidateEdges, object]:
     """Two unit squares joined by a bridge; each sees one segment cheaply, the other's dearly.
 
     Without a start, the anchor set (the nodes of the hardest row) touches both squares, and
@@ -449,17 +520,15 @@ def two_squares() -> tuple[np.ndarray, np.ndarray, object, np.ndarray]:
     observes = sp.csr_matrix(
         (np.ones(4), ([5, 4, 0, 9], [0, 0, 1, 1])), shape=(len(edges), 2), dtype=np.float64
     )
-    arcs = np.vstack([edges, edges[:, ::-1]])
-    arc_edge = np.concatenate([np.arange(len(edges))] * 2)
-    return arcs, arc_edge, observes, weight
+    return CandidateEdges(8, edges, weight, weight), observes
 
 
 def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
     from osm_kls.optimize.edge_model import EdgeModel
     from osm_kls.optimize.separation import Separator, anchor_nodes
 
-    arcs, arc_edge, observes, weight = two_squares()
-    problem, _ = build_problem(arcs, arc_edge, 8, observes, weight, weight)
+    candidates, observes = two_squares()
+    problem, _ = build_problem(candidates, observes)
     anchor = set(anchor_nodes(problem).tolist())
     assert anchor & {0, 1, 2, 3} and anchor & {4, 5, 6, 7}
     em = EdgeModel(problem, seed=0, threads=1)
@@ -482,11 +551,13 @@ def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkey
     from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # the MILP itself meets the two squares
-    arcs, arc_edge, observes, weight = two_squares()
-    problem, _ = build_problem(arcs, arc_edge, 8, observes, weight, weight)
-    expected = brute_force_optimum(arcs, arc_edge, observes, weight)
+    candidates, observes = two_squares()
+    problem, _ = build_problem(candidates, observes)
+    expected = brute_force_optimum(
+        candidates.arcs, candidates.arc_edge, observes, candidates.weight
+    )
     assert expected == pytest.approx(16.0)  # 1-0-3-4-5 and back
-    result, _ = solve(problem, formulation="cuts", solver=solver, time_limit=30)
+    result, _ = solve(problem, SolveOptions(formulation="cuts", solver=solver, time_limit=30))
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected)
     assert len(pieces(problem, result.arcs)) == 1
@@ -501,9 +572,8 @@ def test_reduced_cost_fixing_never_closes_an_edge_of_a_brute_force_optimum(tiny,
     graph, vis = tiny
     rng = np.random.default_rng(seed)
     weight = graph.length * rng.uniform(0.5, 1.5, len(graph.edges))
-    problem, _ = build_problem(
-        graph.arcs, graph.arc_edge, graph.n_nodes, vis.observes, weight, graph.length, root=4
-    )
+    candidates = CandidateEdges(graph.n_nodes, graph.edges, weight, graph.length)
+    problem, _ = build_problem(candidates, vis.observes, root=4)
     optimum = brute_force_optimum(graph.arcs, graph.arc_edge, vis.observes, weight, root=4)
     lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
     separator = Separator(lp)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from osm_kls.optimize import build_problem, solve
+from osm_kls.optimize import CandidateEdges, SolveOptions, build_problem, solve
 from osm_kls.optimize.backend import Row
 from osm_kls.optimize.edge_model import EdgeModel
 from osm_kls.optimize.levers import Levers
@@ -121,7 +121,7 @@ def test_exact_parity_cuts_are_violated_valid_and_as_deep_as_brute_force(grid, s
     assert deepest == pytest.approx(max(1 - least, 0.0), abs=1e-4)
 
 
-def random_survey(seed: int) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix, np.ndarray]:
+def random_survey(seed: int) -> tuple[CandidateEdges, sp.csr_matrix]:
     """A ring of 7 nodes with 3 or 4 random chords; 4 segments, each seen from 1 to 3 edges."""
     rng = np.random.default_rng(seed)
     ring = [(v, (v + 1) % 7) for v in range(7)]
@@ -133,8 +133,12 @@ def random_survey(seed: int) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix, np.
     rows, cols = np.array(seen).T
     observes = sp.csr_matrix((np.ones(len(seen)), (rows, cols)), shape=(len(edges), 4))
     observes.data[:] = 1.0
-    arcs = np.vstack([edges, edges[:, ::-1]])
-    return arcs, np.concatenate([np.arange(len(edges))] * 2), observes, weight
+    return CandidateEdges(7, edges, weight, weight), observes
+
+
+def survey_optimum(candidates: CandidateEdges, observes: sp.csr_matrix) -> float:
+    """The brute-force optimum of a random survey."""
+    return brute_force_optimum(candidates.arcs, candidates.arc_edge, observes, candidates.weight)
 
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
@@ -142,10 +146,12 @@ def random_survey(seed: int) -> tuple[np.ndarray, np.ndarray, sp.csr_matrix, np.
     "seed", [0, 1, *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(2, 8))]
 )
 def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver):
-    arcs, arc_edge, observes, weight = random_survey(seed)
-    problem, _ = build_problem(arcs, arc_edge, 7, observes, weight, weight)
-    expected = brute_force_optimum(arcs, arc_edge, observes, weight)
-    result, _ = solve(problem, solver=solver, time_limit=30, levers=Levers(exact_parity=True))
+    candidates, observes = random_survey(seed)
+    problem, _ = build_problem(candidates, observes)
+    expected = survey_optimum(candidates, observes)
+    result, _ = solve(
+        problem, SolveOptions(solver=solver, time_limit=30, levers=Levers(exact_parity=True))
+    )
     assert result.status == "optimal"
     assert result.objective == pytest.approx(expected, rel=1e-6)
 
@@ -153,12 +159,12 @@ def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver
 def test_exact_parity_lifts_the_root_bound_where_stars_and_cutsets_miss_a_parity_cut():
     from osm_kls.optimize.root_lp import root_loop
 
-    arcs, arc_edge, observes, weight = random_survey(6)
-    problem, _ = build_problem(arcs, arc_edge, 7, observes, weight, weight)
+    candidates, observes = random_survey(6)
+    problem, _ = build_problem(candidates, observes)
     bounds = []
     for exact in (False, True):
         lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
         until = time.perf_counter() + 30
         bounds.append(root_loop(lp, Separator(lp, exact_parity=exact), until, lambda _: None))
-    optimum = brute_force_optimum(arcs, arc_edge, observes, weight)
+    optimum = survey_optimum(candidates, observes)
     assert bounds[0] + 1 < bounds[1] <= optimum + 1e-6

@@ -12,7 +12,7 @@ from shapely.geometry import LineString, box
 import osm_kls
 from osm_kls import tags
 from osm_kls.facades import segment_facades
-from osm_kls.navgraph import NavGraph, build_navgraph
+from osm_kls.navgraph import GridSpec, NavGraph, build_navgraph
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band
 from osm_kls.steps import UNREACHABLE
@@ -124,7 +124,7 @@ def test_a_three_metre_passage_joins_courtyard_and_street_with_one_metre_clearan
         if band
         else None
     )
-    graph = build_navgraph(scene, 10.0, 1.0, grid="seeing" if band else "uniform", band=seeing)
+    graph = build_navgraph(scene, GridSpec(10.0, 1.0, kind="seeing" if band else "uniform"), seeing)
     pieces = _pieces(graph)
     inside = shapely.contains_xy(at(COURTYARD), graph.xy[:, 0], graph.xy[:, 1])
     outside = ~shapely.contains_xy(at(box(0, 0, 60, 60)), graph.xy[:, 0], graph.xy[:, 1])
@@ -140,7 +140,7 @@ def test_a_three_metre_passage_joins_courtyard_and_street_with_one_metre_clearan
 
 
 def test_without_the_passage_the_courtyard_is_a_piece_of_its_own() -> None:
-    graph = build_navgraph(block_scene(passage=False), 10.0, 1.0)
+    graph = build_navgraph(block_scene(passage=False), GridSpec(10.0, 1.0))
     pieces = _pieces(graph)
     inside = shapely.contains_xy(at(COURTYARD), graph.xy[:, 0], graph.xy[:, 1])
     assert inside.any()

@@ -29,6 +29,7 @@ from osm_kls.campaign import (
 from osm_kls.cli import main
 from osm_kls.engine import Engine
 from osm_kls.navgraph import NavGraph
+from osm_kls.optimize import SolveOptions
 from osm_kls.route import Route
 from osm_kls.survey import SessionRules, Survey
 from osm_kls.visibility import Visibility
@@ -193,7 +194,7 @@ def detour() -> tuple[NavGraph, Survey, Draft]:
 
 def test_a_session_solved_over_the_limit_is_the_shares_walk_marked_feasible(detour):
     graph, survey, share = detour
-    task = draft_problem(survey, share, {"time_limit": 10})
+    task = draft_problem(survey, share, SolveOptions(time_limit=10))
     solved = solve_draft(task)
     assert solved[0].status == "optimal"
     # the lightest tour (4 m, weight 4) fits a 5 m limit: it is the session
@@ -217,7 +218,9 @@ def test_sessions_of_the_rim_are_closed_tours_within_the_limit_observing_every_s
     graph, route, observes = rim
     required = np.arange(observes.shape[1])
     limit, speed = 16.0, 1.25
-    rules = SessionRules(limit, CENTRE, overlap, speed, 0.0, 2, {"time_limit": 10, "threads": 1})
+    rules = SessionRules(
+        limit, CENTRE, overlap, speed, 0.0, 2, SolveOptions(time_limit=10, threads=1)
+    )
     survey = synthetic_survey(graph, observes, graph.length)
     sessions = plan_sessions(survey, route, required, rules, Engine())
     assert len(sessions) >= 2

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,7 +21,14 @@ from scipy.sparse.csgraph import dijkstra
 from ..engine import Engine
 from ..graphs import capped_passes, components, edge_between
 from ..navgraph import NavGraph
-from ..optimize import MilpResult, SurveyProblem, build_problem, solve
+from ..optimize import (
+    CandidateEdges,
+    MilpResult,
+    SolveOptions,
+    SurveyProblem,
+    build_problem,
+    solve,
+)
 from ..optimize.problem import arcs_for_passes
 from ..route import Route, euler_route
 from ..survey import SessionRules, Survey
@@ -53,10 +59,10 @@ class DraftProblem:
     problem: SurveyProblem
     start: NDArray[np.int64] | None
     graph_arc: NDArray[np.int64]
-    options: dict[str, Any]
+    options: SolveOptions
 
 
-def draft_problem(survey: Survey, draft: Draft, options: dict[str, Any]) -> DraftProblem:
+def draft_problem(survey: Survey, draft: Draft, options: SolveOptions) -> DraftProblem:
     """The survey problem of one draft, on the corridor of the graph around its walk.
 
     The corridor holds the nodes within :data:`CORRIDOR_STEPS` grid steps of the walk (graph
@@ -86,14 +92,12 @@ def _problem_on_edges(
     With a ``draft``, the tour starts at its start and passes its ties.
     """
     graph = survey.graph
-    pairs = graph.edges[edges]
+    candidates = CandidateEdges(
+        graph.n_nodes, graph.edges[edges], survey.weight[edges], graph.length[edges]
+    )
     problem, _ = build_problem(
-        np.concatenate([pairs, pairs[:, ::-1]]),
-        np.tile(np.arange(len(edges)), 2),
-        graph.n_nodes,
+        candidates,
         survey.observes[edges][:, segments],
-        survey.weight[edges],
-        graph.length[edges],
         tie_nodes=() if draft is None else tuple((t, 1) for t in draft.ties),
         root=None if draft is None else draft.start,
     )
@@ -102,7 +106,7 @@ def _problem_on_edges(
 
 
 def cut_off_tasks(
-    survey: Survey, segments: NDArray[np.int64], options: dict[str, Any]
+    survey: Survey, segments: NDArray[np.int64], options: SolveOptions
 ) -> list[tuple[DraftProblem, NDArray[np.int64]]]:
     """Covering tour problems of the graph's parts cut off from the one the main tour walks.
 
@@ -136,7 +140,7 @@ def _walk_arcs(
 
 def solve_draft(task: DraftProblem) -> tuple[MilpResult, NDArray[np.int64]]:
     """Solve one draft exactly (runs on a worker); returns the result and its graph arcs."""
-    result, _ = solve(task.problem, start=task.start, **task.options)
+    result, _ = solve(task.problem, task.options, start=task.start)
     return result, task.graph_arc[result.arcs]
 
 

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 import shapely
 from numpy.typing import NDArray
 
-from ..graphs import adjacency
+from ..graphs import adjacency, arcs_both_ways
 
 __all__ = ["OPENING_INDEX", "PASSAGE_INDEX", "NavGraph", "edge_lengths", "edge_lines"]
 
@@ -85,12 +85,12 @@ class NavGraph:
     @property
     def arcs(self) -> NDArray[np.int64]:
         """Directed arcs ``(2m, 2)``: every edge forwards, then every edge backwards."""
-        return np.concatenate([self.edges, self.edges[:, ::-1]])
+        return arcs_both_ways(self.edges)[0]
 
     @property
     def arc_edge(self) -> NDArray[np.int64]:
         """Undirected edge of every arc of :attr:`arcs`."""
-        return np.tile(np.arange(len(self.edges)), 2)
+        return arcs_both_ways(self.edges)[1]
 
     @cached_property
     def adjacency(self) -> sp.csr_matrix:

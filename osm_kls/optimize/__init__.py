@@ -15,7 +15,6 @@ import dataclasses
 import functools
 import logging
 import time
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,15 +25,18 @@ from .backend import Progress
 from .cuts_driver import solve_cuts
 from .flow import solve_flow
 from .incumbent import SAME, Incumbent, Record
-from .levers import DEFAULT_LEVERS, Levers
-from .problem import SurveyProblem, build_problem
+from .levers import Levers
+from .options import DEFAULT_OPTIONS, SolveOptions
+from .problem import CandidateEdges, SurveyProblem, build_problem
 from .result import MilpResult, tour_status
 from .tours.construction import greedy_tour
 
 __all__ = [
     "FORMULATIONS",
+    "CandidateEdges",
     "Levers",
     "MilpResult",
+    "SolveOptions",
     "SurveyProblem",
     "build_problem",
     "greedy_tour",
@@ -49,22 +51,24 @@ log = logging.getLogger(__name__)
 
 def solve(
     problem: SurveyProblem,
+    options: SolveOptions = DEFAULT_OPTIONS,
     *,
-    formulation: str = "cuts",
-    solver: str = "cbc",
-    time_limit: float = 600.0,
-    mip_gap: float = 0.0,
-    threads: int = 0,
-    seed: int = 0,
-    progress: Progress | None = None,
     start: NDArray[np.int64] | None = None,
-    levers: Levers = DEFAULT_LEVERS,
+    progress: Progress | None = None,
 ) -> tuple[MilpResult, NDArray[np.int64] | None]:
-    """Solve a survey problem within ``time_limit`` seconds, the greedy warm start included.
+    """Solve a survey problem within ``options.time_limit`` seconds, the greedy tour included.
 
-    ``start`` is a known tour (arc positions, closed, connected, covering); the solver then
-    starts from the cheaper of it and the greedy tour. ``levers`` switches optional parts of
-    the ``cuts`` search (:class:`.Levers`).
+    Parameters
+    ----------
+    problem
+        The survey problem (:func:`.build_problem`).
+    options
+        How to solve it (:class:`.SolveOptions`: formulation, solver, limits, seed, levers).
+    start
+        A known tour (arc positions, closed, connected, covering); the solver then starts from
+        the cheaper of it and the greedy tour.
+    progress
+        Called with a line of text at every step of the search.
 
     Returns
     -------
@@ -90,20 +94,14 @@ def solve(
     """
     began = time.perf_counter()
     greedy = greedy_tour(problem)
-    record = Record(problem.weight, mip_gap=mip_gap)
+    record = Record(problem.weight, mip_gap=options.mip_gap)
     if record.offer(greedy, "greedy") and progress:
         elapsed = time.perf_counter() - began
         progress(f"greedy tour: objective {record.objective:.2f} ({elapsed:.1f} s)")
     record.offer(start, "start")
-    options: dict[str, Any] = {
-        "mip_gap": mip_gap,
-        "threads": threads,
-        "seed": seed,
-        "solver": solver,
-        "progress": progress,
-    }
-    order = [formulation] + [f for f in FORMULATIONS if f != formulation]
-    result = _first_result(problem, record, order, began + time_limit, options, levers)
+    order = [options.formulation] + [f for f in FORMULATIONS if f != options.formulation]
+    deadline = began + options.time_limit
+    result = _first_result(problem, record, order, deadline, options, progress)
     if result is None:
         return _best_so_far(record, order[0], time.perf_counter() - began), greedy
     if result.status == "infeasible":
@@ -114,16 +112,17 @@ def solve(
     if not result.has_tour:
         if record.best is None:
             raise SolverError(
-                f"no covering tour was found within the time limit ({time_limit:g} s) and the "
-                "greedy tour failed too (often: a tie point at a node with few edges); raise "
-                "the time limit, lower the tie point's M or move it into more open space"
+                "no covering tour was found within the time limit "
+                f"({options.time_limit:g} s) and the greedy tour failed too (often: a tie point "
+                "at a node with few edges); raise the time limit, lower the tie point's M or "
+                "move it into more open space"
             )
         log.warning("the solver found no tour in time; returning the best tour found so far")
         result = dataclasses.replace(result, arcs=record.best.arcs, objective=record.objective)
     if record.objective <= result.objective + SAME:
         result = dataclasses.replace(result, found_by=record.found_by)
     bound = max(record.bound, result.bound)
-    status = tour_status(result.objective, bound, mip_gap)
+    status = tour_status(result.objective, bound, options.mip_gap)
     return dataclasses.replace(result, bound=bound, status=status), greedy
 
 
@@ -132,13 +131,14 @@ def _first_result(
     record: Record,
     order: list[str],
     deadline: float,
-    options: dict[str, Any],
-    levers: Levers,
+    options: SolveOptions,
+    progress: Progress | None,
 ) -> MilpResult | None:
     """The result of the first formulation in ``order`` that returns one (``None``: none did).
 
     Each starts from the record's tour and reports its tours to the record; a failure is logged
-    and the next formulation gets the time left, Ctrl-C ends the search.
+    and the next formulation gets the time left until ``deadline`` (a ``time.perf_counter()``
+    value), Ctrl-C ends the search.
     """
     failures = []
     for name in order:
@@ -146,15 +146,14 @@ def _first_result(
         if left <= 0 and record.best is not None:
             failures.append(f"{name}: no time left")
             break
-        kwargs: dict[str, Any] = {**options, **({"levers": levers} if name == "cuts" else {})}
         try:
             return run_isolated(
                 FORMULATIONS[name],
-                problem=problem,
+                problem,
+                options.replace(time_limit=max(left, 1.0)),
                 start=record.arcs,
                 found=functools.partial(_take, record, name),
-                time_limit=max(left, 1.0),
-                **kwargs,
+                progress=progress,
             )
         except SolverProcessError as exc:
             failures.append(f"{name}: {exc}")
@@ -164,7 +163,7 @@ def _first_result(
             log.warning("the %s formulation failed (%s); %s", name, exc, then)
     if record.best is None:
         raise SolverError(
-            f"the MILP solver {options['solver']} failed and no covering tour was found: "
+            f"the MILP solver {options.solver} failed and no covering tour was found: "
             + "; ".join(failures)
         )
     log.warning(

@@ -24,13 +24,15 @@ import traceback
 import warnings
 from collections.abc import Callable
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .backend import Progress
-from .incumbent import Incumbent
+from .incumbent import Incumbent, IncumbentCallback
+from .options import SolveOptions
+from .problem import SurveyProblem
 from .result import MilpResult
 
 __all__ = [
@@ -46,7 +48,21 @@ log = logging.getLogger(__name__)
 _POLL = 0.2
 
 #: What the parent calls with every incumbent the child sends.
-Found = Callable[[Incumbent], object]
+Found = Callable[[Incumbent], None]
+
+
+class Formulation(Protocol):
+    """A formulation's solve (:data:`osm_kls.optimize.FORMULATIONS`)."""
+
+    def __call__(
+        self,
+        problem: SurveyProblem,
+        options: SolveOptions,
+        *,
+        start: NDArray[np.int64] | None,
+        progress: Progress | None,
+        incumbent: IncumbentCallback | None,
+    ) -> MilpResult: ...
 
 
 class SolverProcessError(RuntimeError):
@@ -68,7 +84,13 @@ def _context() -> Any:
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
-def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: dict) -> None:
+def _child(
+    connection: Connection,
+    function: Formulation,
+    problem: SurveyProblem,
+    options: SolveOptions,
+    start: NDArray[np.int64] | None,
+) -> None:
     # the forked child never collects the caller's garbage: destroying there a HiGHS model the
     # caller had solved aborted the child (std::system_error from HiGHS, seen in the test suite)
     gc.freeze()
@@ -82,7 +104,7 @@ def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: 
         connection.send(("incumbent", Incumbent(np.asarray(arcs, np.int64), objective, bound)))
 
     try:
-        result = function(progress=report, incumbent=found, **kwargs)
+        result = function(problem, options, start=start, progress=report, incumbent=found)
     except BaseException as exc:  # every failure goes back to the parent as text
         connection.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
     else:
@@ -92,14 +114,15 @@ def _child(connection: Connection, function: Callable[..., MilpResult], kwargs: 
 
 
 def run_isolated(
-    function: Callable[..., MilpResult],
+    function: Formulation,
+    problem: SurveyProblem,
+    options: SolveOptions,
     *,
-    time_limit: float,
+    start: NDArray[np.int64] | None,
     found: Found,
     progress: Progress | None = None,
-    **kwargs: Any,
 ) -> MilpResult:
-    """Call ``function(time_limit=..., progress=..., incumbent=..., **kwargs)`` in a child process.
+    """Call ``function(problem, options, start=, progress=, incumbent=)`` in a child process.
 
     ``incumbent`` (an :data:`.IncumbentCallback`) sends each better tour to this process, which
     hands it to ``found`` as it comes.
@@ -109,7 +132,8 @@ def run_isolated(
     SolverInterruptedError
         On Ctrl-C (KeyboardInterrupt) while waiting: the child is stopped.
     SolverProcessError
-        When the child raises, dies, or runs past ``time_limit + grace(time_limit)``.
+        When the child raises, dies, or runs past ``options.time_limit`` and its
+        :func:`grace`.
     """
     if multiprocessing.current_process().daemon:
         # a daemonic process (a worker of a Dask cluster started with daemonic workers) may
@@ -117,16 +141,18 @@ def run_isolated(
         # on one thread, as HiGHS fails when one process runs it with another thread count
         log.info("daemonic process: the solver runs in it, on one thread, not in a child")
         return function(
-            time_limit=time_limit,
+            problem,
+            options.replace(threads=1),
+            start=start,
             progress=progress,
             incumbent=lambda arcs, objective, bound: found(Incumbent(arcs, objective, bound)),
-            **{**kwargs, "threads": 1},
         )
+    time_limit = options.time_limit
     context = _context()
     receiver, sender = context.Pipe(duplex=False)
     child = context.Process(
         target=_child,
-        args=(sender, function, {"time_limit": time_limit, **kwargs}),
+        args=(sender, function, problem, options, start),
         name="osm_kls-solver",
         daemon=True,
     )

@@ -30,13 +30,13 @@ from .backend import Outcome, Progress, Row, Start
 from .edge_model import EdgeModel, true_bound
 from .fixing import closable_passes
 from .incumbent import IncumbentCallback, Record
-from .levers import DEFAULT_LEVERS, Levers
+from .options import SolveOptions
 from .problem import ArcArray, SurveyProblem, pieces
 from .result import MilpResult, tour_status
 from .root_lp import drop_slack_cuts, lp_tour, root_loop
 from .separation import Separator
 from .tours.construction import repaired_tour
-from .tours.lns import window_search
+from .tours.lns import Windows, window_search
 from .tours.local_search import improved_tour
 from .tours.restricted import restricted_tour
 
@@ -94,29 +94,28 @@ def _result(
 
 def solve_cuts(
     problem: SurveyProblem,
+    options: SolveOptions,
     *,
-    time_limit: float,
-    mip_gap: float,
-    threads: int,
-    seed: int,
     start: ArcArray | None = None,
     progress: Progress | None = None,
-    solver: str = "cbc",
     incumbent: IncumbentCallback | None = None,
-    levers: Levers = DEFAULT_LEVERS,
 ) -> MilpResult:
     """Solve the covering tour on the edge model with cutset separation.
 
     Returns the best connected tour found: the MILP's when it is connected, else the best
-    repaired or warm-start tour, with the best proven bound. ``incumbent`` is called with every
-    tour better than those before (not with ``start``).
+    repaired or warm-start tour, with the best proven bound. ``options`` gives the time limit,
+    gap, solver, threads, seed and the :class:`.Levers` of the phases. ``incumbent`` is called
+    with every tour better than those before (not with ``start``).
     """
-    clock = _Clock(time_limit)
-    record = Record(problem.weight, mip_gap=mip_gap, start=start, incumbent=incumbent)
+    clock = _Clock(options.time_limit)
+    levers = options.levers
+    record = Record(problem.weight, mip_gap=options.mip_gap, start=start, incumbent=incumbent)
     progress = progress or (lambda message: None)
+    seed, threads = options.seed, options.threads
     lp = EdgeModel(problem, seed=seed, threads=threads, solver=_LP_SOLVER, relaxed=True)
     lp_cuts = Separator(lp, exact_parity=levers.exact_parity)
-    record.raise_bound(root_loop(lp, lp_cuts, clock.began + time_limit * _ROOT_SHARE, progress))
+    root_until = clock.began + options.time_limit * _ROOT_SHARE
+    record.raise_bound(root_loop(lp, lp_cuts, root_until, progress))
     values, rounded, fixing = None, None, None
     if lp.cuts:
         outcome = lp.backend.run(lp.model, max(clock.remaining(), 1e-3))
@@ -133,9 +132,9 @@ def solve_cuts(
     if record.proven():
         progress(f"the bound {record.bound:.2f} proves the tour optimal: no MILP needed")
         return _result(record, clock, lp.model, 0, "no_solution")
-    milp = EdgeModel(problem, seed=seed, threads=threads, solver=solver)
+    milp = EdgeModel(problem, seed=seed, threads=threads, solver=options.solver)
     milp_cuts = Separator(milp, exact_parity=levers.exact_parity)
-    milp.model.max_mip_gap = mip_gap
+    milp.model.max_mip_gap = options.mip_gap
     milp.add(lp.cut_rows)
     if values is not None:
         seconds = clock.share(_SUPPORT_SHARE)
@@ -182,7 +181,7 @@ def _lns_phase(
     if record.best is None or record.proven():
         return
     until = time.perf_counter() + clock.share(_LNS_SHARE)
-    window_search(milp, separator, record, until=until, progress=progress)
+    window_search(milp, separator, record, Windows(until), progress=progress)
     progress(f"LNS: done, objective {record.objective:.2f}")
 
 

@@ -11,30 +11,34 @@ from numpy.typing import NDArray
 from .arc_model import arc_model
 from .backend import Progress
 from .incumbent import IncumbentCallback
+from .options import SolveOptions
 from .problem import SurveyProblem
 from .result import TOUR_STATUSES, MilpResult, tour_status
 
 
 def solve_flow(
     problem: SurveyProblem,
+    options: SolveOptions,
     *,
-    time_limit: float,
-    mip_gap: float,
-    threads: int,
-    seed: int,
     start: NDArray[np.int64] | None = None,
     progress: Progress | None = None,
-    solver: str = "cbc",
     incumbent: IncumbentCallback | None = None,
 ) -> MilpResult:
     """Solve the covering tour with the flow connectivity model.
 
     Every selected node injects one unit of flow that reaches the single sink over selected
-    arcs. With a root (the start point) the sink is fixed there. ``incumbent`` is called with
-    the solver's tour when it has one, before the result is built.
+    arcs. With a root (the start point) the sink is fixed there. ``options`` gives the time
+    limit, gap, solver, threads and seed (the levers are the ``cuts`` search's). ``incumbent``
+    is called with the solver's tour when it has one, before the result is built.
     """
     began = time.perf_counter()
-    base = arc_model(problem, seed=seed, threads=threads, name="osm_kls_flow", solver=solver)
+    base = arc_model(
+        problem,
+        seed=options.seed,
+        threads=options.threads,
+        name="osm_kls_flow",
+        solver=options.solver,
+    )
     model, x = base.model, base.x
     nodes = [int(n) for n in problem.nodes if int(n) in base.out_arcs]
     big = len(nodes)
@@ -53,12 +57,14 @@ def solve_flow(
         )
     if problem.root is not None:
         model.add_constr(s[problem.root] == 1)
-    model.max_mip_gap = mip_gap
-    outcome = base.backend.run(model, time_limit, start=base.start_values(start), progress=progress)
+    model.max_mip_gap = options.mip_gap
+    outcome = base.backend.run(
+        model, options.time_limit, start=base.start_values(start), progress=progress
+    )
     name, objective, bound = outcome.status, outcome.objective, outcome.bound
     arcs = None if outcome.values is None else base.chosen_arcs(outcome.values)
     if arcs is not None and name in TOUR_STATUSES:
-        name = tour_status(objective, bound, mip_gap)
+        name = tour_status(objective, bound, options.mip_gap)
     if arcs is not None and incumbent is not None:
         incumbent(arcs, float(problem.weight[arcs].sum()), bound)
     return MilpResult(

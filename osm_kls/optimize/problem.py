@@ -24,12 +24,13 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError
-from ..graphs import adjacency, components
+from ..graphs import adjacency, arcs_both_ways, components
 from .euler import euler_circuit
 
 __all__ = [
     "ArcArray",
     "ArcPos",
+    "CandidateEdges",
     "EdgeArray",
     "EdgePos",
     "NodeArray",
@@ -204,13 +205,43 @@ def pieces(problem: SurveyProblem, arcs: ArcArray) -> list[NodeArray]:
     return [used[label[used] == k] for k in np.unique(label[used])]
 
 
+@dataclass(frozen=True, eq=False)
+class CandidateEdges:
+    """The undirected edges a tour may walk, each with its objective weight and length.
+
+    Every edge stands for its two arcs, laid out as :attr:`arcs`
+    (:func:`osm_kls.graphs.arcs_both_ways`, as ``NavGraph.arcs`` are): the arc ids of a problem
+    built on a graph's edges index its arcs.
+
+    Attributes
+    ----------
+    n_nodes
+        Nodes of the graph; the edges' ends are ``0 .. n_nodes - 1``.
+    ends
+        End nodes of every edge, ``(n_edges, 2)``.
+    weight, length
+        Objective weight and geometric length of every edge.
+    """
+
+    n_nodes: int
+    ends: NDArray[np.int64]
+    weight: NDArray[np.float64]
+    length: NDArray[np.float64]
+
+    @property
+    def arcs(self) -> NDArray[np.int64]:
+        """Directed arcs ``(2 n_edges, 2)``: every edge forwards, then every edge backwards."""
+        return arcs_both_ways(self.ends)[0]
+
+    @property
+    def arc_edge(self) -> NDArray[np.int64]:
+        """Undirected edge of every arc of :attr:`arcs`."""
+        return arcs_both_ways(self.ends)[1]
+
+
 def build_problem(
-    arcs: NDArray[np.int64],
-    arc_edge: NDArray[np.int64],
-    n_nodes: int,
+    candidates: CandidateEdges,
     observes: sp.csr_matrix,
-    edge_weight: NDArray[np.float64],
-    edge_length: NDArray[np.float64],
     *,
     tie_nodes: tuple[tuple[int, int], ...] = (),
     root: int | None = None,
@@ -219,14 +250,10 @@ def build_problem(
 
     Parameters
     ----------
-    arcs, arc_edge
-        Directed arcs of the graph and the undirected edge of each.
-    n_nodes
-        Number of graph nodes.
+    candidates
+        The edges the tour may walk, with their weights and lengths.
     observes
-        Observability matrix over undirected edges ``(n_edges, n_segments)``.
-    edge_weight, edge_length
-        Objective weight and length of each undirected edge.
+        Observability matrix over those edges ``(n_edges, n_segments)``.
     tie_nodes
         ``(node, m_t)`` pairs.
     root
@@ -244,7 +271,8 @@ def build_problem(
     InfeasiblePlanError
         If the start and tie points lie in different, unconnected parts of the graph.
     """
-    edges = arcs[: len(arcs) // 2]
+    n_nodes, edges = candidates.n_nodes, candidates.ends
+    arcs, arc_edge = arcs_both_ways(edges)
     label = components(n_nodes, edges[:, 0], edges[:, 1])
     edge_label = label[edges[:, 0]]
     component = _chosen_component(label, edge_label, observes, tie_nodes, root)
@@ -276,8 +304,8 @@ def build_problem(
         tail=arcs[arc_keep, 0],
         head=arcs[arc_keep, 1],
         arc_ids=arc_keep,
-        weight=edge_weight[arc_edge[arc_keep]],
-        length=edge_length[arc_edge[arc_keep]],
+        weight=candidates.weight[arc_edge[arc_keep]],
+        length=candidates.length[arc_edge[arc_keep]],
         cover=tuple(cover),
         cover_segments=rows,
         required=required,

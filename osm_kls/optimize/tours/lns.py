@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -36,7 +37,7 @@ from ..problem import ArcArray, NodeArray, NodeId, SurveyProblem
 from ..separation import Separator
 from .restricted import restricted_tour
 
-__all__ = ["LARGEST_WINDOW", "WINDOW_SECONDS", "first_radius", "window_search"]
+__all__ = ["LARGEST_WINDOW", "WINDOW_SECONDS", "Windows", "first_radius", "window_search"]
 
 #: Seconds one window's MILP may take at most.
 WINDOW_SECONDS = 5.0
@@ -56,15 +57,34 @@ def first_radius(problem: SurveyProblem) -> float:
     return _FIRST_RADIUS_EDGES * float(np.median(problem.length))
 
 
+@dataclass(frozen=True)
+class Windows:
+    """How wide the first windows of a search are, and when the search stops.
+
+    Attributes
+    ----------
+    until
+        ``time.perf_counter()`` value at which the search stops; each window gets at most
+        :data:`WINDOW_SECONDS` of it.
+    radius
+        Radius (metres, along the graph's edge lengths) of the first windows; ``None``:
+        :func:`first_radius`.
+    done
+        Checked before every window besides the record: the search stops once it is true.
+    """
+
+    until: float
+    radius: float | None = None
+    done: Callable[[], bool] | None = None
+
+
 def window_search(
     milp: EdgeModel,
     separator: Separator,
     record: Record,
+    windows: Windows,
     *,
-    until: float,
-    radius: float | None = None,
     progress: Progress | None = None,
-    done: Callable[[], bool] | None = None,
 ) -> None:
     """Improve the record's tour window by window (see the module docstring).
 
@@ -78,41 +98,30 @@ def window_search(
     record
         Holds the start (a closed, connected, covering tour); every cheaper tour is offered to
         it. The search stops once the record's bound proves its tour.
-    until
-        ``time.perf_counter()`` value at which the search stops; each window gets at most
-        :data:`WINDOW_SECONDS` of it.
-    radius
-        Radius (metres, along the graph's edge lengths) of the first windows; default
-        :func:`first_radius`.
+    windows
+        The first radius and when the search stops (:class:`Windows`).
     progress
         Called with a progress line after every window.
-    done
-        Checked before every window besides the record: the search stops once it is true.
     """
     # the windows are small: CBC's threads cost more than they gain there (0.5 s instead of
     # 1 s per window at 5 m on the campus), and one thread searches the same way every run
     with milp.backend.one_thread(milp.model):
-        _sweeps(milp, separator, record, until, radius, progress or (lambda line: None), done)
+        _sweeps(milp, separator, record, windows, progress or (lambda line: None))
 
 
 def _sweeps(
-    milp: EdgeModel,
-    separator: Separator,
-    record: Record,
-    until: float,
-    radius: float | None,
-    progress: Progress,
-    done: Callable[[], bool] | None,
+    milp: EdgeModel, separator: Separator, record: Record, windows: Windows, progress: Progress
 ) -> None:
     """The sweeps of :func:`window_search`, wider after each that found nothing cheaper."""
     problem = milp.problem
     adjacency = graphs.adjacency(problem.n_nodes, problem.tail, problem.head, problem.length)
-    radius = first_radius(problem) if radius is None else radius
+    radius = first_radius(problem) if windows.radius is None else windows.radius
+    done = windows.done
     window = 0
     while record.arcs is not None:
         improved = False
         for centre in _centres(problem, record.arcs, radius):
-            seconds = min(WINDOW_SECONDS, until - time.perf_counter())
+            seconds = min(WINDOW_SECONDS, windows.until - time.perf_counter())
             if seconds <= 0 or record.proven() or (done is not None and done()):
                 return
             free = _free_edges(milp.ends, adjacency, centre, radius)
