@@ -47,12 +47,15 @@ test: $(STAMP) qgis
 	$(BIN)/mypy
 	$(BIN)/python -m pytest $(ARGS)
 
-## test-fast: lint, type-check and the tests not marked slow: tiny and synthetic scenes, no full
-## plan of a real area, no notebook, no QGIS (under 3 minutes)
+## test-fast: lint, then the type check beside the tests not marked slow (mypy takes the second
+## core, its report comes after the tests'): tiny and synthetic scenes, no full plan of a real
+## area, no notebook, no QGIS (under 3 minutes)
 test-fast: $(STAMP)
 	$(BIN)/ruff check osm_kls tests benchmarks
-	$(BIN)/mypy
-	$(BIN)/python -m pytest -m "not slow" $(ARGS)
+	report=$$(mktemp); $(BIN)/mypy > $$report 2>&1 & typing=$$!; \
+	$(BIN)/python -m pytest -m "not slow" $(ARGS); tests=$$?; \
+	wait $$typing; typed=$$?; echo "mypy:"; cat $$report; rm -f $$report; \
+	[ $$tests -eq 0 ] && [ $$typed -eq 0 ]
 
 lint: $(STAMP)
 	$(BIN)/ruff check osm_kls tests benchmarks

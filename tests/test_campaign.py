@@ -264,7 +264,11 @@ SETUP = 2.0
 
 @pytest.fixture(scope="module")
 def walked_campaign(tmp_path_factory) -> tuple[dict, Path]:
-    """:data:`SMALL_BUILDING` as a campaign of 61 m sessions on 2 platforms, written by the CLI."""
+    """:data:`SMALL_BUILDING` as a campaign of 61 m sessions on 2 platforms, written by the CLI.
+
+    On the uniform 10 m grid: its sessions are solved in a third of the seeing grid's time, and
+    they too are reached by a transfer.
+    """
     import json
 
     from .conftest import SMALL_BUILDING
@@ -272,6 +276,7 @@ def walked_campaign(tmp_path_factory) -> tuple[dict, Path]:
     out = tmp_path_factory.mktemp("out") / "walked"
     argv = ["plan", "--area", ",".join(map(str, SMALL_BUILDING)), "--osm", str(PBF)]
     argv += ["--out", str(out), "--time-limit", "20", "--scheduler", "in-process"]
+    argv += ["--grid", "uniform"]
     argv += ["--max-session-length", "61", "--platforms", "2", "--start-time", STARTS]
     assert main([*argv, "--session-setup-minutes", str(SETUP)]) == 0
     return json.loads((out / "summary.json").read_text()), out

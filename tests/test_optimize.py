@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import functools
 import os
 import time
 
@@ -43,9 +44,11 @@ def ring_graph(scene: osm_kls.Scene, extra: list[tuple[int, int]]) -> NavGraph:
     )
 
 
-@pytest.fixture(
-    scope="module", params=[[(1, 3)], [(1, 7), (3, 5)]], ids=["one-chord", "two-chords"]
-)
+#: The chords of the two ring scenes.
+ONE_CHORD, TWO_CHORDS = [(1, 3)], [(1, 7), (3, 5)]
+
+
+@pytest.fixture(scope="module", params=[ONE_CHORD, TWO_CHORDS], ids=["one-chord", "two-chords"])
 def tiny(request):
     scene = make_scene([box(6, 6, 10, 10)], d_max=12.0)
     facades = segment_facades(scene.targets, 4.0)
@@ -111,6 +114,7 @@ def test_a_bad_solve_option_is_refused_by_name_from_the_options_and_the_config(c
         assert str(raised.value) == message
 
 
+@pytest.mark.parametrize("tiny", [ONE_CHORD], ids=["one-chord"], indirect=True)
 def test_the_options_reach_the_formulation_in_its_process_with_the_time_left(
     tiny, monkeypatch, caplog
 ):
@@ -216,7 +220,7 @@ def assert_closed_covering_tour(problem: SurveyProblem, arcs) -> None:
     assert np.array_equal(out, into)
 
 
-@pytest.mark.parametrize("spacing", [2, 3])
+@pytest.mark.parametrize("spacing", [pytest.param(2, marks=pytest.mark.slow), 3])
 def test_greedy_tour_pairs_many_odd_nodes_into_a_closed_covering_tour(spacing):
     # scattered covering edges leave hundreds of odd nodes for the T-join to pair
     problem = grid_problem(40, spacing=spacing, seed=spacing)
@@ -431,6 +435,14 @@ def test_cbc_table_rows_become_progress_reports():
     assert _describe("▶ Branch and bound") is None
 
 
+@pytest.mark.parametrize(  # the same reports on the larger ring in the slow lane
+    "tiny",
+    [
+        pytest.param(ONE_CHORD, id="one-chord"),
+        pytest.param(TWO_CHORDS, id="two-chords", marks=pytest.mark.slow),
+    ],
+    indirect=True,
+)
 def test_solver_progress_is_reported_while_solving(tiny):
     graph, vis = tiny
     messages: list[str] = []
@@ -523,6 +535,13 @@ def two_squares() -> tuple[CandidateEdges, object]:
     return CandidateEdges(8, edges, weight, weight), observes
 
 
+@functools.cache
+def two_squares_optimum() -> float:
+    """The brute-force optimum of :func:`two_squares` (4 million arc sets: computed once)."""
+    candidates, observes = two_squares()
+    return brute_force_optimum(candidates.arcs, candidates.arc_edge, observes, candidates.weight)
+
+
 def test_a_disconnected_solution_touching_every_anchor_is_cut_off():
     from osm_kls.optimize.edge_model import EdgeModel
     from osm_kls.optimize.separation import Separator, anchor_nodes
@@ -551,11 +570,8 @@ def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkey
     from osm_kls.optimize import cuts_driver as cuts
 
     monkeypatch.setattr(cuts, "_ROOT_SHARE", 0.0)  # the MILP itself meets the two squares
-    candidates, observes = two_squares()
-    problem, _ = build_problem(candidates, observes)
-    expected = brute_force_optimum(
-        candidates.arcs, candidates.arc_edge, observes, candidates.weight
-    )
+    problem, _ = build_problem(*two_squares())
+    expected = two_squares_optimum()
     assert expected == pytest.approx(16.0)  # 1-0-3-4-5 and back
     result, _ = solve(problem, SolveOptions(formulation="cuts", solver=solver, time_limit=30))
     assert result.status == "optimal"
@@ -563,7 +579,9 @@ def test_the_milp_connects_a_tour_whose_pieces_touch_every_anchor(solver, monkey
     assert len(pieces(problem, result.arcs)) == 1
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize(  # 0: the plain LP, 1: with cuts; the other weights in the slow lane
+    "seed", [0, 1, *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(2, 6))]
+)
 def test_reduced_cost_fixing_never_closes_an_edge_of_a_brute_force_optimum(tiny, seed):
     from osm_kls.optimize.edge_model import EdgeModel
     from osm_kls.optimize.fixing import closable_passes

@@ -3,6 +3,7 @@ off an optimum."""
 
 from __future__ import annotations
 
+import functools
 import time
 from itertools import combinations, product
 
@@ -136,19 +137,21 @@ def random_survey(seed: int) -> tuple[CandidateEdges, sp.csr_matrix]:
     return CandidateEdges(7, edges, weight, weight), observes
 
 
-def survey_optimum(candidates: CandidateEdges, observes: sp.csr_matrix) -> float:
-    """The brute-force optimum of a random survey."""
+@functools.cache
+def survey_optimum(seed: int) -> float:
+    """The brute-force optimum of a random survey (millions of arc sets: once per seed)."""
+    candidates, observes = random_survey(seed)
     return brute_force_optimum(candidates.arcs, candidates.arc_edge, observes, candidates.weight)
 
 
 @pytest.mark.parametrize("solver", ["cbc", "scip"])
 @pytest.mark.parametrize(
-    "seed", [0, 1, *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(2, 8))]
+    "seed", [0, *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(1, 8))]
 )
 def test_the_milp_with_exact_parity_reaches_the_brute_force_optimum(seed, solver):
     candidates, observes = random_survey(seed)
     problem, _ = build_problem(candidates, observes)
-    expected = survey_optimum(candidates, observes)
+    expected = survey_optimum(seed)
     result, _ = solve(
         problem, SolveOptions(solver=solver, time_limit=30, levers=Levers(exact_parity=True))
     )
@@ -166,5 +169,5 @@ def test_exact_parity_lifts_the_root_bound_where_stars_and_cutsets_miss_a_parity
         lp = EdgeModel(problem, seed=0, threads=1, solver="highs", relaxed=True)
         until = time.perf_counter() + 30
         bounds.append(root_loop(lp, Separator(lp, exact_parity=exact), until, lambda _: None))
-    optimum = survey_optimum(candidates, observes)
+    optimum = survey_optimum(6)
     assert bounds[0] + 1 < bounds[1] <= optimum + 1e-6

@@ -122,9 +122,10 @@ def test_tie_point_inside_a_building_is_infeasible(capsys, tmp_path: Path):
     centre = ",".join(
         str((a + b) / 2) for a, b in zip(MAIN_BUILDING[:2], MAIN_BUILDING[2:], strict=True)
     )
-    code = plan_cli(MAIN_BUILDING, out, "--tie-point", centre + ",2", "--l-grid", "5")
+    code = plan_cli(MAIN_BUILDING, out, "--tie-point", centre + ",2")
     assert code == 3
-    assert "tie point" in capsys.readouterr().err
+    assert "the tie point (" in (err := capsys.readouterr().err)
+    assert "lies inside a building; move it into open space" in err
     assert not out.exists()
 
 

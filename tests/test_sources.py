@@ -123,6 +123,8 @@ def test_every_building_of_a_clipped_extract_is_a_blocker_and_cut_ones_are_no_ta
     assert stats["cut_buildings"] == int(scene.buildings.cut.sum()) >= len(cut)
 
 
+@pytest.mark.slow  # a plan of a real area; the fast lane reads the clip (above) and checks the
+# graph's clearance from every building (test_geometry)
 def test_a_plan_on_a_clipped_extract_walks_through_no_building_osm_has():
     plan = osm_kls.plan(
         NEAR_EDGE, source=CLIPPED, config=osm_kls.PlanConfig(time_limit=5), progress=False

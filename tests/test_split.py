@@ -196,6 +196,8 @@ def campus() -> osm_kls.Plan:
     return osm_kls.plan(CAMPUS, source=PBF, config=config, progress=False)
 
 
+# a plan of the real campus: the fast lane has the same check on random tours of a grid above
+@pytest.mark.slow
 @pytest.mark.parametrize("depot", [False, True])
 @pytest.mark.parametrize("limit", [400.0, 700.0, 1500.0])
 def test_the_exact_split_of_the_campus_tour_is_never_costlier_than_the_greedy(campus, limit, depot):
