@@ -11,9 +11,8 @@ setup time, platforms, and the solve options of every session.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -25,6 +24,7 @@ from .completion import complete_graph
 from .config import PlanConfig
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
+from .optimize.options import DEFAULT_OPTIONS, SolveOptions
 from .progress import StepProgress
 from .scanner import Scanner
 from .scene import Scene, load_scene
@@ -101,7 +101,7 @@ class SessionRules:
     platforms
         Platforms walking the sessions side by side.
     solve
-        Keyword arguments of :func:`osm_kls.optimize.solve` for every session's solve.
+        How every session's problem is solved (:class:`osm_kls.optimize.SolveOptions`).
     """
 
     limit: float
@@ -110,7 +110,7 @@ class SessionRules:
     speed: float = 1.0
     setup_minutes: float = 0.0
     platforms: int = 1
-    solve: dict[str, Any] = field(default_factory=dict)
+    solve: SolveOptions = DEFAULT_OPTIONS
 
     @property
     def setup_m(self) -> float:

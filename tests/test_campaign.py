@@ -211,6 +211,7 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
 def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     from osm_kls import campaign
     from osm_kls.engine import Engine
+    from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
@@ -220,7 +221,7 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(36.0))
     assert len(shares) >= 3
-    options = {"time_limit": 20, "threads": 1}
+    options = SolveOptions(time_limit=20, threads=1)
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
         campaign.session_tour(graph, share, task, campaign.solve_draft(task), 36.0)
@@ -263,7 +264,11 @@ SETUP = 2.0
 
 @pytest.fixture(scope="module")
 def walked_campaign(tmp_path_factory) -> tuple[dict, Path]:
-    """:data:`SMALL_BUILDING` as a campaign of 61 m sessions on 2 platforms, written by the CLI."""
+    """:data:`SMALL_BUILDING` as a campaign of 61 m sessions on 2 platforms, written by the CLI.
+
+    On the uniform 10 m grid: its sessions are solved in a third of the seeing grid's time, and
+    they too are reached by a transfer.
+    """
     import json
 
     from .conftest import SMALL_BUILDING
@@ -271,6 +276,7 @@ def walked_campaign(tmp_path_factory) -> tuple[dict, Path]:
     out = tmp_path_factory.mktemp("out") / "walked"
     argv = ["plan", "--area", ",".join(map(str, SMALL_BUILDING)), "--osm", str(PBF)]
     argv += ["--out", str(out), "--time-limit", "20", "--scheduler", "in-process"]
+    argv += ["--grid", "uniform"]
     argv += ["--max-session-length", "61", "--platforms", "2", "--start-time", STARTS]
     assert main([*argv, "--session-setup-minutes", str(SETUP)]) == 0
     return json.loads((out / "summary.json").read_text()), out
@@ -380,6 +386,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from osm_kls import campaign
     from osm_kls.campaign import merging
     from osm_kls.engine import Engine
+    from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
     from .conftest import SMALL_BUILDING
@@ -388,7 +395,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(limit))
-    options = {"time_limit": 20, "threads": 1}
+    options = SolveOptions(time_limit=20, threads=1)
     tasks = [campaign.draft_problem(single.survey, s, options) for s in shares]
     tours = [
         campaign.session_tour(graph, share, task, campaign.solve_draft(task), limit)

@@ -15,6 +15,7 @@ from osm_kls.completion import complete_graph
 from osm_kls.facades import Facades, segment_facades
 from osm_kls.navgraph import (
     COMPLETION_INDEX,
+    GridSpec,
     NavGraph,
     build_navgraph,
     navigation_graph,
@@ -48,7 +49,7 @@ def _survey(
     scene: osm_kls.Scene, scanner: Scanner = SCANNER
 ) -> tuple[Facades, NavGraph, Visibility]:
     facades = segment_facades(scene.targets, 5.0, scene.neighbour_walls)
-    graph = build_navgraph(scene, 5.0, L_SAFE)
+    graph = build_navgraph(scene, GridSpec(5.0, L_SAFE))
     visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
     return facades, graph, visibility
 
