@@ -19,8 +19,12 @@ from numpy.typing import NDArray
 
 from ._errors import InvalidConfigError
 
-__all__ = ["Scanner"]
+__all__ = ["GRAZING_SINE", "Scanner"]
 
+#: A beam whose angle with the wall has a sine this small or smaller runs along the wall's own
+#: line: it sees nothing, whatever ``min_incidence`` (at 0°, a position a rounding error off a
+#: wall's line would otherwise see along it, or not, by the last bit).
+GRAZING_SINE = 1e-6
 #: Vertices per quarter circle of the polygon that bounds a view sector.
 _ARC_STEPS = 8
 
@@ -85,14 +89,15 @@ class Scanner:
             ``d_min <= |p - e| <= d_max``.
         in_view
             In range, and the beam meets the wall on its outer side at an incidence of at least
-            ``min_incidence``: ``(p - e) · n > 0`` and
+            ``min_incidence``: ``(p - e) · n > |p - e|`` :data:`GRAZING_SINE` and
             ``(p - e) · n >= |p - e| sin(min_incidence)``.
         """
         dist = np.sqrt(beam[:, 0] * beam[:, 0] + beam[:, 1] * beam[:, 1])
         in_range = (dist >= self.d_min) & (dist <= self.d_max)
         facing = np.einsum("ij,ij->i", beam, normal)
         sin_min = math.sin(math.radians(self.min_incidence))
-        return in_range, in_range & (facing > 0) & (facing >= dist * sin_min)
+        grazing = facing <= dist * GRAZING_SINE
+        return in_range, in_range & ~grazing & (facing >= dist * sin_min)
 
     def view_sectors(
         self, ends: NDArray[np.float64], normals: NDArray[np.float64]

@@ -2,7 +2,8 @@
 
 A segment end point ``e`` with outward normal ``n`` is *seen* from a sample point ``p`` when
 ``d_min <= |p - e| <= d_max``, the beam meets the wall on its outer side at an angle of at least
-``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)`` and ``> 0``), and the sight line
+``min_incidence`` (``(p - e) · n >= |p - e| sin(min_incidence)``, and more than a beam along the
+wall's own line: :data:`~osm_kls.scanner.GRAZING_SINE`), and the sight line
 from ``p`` to ``e`` crosses no building or blocker: the sight model of :mod:`osm_kls.sight`,
 with the :class:`~osm_kls.scanner.Scanner`'s ``d_min``, ``d_max`` and ``min_incidence``. A
 segment is *observed* by an edge when both its end points are seen from some sample point(s) of
@@ -28,7 +29,7 @@ import shapely
 from numpy.typing import NDArray
 
 from .facades import Facades
-from .scanner import Scanner
+from .scanner import GRAZING_SINE, Scanner
 from .scene import Scene
 from .sight import SIGHT_STANDOFF, sight, sight_blockers
 
@@ -337,7 +338,7 @@ def _seen_reference(
     dist = math.sqrt(bx * bx + by * by)
     facing = bx * float(normal[0]) + by * float(normal[1])
     in_range = scanner.d_min <= dist <= scanner.d_max
-    if not (in_range and facing > 0 and facing >= dist * sin_min):
+    if not (in_range and facing > dist * GRAZING_SINE and facing >= dist * sin_min):
         return False
     stop = (float(end[0]) + bx / dist * SIGHT_STANDOFF, float(end[1]) + by / dist * SIGHT_STANDOFF)
     line = shapely.LineString([p, stop])

@@ -324,3 +324,15 @@ def test_each_reason_names_the_first_test_the_worse_end_fails(square, points, ex
     assert dict(zip(map(tuple, mid.tolist()), vis.reason.tolist(), strict=True)) == expected
     assert vis.reason.dtype.kind == "U"  # plain strings, as the outputs write them
     assert isinstance(osm_kls.PlanConfig().l_seg, float)
+
+
+def test_a_position_on_a_walls_own_line_sees_nothing_along_it_even_at_zero_incidence():
+    # found by the property test above: a grid node 2e-9 m off the line of a south wall saw
+    # its far end (or not) by the last bit of the end point's coordinates
+    scanner = Scanner(d_min=1.0, d_max=8.0, min_incidence=0.0, l_eval=1.0)
+    wall_end = np.array([[2.375, 0.0]])
+    normal = np.array([[0.0, -1.0]])
+    for off in (0.0, 1.9e-9, -1.9e-9):
+        beam = np.array([[-5.625, -off]]) - wall_end
+        assert not scanner.in_view(beam, normal)[1][0]
+    assert scanner.in_view(np.array([[-5.625, -0.01]]) - wall_end, normal)[1][0]
