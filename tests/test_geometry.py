@@ -335,4 +335,4 @@ def test_a_position_on_a_walls_own_line_sees_nothing_along_it_even_at_zero_incid
     for off in (0.0, 1.9e-9, -1.9e-9):
         beam = np.array([[-5.625, -off]]) - wall_end
         assert not scanner.in_view(beam, normal)[1][0]
-    assert scanner.in_view(np.array([[-5.625, -0.01]]) - wall_end, normal)[1][0]
+    assert scanner.in_view(np.array([[-5.0, -0.01]]) - wall_end, normal)[1][0]  # just off it
