@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from .facades import Facades
-from .freespace import Reach, free_positions, reach
+from .freespace import OTHER_PART_PENALTY, Reach, free_positions, reach
 from .graphs import components
 from .navgraph import COMPLETION_INDEX, NavGraph, passable_edges
 from .reasons import FreeSpaceSight, free_space_reasons
@@ -99,7 +99,9 @@ def complete_graph(
     l_safe
         Clearance of every position and added edge from buildings and obstacles (m).
     """
-    missed = np.flatnonzero(~visibility.observable)
+    tour = _tour_part(graph, visibility)
+    seen_by_tour = _observed_from(graph, visibility.observes, tour)
+    missed = np.flatnonzero(~seen_by_tour)
     if not len(missed):
         return Completion(graph, visibility, np.zeros(0, dtype=np.int64))
     ends = np.concatenate([facades.start[missed], facades.end[missed]])
@@ -107,14 +109,13 @@ def complete_graph(
     xy = free_positions(scene, ends, scanner.d_max, l_safe)
     sights = sight(xy, ends, normals, sight_blockers(scene), scanner)
     seen = _seen_matrix(sights.point[sights.seen], sights.end[sights.seen], (len(xy), len(ends)))
-    tour = _tour_part(graph, visibility)
     walks = reach(scene, graph, xy, l_safe, tour)
-    chosen = _cover(scene, seen, walks, l_safe)
+    chosen = _cover_from_the_tour_first(scene, seen, walks, l_safe)
     completed = _joined(scene, graph, walks, chosen, l_safe)
     extra = _added_visibility(scene, facades, completed, len(graph.edges), scanner)
     observes = sp.vstack([visibility.observes, extra.observes]).tocsr()
     observed = np.asarray(observes.sum(axis=0)).ravel() > 0
-    gained = np.flatnonzero(observed & ~visibility.observable)
+    gained = np.flatnonzero((np.asarray(extra.observes.sum(axis=0)).ravel() > 0) & ~seen_by_tour)
     free = FreeSpaceSight(xy, ends, sights, walks.reached, missed)
     reason = free_space_reasons(scene, graph.xy[tour], visibility.reason, observed, free)
     counts = {k: visibility.counts.get(k, 0) + v for k, v in extra.counts.items()}
@@ -140,6 +141,29 @@ def _tour_part(graph: NavGraph, visibility: Visibility) -> NDArray[np.bool_]:
     return label == int(np.argmax(seen))
 
 
+def _observed_from(
+    graph: NavGraph, observes: sp.csr_matrix, nodes: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """Segments that an edge between two of the ``nodes`` (a mask) observes."""
+    inside = (nodes[graph.edges[:, 0]] & nodes[graph.edges[:, 1]]).astype(np.int8)
+    return np.asarray((sp.diags_array(inside, dtype=np.int8) @ observes).sum(axis=0)).ravel() > 0
+
+
+def _cover_from_the_tour_first(
+    scene: Scene, seen: sp.csc_matrix, walks: Reach, l_safe: float
+) -> list[tuple[int, ...]]:
+    """:func:`_cover` from the positions the tour's part reaches first.
+
+    Then, for the segments those leave, from the positions only other parts reach (a campaign
+    may plan those parts as sessions of their own).
+    """
+    from_tour = walks.distance < OTHER_PART_PENALTY
+    chosen, covered = _cover(scene, seen, walks, from_tour, l_safe)
+    left = np.tile(~covered, 2).astype(np.int8)
+    rest = (seen.astype(np.int8) @ sp.diags_array(left, dtype=np.int8)).tocsc().astype(bool)
+    return chosen + _cover(scene, rest, walks, walks.reached & ~from_tour, l_safe)[0]
+
+
 def _seen_matrix(
     point: NDArray[np.int64], end: NDArray[np.int64], shape: tuple[int, int]
 ) -> sp.csc_matrix:
@@ -147,13 +171,17 @@ def _seen_matrix(
     return sp.csc_matrix((np.ones(len(point), dtype=bool), (point, end)), shape=shape)
 
 
-def _cover(scene: Scene, seen: sp.csc_matrix, walks: Reach, l_safe: float) -> list[tuple[int, ...]]:
+def _cover(
+    scene: Scene, seen: sp.csc_matrix, walks: Reach, usable: NDArray[np.bool_], l_safe: float
+) -> tuple[list[tuple[int, ...]], NDArray[np.bool_]]:
     """The positions to add, as candidates: ``(p,)`` observes on its own, ``(p, q)`` by an edge.
 
-    Greedy set cover over the reached candidates (see the module).
+    Greedy set cover over the candidates of ``usable`` positions (see the module); also returns
+    which segments the chosen candidates observe.
     """
     m = seen.shape[1] // 2
-    reached = sp.diags_array(walks.reached.astype(np.int8), dtype=np.int8)
+    covered = np.zeros(m, dtype=bool)
+    reached = sp.diags_array(usable.astype(np.int8), dtype=np.int8)
     first, second = (reached @ seen[:, :m]).tocsc(), (reached @ seen[:, m:]).tocsc()
     alone = first.multiply(second).tocsr().astype(bool)
     lonely = np.flatnonzero(np.asarray(alone.sum(axis=0)).ravel() == 0)
@@ -161,7 +189,7 @@ def _cover(scene: Scene, seen: sp.csc_matrix, walks: Reach, l_safe: float) -> li
     singles = np.flatnonzero(np.asarray(alone.sum(axis=1)).ravel() > 0)
     candidates: list[tuple[int, ...]] = [(int(p),) for p in singles] + pairs
     if not candidates:
-        return []
+        return [], covered
     rows = [alone[singles]] + [_pair_observes(first, second, pair) for pair in pairs]
     observes = sp.vstack(rows).tocsc().astype(np.int32)
     cost = np.array([len(c) for c in candidates], dtype=float)
@@ -173,7 +201,7 @@ def _cover(scene: Scene, seen: sp.csc_matrix, walks: Reach, l_safe: float) -> li
         best = int(np.lexsort((distance, -gain))[0])
         chosen.append(candidates[best])
         missed &= ~(observes[best].toarray().ravel() > 0)
-    return chosen
+    return chosen, np.asarray(observes.sum(axis=0)).ravel() > 0
 
 
 def _pair_edges(
