@@ -28,6 +28,9 @@ _STATUS_NAMES = {
     mip.OptimizationStatus.NO_SOLUTION_FOUND: "no_solution",
 }
 
+#: Bounds from here up are CBC's "no bound yet" (COIN_DBL_MAX is 1.8e308), never an objective.
+_NO_BOUND = 1e30
+
 #: The thread count of every HiGHS model in this process (and its forked children).
 _HIGHS_THREADS: list[int] = []
 
@@ -93,16 +96,35 @@ class _PythonMip(Backend):
 
 
 def _outcome(model: mip.Model, status: mip.OptimizationStatus, rounds: int) -> Outcome:
-    """The outcome of the solve that just ended."""
+    """The outcome of the solve that just ended, with the bound it proved (:func:`_proven`)."""
     name = _STATUS_NAMES.get(status, "no_solution")
     if name not in ("optimal", "feasible"):
-        bound = model.objective_bound
-        return Outcome(name, None, math.nan, -math.inf if bound is None else float(bound), rounds)
+        return Outcome(name, None, math.nan, _proven(model.objective_bound, math.inf), rounds)
     objective = float(model.objective_value)
     # an LP's bound is its objective (HiGHS reports no bound for an LP)
-    bound = objective if model.num_int == 0 else float(model.objective_bound)
+    if model.num_int == 0:
+        bound = objective
+    elif name == "optimal":
+        bound = float(model.objective_bound)
+    else:
+        bound = _proven(model.objective_bound, objective)
     values = np.array([v.x or 0.0 for v in model.vars])
     return Outcome(name, values, objective, bound, rounds)
+
+
+def _proven(bound: float | None, objective: float) -> float:
+    """The bound a MILP solve reports for a solution of ``objective`` not proven optimal.
+
+    ``objective`` is ``inf`` without a solution. CBC reports ``min(best possible, incumbent)``,
+    its best possible COIN_DBL_MAX until its search has bounded anything: stopped by its time
+    limit before then, it reports 1.8e308 without a solution and the solution's objective with
+    one (the MIP start's). Such a bound proves nothing and is ``-inf`` here: one at
+    :data:`_NO_BOUND` or not below ``objective`` (a true bound that high would have ended the
+    solve as optimal).
+    """
+    if bound is None or not bound < min(objective, _NO_BOUND):
+        return -math.inf
+    return float(bound)
 
 
 class Cbc(_PythonMip):
