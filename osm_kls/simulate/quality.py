@@ -67,6 +67,8 @@ class FacadeQuality:
         along[ids] = coords[:, 1] - coords[:, 0]
         self.length = np.hypot(*along.T)
         self.along = along / np.maximum(self.length, 1e-12)[:, None]
+        self._start_xy = tuple(np.ascontiguousarray(self.start.T))
+        self._along_xy = tuple(np.ascontiguousarray(self.along.T))
         self.base, self.height = base, np.maximum(top - base, 0.0)
         self.n_u = np.maximum(np.ceil(self.length / CELL_M), 1).astype(np.int64)
         self.n_z = np.maximum(np.ceil(self.height / CELL_M), 1).astype(np.int64)
@@ -80,44 +82,58 @@ class FacadeQuality:
 
     def add(self, returns: Returns, gps_start: float, weight: float = 1.0) -> None:
         """Count the returns that hit façade segments (``weight`` pulses each)."""
-        on = returns.segment >= 0
-        seg = returns.segment[on].astype(np.int64)
-        if not len(seg):
+        at = np.flatnonzero(returns.segment >= 0)
+        if not len(at):
             return
-        xyz = returns.xyz[on]
-        u = np.einsum("ij,ij->i", xyz[:, :2] - self.start[seg], self.along[seg])
-        iu = np.clip((u // CELL_M).astype(np.int64), 0, self.n_u[seg] - 1)
-        iz = np.clip(
-            ((xyz[:, 2] - self.base[seg]) // CELL_M).astype(np.int64), 0, self.n_z[seg] - 1
+        seg = returns.segment.take(at)
+        xyz = returns.xyz.take(at, axis=0)
+        self.counts += weight * np.bincount(self._cell_of(seg, xyz), minlength=len(self.counts))
+        self.incidence += weight * _counts(
+            seg, returns.incidence_deg.take(at), _INCIDENCE_BIN, self.incidence.shape
         )
-        cell = self.offset[seg] + iu * self.n_z[seg] + iz
-        self.counts += weight * np.bincount(cell, minlength=len(self.counts))
-        ib = np.minimum(
-            (returns.incidence_deg[on] / _INCIDENCE_BIN).astype(np.int64),
-            self.incidence.shape[1] - 1,
-        )
-        self.incidence += weight * _counts(seg, ib, self.incidence.shape)
-        rb = np.minimum(
-            (returns.range_m[on] / _RANGE_BIN).astype(np.int64), self.range.shape[1] - 1
-        )
-        self.range += weight * _counts(seg, rb, self.range.shape)
-        self._count_passes_and_highest(seg, gps_start + returns.time[on], xyz[:, 2])
+        self.range += weight * _counts(seg, returns.range_m.take(at), _RANGE_BIN, self.range.shape)
+        self._count_passes_and_highest(seg, gps_start + returns.time.take(at), xyz[:, 2])
+
+    def _cell_of(self, seg: NDArray[np.int32], xyz: NDArray[np.floating]) -> NDArray[np.int64]:
+        """Index in :attr:`counts` of the cell each return on segment ``seg`` falls in.
+
+        Column by column, with 1-D takes of the per-segment tables: ``u`` is the distance along
+        the segment from its start, ``z`` the height above its foot.
+        """
+        (x0, y0), (ux, uy) = self._start_xy, self._along_xy
+        u = (xyz[:, 0] - x0.take(seg)) * ux.take(seg)
+        u += (xyz[:, 1] - y0.take(seg)) * uy.take(seg)
+        column = _cell_floor(u)
+        np.clip(column, 0, self.n_u.take(seg) - 1, out=column)
+        n_z = self.n_z.take(seg)
+        row = _cell_floor(xyz[:, 2] - self.base.take(seg))
+        np.clip(row, 0, n_z - 1, out=row)
+        column *= n_z
+        column += row
+        column += self.offset.take(seg)
+        return column
 
     def _count_passes_and_highest(
-        self, seg: NDArray[np.int64], time: NDArray[np.float64], z: NDArray[np.float64]
+        self, seg: NDArray[np.int32], time: NDArray[np.float64], z: NDArray[np.floating]
     ) -> None:
         """Passes (runs of returns :data:`PASS_GAP_S` apart) and the highest return per segment."""
-        order = np.lexsort((time, seg))
-        seg, time = seg[order], time[order]
-        first = np.r_[True, seg[1:] != seg[:-1]]
+        order = _by_segment_then_time(seg, time)
+        seg, time = seg.take(order), time.take(order)
+        first = np.empty(len(seg), bool)
+        first[0] = True
+        np.not_equal(seg[1:], seg[:-1], out=first[1:])
         starts = np.flatnonzero(first)
-        top = np.maximum.reduceat(z[order], starts)
-        self.highest[seg[starts]] = np.fmax(self.highest[seg[starts]], top)
-        previous = np.where(first, self.last_time[seg], np.r_[-np.inf, time[:-1]])
-        new = np.abs(time - previous) > PASS_GAP_S
-        np.add.at(self.passes, seg[new], 1)
-        last = np.r_[seg[1:] != seg[:-1], True]
-        self.last_time[seg[last]] = time[last]
+        top = np.maximum.reduceat(z.take(order), starts)
+        at = seg.take(starts)
+        self.highest[at] = np.fmax(self.highest[at], top)
+        previous = np.empty(len(time))
+        previous[1:] = time[:-1]
+        previous[starts] = self.last_time.take(at)
+        self.passes += np.bincount(
+            seg[np.abs(time - previous) > PASS_GAP_S], minlength=len(self.passes)
+        )
+        ends = np.r_[starts[1:] - 1, len(seg) - 1]
+        self.last_time[at] = time.take(ends)
 
     def _cells(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
         """Segment, column along it and row up its wall of every cell."""
@@ -194,6 +210,23 @@ def _histogram_median(histogram: NDArray[np.float64], width: float) -> NDArray[n
     return np.where(total > 0, (at + 0.5) * width, np.nan)
 
 
-def _counts(row: NDArray[np.int64], column: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray:
-    """How often each ``(row, column)`` occurs, as an array of ``shape``."""
-    return np.bincount(row * shape[1] + column, minlength=shape[0] * shape[1]).reshape(shape)
+def _counts(
+    row: NDArray[np.int32], value: NDArray[np.float32], width: float, shape: tuple[int, int]
+) -> NDArray[np.int64]:
+    """Histogram per ``row`` of ``value`` in bins of ``width`` (the last bin takes the rest)."""
+    column = np.minimum((value / width).astype(np.int64), shape[1] - 1)
+    column += row * shape[1]
+    return np.bincount(column, minlength=shape[0] * shape[1]).reshape(shape)
+
+
+def _by_segment_then_time(seg: NDArray[np.int32], time: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Order of the returns by segment, then time; a stable sort when time already ascends."""
+    if (time[1:] >= time[:-1]).all():
+        return np.argsort(seg, kind="stable")
+    return np.lexsort((time, seg))
+
+
+def _cell_floor(offset: NDArray[np.floating]) -> NDArray[np.int64]:
+    """Whole cells of :data:`CELL_M` in each offset (m), rounded down (overwrites ``offset``)."""
+    np.divide(offset, CELL_M, out=offset)
+    return np.floor(offset, out=offset).astype(np.int64)

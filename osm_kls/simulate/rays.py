@@ -47,7 +47,7 @@ class Returns:
     from the triangle hit (:class:`~osm_kls.simulate.scene3d.Scene3D`).
     """
 
-    xyz: NDArray[np.float64]
+    xyz: NDArray[np.float32]
     time: NDArray[np.float64]
     range_m: NDArray[np.float32]
     incidence_deg: NDArray[np.float32]
@@ -58,7 +58,10 @@ class Returns:
 
     def select(self, keep: NDArray[np.bool_]) -> Returns:
         """The returns where ``keep`` is true."""
-        return Returns(**{f.name: getattr(self, f.name)[keep] for f in dataclasses.fields(self)})
+        at = np.flatnonzero(keep)
+        return Returns(
+            **{f.name: getattr(self, f.name).take(at, axis=0) for f in dataclasses.fields(self)}
+        )
 
 
 class RayEngine:
@@ -68,7 +71,8 @@ class RayEngine:
         self.scene = scene
         self._embree = rtcore_scene.EmbreeScene()
         mesh_construction.TriangleMesh(self._embree, scene.triangles)
-        self._normals = scene.normals
+        # one contiguous column per axis: a 1-D take per return is cheaper than a row gather
+        self._normal_axes = tuple(np.ascontiguousarray(scene.normals.T))
 
     def first_hits(
         self, origin: NDArray[np.float32], direction: NDArray[np.float32]
@@ -79,25 +83,40 @@ class RayEngine:
 
     def returns(self, rays: Pulses, scanner: ScannerModel, rng: np.random.Generator) -> Returns:
         """The hits within the scanner's range, with ranging noise along the beam."""
-        triangle, distance = self.first_hits(rays.origin, rays.direction)
-        keep = (triangle >= 0) & (distance >= scanner.range_min_m)
+        hit = self._embree.run(rays.origin, rays.direction, output=1)
+        triangle, distance = hit["primID"], hit["tfar"]
+        keep = triangle >= 0
+        keep &= distance >= scanner.range_min_m
         keep &= distance <= scanner.range_max_m
-        triangle, direction = triangle[keep], rays.direction[keep]
-        measured = distance[keep]
+        at = np.flatnonzero(keep)
+        triangle, direction = triangle.take(at), rays.direction.take(at, axis=0)
+        measured = distance.take(at)
         if scanner.noise_m > 0:
-            measured = measured + rng.normal(0.0, scanner.noise_m, len(measured)).astype(np.float32)
-        xyz = rays.origin[keep] + measured[:, None] * direction
-        cosine = np.abs(np.einsum("ij,ij->i", direction, self._normals[triangle]))
+            measured += rng.normal(0.0, scanner.noise_m, len(measured)).astype(np.float32)
+        xyz = rays.origin.take(at, axis=0)
+        xyz += measured[:, None] * direction
         return Returns(
             xyz=xyz,
-            time=rays.time[keep],
-            range_m=measured.astype(np.float32),
-            incidence_deg=np.degrees(np.arcsin(np.clip(cosine, 0.0, 1.0))).astype(np.float32),
-            channel=rays.channel[keep],
-            segment=self.scene.segment[triangle],
-            building=self.scene.building[triangle],
-            kind=self.scene.kind[triangle],
+            time=rays.time.take(at),
+            range_m=measured,
+            incidence_deg=self._incidence(direction, triangle),
+            channel=rays.channel.take(at),
+            segment=self.scene.segment.take(triangle),
+            building=self.scene.building.take(triangle),
+            kind=self.scene.kind.take(triangle),
         )
+
+    def _incidence(
+        self, direction: NDArray[np.float32], triangle: NDArray[np.int32]
+    ) -> NDArray[np.float32]:
+        """Angle (deg) between each unit beam and the triangle it hit, 90° head-on."""
+        nx, ny, nz = (axis.take(triangle) for axis in self._normal_axes)
+        cosine = direction[:, 0] * nx
+        cosine += direction[:, 1] * ny
+        cosine += direction[:, 2] * nz
+        np.abs(cosine, out=cosine)
+        np.clip(cosine, 0.0, 1.0, out=cosine)
+        return np.degrees(np.arcsin(cosine, out=cosine), out=cosine)
 
 
 def _poses(
@@ -169,10 +188,16 @@ def pulses(
         )
     xy, heading = _poses(walk, speed * time)
     c, s = np.cos(heading).astype(np.float32)[:, None], np.sin(heading).astype(np.float32)[:, None]
-    direction = np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, z), axis=-1)
-    origin = np.column_stack([xy, np.full(len(xy), scanner.mount_height_m)]).astype(np.float32)
+    # (firing, channel, axis), filled in place: no temporary stacks of the rays
+    direction = np.empty((len(time), channels, 3), np.float32)
+    np.subtract(c * x, s * y, out=direction[..., 0])
+    np.add(s * x, c * y, out=direction[..., 1])
+    direction[..., 2] = z
+    origin = np.empty_like(direction)
+    origin[..., 0], origin[..., 1] = xy[:, :1], xy[:, 1:]
+    origin[..., 2] = scanner.mount_height_m
     return Pulses(
-        np.repeat(origin, channels, axis=0),
+        origin.reshape(-1, 3),
         direction.reshape(-1, 3),
         np.repeat(time, channels),
         np.tile(np.arange(channels, dtype=np.uint8), len(time)),

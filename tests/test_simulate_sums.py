@@ -1,0 +1,159 @@
+"""What each return carries and the façade sums, against plain per-return checks.
+
+The pipeline computes these with lookup tables and in-place array work; every test here
+recomputes the same figure the slow, obvious way on a small synthetic scene and asks for the
+same answer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from osm_kls.simulate.quality import CELL_M, PASS_GAP_S, FacadeQuality
+from osm_kls.simulate.rays import RayEngine, Returns, cast_walk
+from osm_kls.simulate.scene3d import KINDS, build_scene3d
+
+from .test_simulate_rays import layers, profile_scanner
+
+#: A 16-channel head over ±15° with ranging noise, fewer pulses than the VLP-16 (fast tests).
+ROTATING = dataclasses.replace(
+    profile_scanner(360, 10.0),
+    kind="rotating",
+    channels=16,
+    fov_min_deg=-15.0,
+    fov_max_deg=15.0,
+    pulse_rate_hz=57_600.0,
+    noise_m=0.015,
+)
+WALK = np.array([[-12.0, -8.0], [12.0, -8.0]])
+SPEED = 1.5
+
+
+@pytest.fixture(scope="module")
+def scanned():
+    """A wall 30 m long and 12 m tall cut into 1 m segments, walked past at 8 m: scene, engine, returns."""
+    scene = build_scene3d(layers([(-15, 0, 15, 10, 12.0)]))
+    engine = RayEngine(scene)
+    chunks = [r for _, r in cast_walk(engine, ROTATING, WALK - scene.origin[:2], SPEED, seed=3)]
+    return scene, engine, chunks
+
+
+def _joined(chunks: list[Returns]) -> Returns:
+    return Returns(
+        **{
+            f.name: np.concatenate([getattr(c, f.name) for c in chunks])
+            for f in dataclasses.fields(Returns)
+        }
+    )
+
+
+def test_every_return_carries_its_range_incidence_segment_channel_and_time(scanned):
+    scene, _, chunks = scanned
+    r = _joined(chunks)
+    xyz = r.xyz.astype(np.float64) + scene.origin
+    # the walk is straight at constant speed: the scanner stood here when it fired
+    start = WALK[0]
+    heading = (WALK[1] - WALK[0]) / np.linalg.norm(WALK[1] - WALK[0])
+    origin = np.column_stack([start + SPEED * r.time[:, None] * heading, np.full(len(r.time), 1.8)])
+    beam = xyz - origin
+    length = np.linalg.norm(beam, axis=1)
+    np.testing.assert_allclose(r.range_m, length, atol=2e-4)  # noise lies along the beam
+    unit = beam / length[:, None]
+    fan = np.linspace(ROTATING.fov_min_deg, ROTATING.fov_max_deg, ROTATING.channels)
+    np.testing.assert_allclose(np.degrees(np.arcsin(unit[:, 2])), fan[r.channel], atol=1e-3)
+    assert r.time.min() >= 0 and r.time.max() <= 24.0 / SPEED
+    wall = r.kind == KINDS["wall"]
+    facade = r.segment >= 0
+    assert facade.sum() > 10_000 and (facade <= wall).all()
+    # the façade faces south (normal -y): incidence from the beam's y component alone
+    head_on = np.degrees(np.arcsin(np.abs(unit[facade, 1])))
+    np.testing.assert_allclose(r.incidence_deg[facade], head_on, atol=0.05)
+    # 1 m segments from x = -15: a return's segment is the metre of the wall it lies on
+    x = xyz[facade, 0]
+    clear = np.abs(x - np.round(x)) > 0.05  # noise cannot cross a segment end here
+    np.testing.assert_array_equal(r.segment[facade][clear], np.floor(x[clear] + 15).astype(int))
+    assert (r.building[facade] == 0).all()
+    ground = r.kind == KINDS["ground"]
+    assert ground.any() and (np.abs(xyz[ground, 2]) < 5 * ROTATING.noise_m).all()
+
+
+def _brute_force_layer(
+    quality: FacadeQuality, passes: list[tuple[float, Returns]], min_density: float
+) -> pd.DataFrame:
+    """Per segment: the layer's figures straight from every return, one pandas row each."""
+    frames = []
+    for gps_start, r in passes:
+        on = r.segment >= 0
+        frames.append(
+            pd.DataFrame(
+                {
+                    "segment": r.segment[on],
+                    "x": r.xyz[on, 0].astype(float),
+                    "y": r.xyz[on, 1].astype(float),
+                    "z": r.xyz[on, 2].astype(float),
+                    "t": gps_start + r.time[on],
+                    "incidence": r.incidence_deg[on],
+                    "range": r.range_m[on],
+                }
+            )
+        )
+    points = pd.concat(frames, ignore_index=True)
+    seg = points.segment.to_numpy()
+    along = (points.x - quality.start[seg, 0]) * quality.along[seg, 0]
+    along += (points.y - quality.start[seg, 1]) * quality.along[seg, 1]
+    points["column"] = np.clip(np.floor(along / CELL_M), 0, quality.n_u[seg] - 1)
+    up = np.floor((points.z - quality.base[seg]) / CELL_M)
+    points["row"] = np.clip(up, 0, quality.n_z[seg] - 1)
+    rows = []
+    for segment, own in points.groupby("segment"):
+        length, height = quality.length[segment], quality.height[segment]
+        density = []
+        for column in range(quality.n_u[segment]):
+            for row in range(quality.n_z[segment]):
+                area = min(length - column, 1.0) * min(height - row, 1.0)
+                n = ((own.column == column) & (own.row == row)).sum()
+                density.append((n / area, area))
+        d, a = np.array(density).T
+        t = np.sort(own.t.to_numpy())
+        rows.append(
+            {
+                "segment_id": segment,
+                "points": len(own),
+                "highest": own.z.max(),
+                "passes": 1 + int((np.diff(t) > PASS_GAP_S).sum()),
+                "density_median": np.median(d),
+                "completeness": a[d >= min_density].sum() / a.sum(),
+                "incidence_median": own.incidence.median(),
+                "range_median": own.range.median(),
+            }
+        )
+    return pd.DataFrame(rows).set_index("segment_id")
+
+
+def test_facade_sums_equal_a_brute_force_count_of_every_return(scanned):
+    scene, _, chunks = scanned
+    facades = layers([(-15, 0, 15, 10, 12.0)])["facades"].assign(building_id=0)
+    quality = FacadeQuality.of_scene(facades, scene, ROTATING.range_max_m)
+    # two passes a minute apart; the second one's chunks come in reverse order and time
+    passes = [(1000.0, c) for c in chunks] + [
+        (1060.0, c.select(np.arange(len(c.time))[::-1])) for c in reversed(chunks)
+    ]
+    for gps_start, r in passes:
+        quality.add(r, gps_start)
+    layer = quality.layer(min_density=200.0).set_index("segment_id")
+    brute = _brute_force_layer(quality, passes, min_density=200.0)
+    hit = layer.loc[brute.index]
+    assert len(brute) >= 25 and (layer.drop(brute.index).points == 0).all()
+    np.testing.assert_array_equal(hit.points, brute.points)
+    np.testing.assert_array_equal(hit.passes, brute.passes)
+    assert (brute.passes == 2).all()
+    np.testing.assert_allclose(hit.highest_m - scene.origin[2], brute.highest, atol=1e-9)
+    np.testing.assert_allclose(hit.density_median, brute.density_median)
+    np.testing.assert_allclose(hit.completeness, brute.completeness)
+    # medians from histograms: within a bin of the exact ones
+    np.testing.assert_allclose(hit.incidence_median, brute.incidence_median, atol=0.5)
+    np.testing.assert_allclose(hit.range_median, brute.range_median, atol=0.25)
