@@ -1,23 +1,30 @@
-"""What each return carries and the façade sums, against plain per-return checks.
+"""What each return carries, the façade sums and the LAZ file, against plain per-return checks.
 
-The pipeline computes these with lookup tables and in-place array work; every test here
-recomputes the same figure the slow, obvious way on a small synthetic scene and asks for the
-same answer.
+The pipeline computes these with lookup tables and in-place array work (and writes the LAZ file
+from a process of its own); every test here recomputes the same figure the slow, obvious way on
+a small synthetic scene and asks for the same answer.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
+import time
+from pathlib import Path
 
+import laspy
 import numpy as np
 import pandas as pd
+import pyproj
 import pytest
 
+from osm_kls.simulate.cloud import CLASSIFICATION, CloudWriter
 from osm_kls.simulate.quality import CELL_M, PASS_GAP_S, FacadeQuality
 from osm_kls.simulate.rays import RayEngine, Returns, cast_walk
 from osm_kls.simulate.scene3d import KINDS, build_scene3d
 
-from .test_simulate_rays import layers, profile_scanner
+from .test_simulate_rays import CRS, layers, profile_scanner
 
 #: A 16-channel head over ±15° with ranging noise, fewer pulses than the VLP-16 (fast tests).
 ROTATING = dataclasses.replace(
@@ -157,3 +164,90 @@ def test_facade_sums_equal_a_brute_force_count_of_every_return(scanned):
     # medians from histograms: within a bin of the exact ones
     np.testing.assert_allclose(hit.incidence_median, brute.incidence_median, atol=0.5)
     np.testing.assert_allclose(hit.range_median, brute.range_median, atol=0.25)
+
+
+def test_the_laz_file_holds_every_field_of_every_chunk_written(scanned, tmp_path):
+    scene, _, chunks = scanned
+    crs = pyproj.CRS(CRS)
+    sessions = [(1, 1000.0), (2, 5000.0)]
+    with CloudWriter(tmp_path / "points.laz", crs, scene.origin) as writer:
+        for session, gps_start in sessions:
+            for r in chunks:
+                writer.write(r, session, gps_start)
+    las = laspy.read(tmp_path / "points.laz")
+    written = [(s, g, r) for s, g in sessions for r in chunks]
+    assert writer.count == len(las.points) == sum(len(r.time) for _, _, r in written)
+    expect = {
+        "session": np.concatenate([np.full(len(r.time), s) for s, _, r in written]),
+        "gps_time": np.concatenate([g + r.time for _, g, r in written]),
+        "facade_segment": np.concatenate([r.segment for _, _, r in written]),
+        "building": np.concatenate([r.building for _, _, r in written]),
+        "range_m": np.concatenate([r.range_m for _, _, r in written]),
+        "incidence_deg": np.concatenate([r.incidence_deg for _, _, r in written]),
+        "channel": np.concatenate([r.channel for _, _, r in written]),
+    }
+    for name, values in expect.items():
+        np.testing.assert_array_equal(np.asarray(las[name]), values, err_msg=name)
+    kind = np.concatenate([r.kind for _, _, r in written])
+    classes = np.vectorize(CLASSIFICATION.get)(kind)
+    np.testing.assert_array_equal(np.asarray(las.classification), classes)
+    xyz = np.concatenate([r.xyz for _, _, r in written]).astype(np.float64) + scene.origin
+    np.testing.assert_allclose(np.column_stack([las.x, las.y, las.z]), xyz, atol=0.0005 + 1e-9)
+    assert las.header.parse_crs() == crs
+
+
+def _write_in_a_daemon(path: Path, origin: np.ndarray, returns: Returns) -> None:
+    with CloudWriter(path, pyproj.CRS(CRS), origin) as writer:
+        writer.write(returns, 7, 0.0)
+
+
+def test_a_daemonic_process_such_as_a_dask_worker_writes_the_same_file_itself(scanned, tmp_path):
+    scene, _, chunks = scanned
+    here, there = tmp_path / "here.laz", tmp_path / "there.laz"
+    _write_in_a_daemon(here, scene.origin, chunks[0])
+    context = multiprocessing.get_context("fork")
+    child = context.Process(
+        target=_write_in_a_daemon, args=(there, scene.origin, chunks[0]), daemon=True
+    )
+    child.start()
+    child.join(120)
+    assert child.exitcode == 0
+    a, b = laspy.read(here), laspy.read(there)
+    assert len(a.points) == len(chunks[0].time) > 1000
+    for name in a.point_format.dimension_names:
+        np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]), err_msg=name)
+
+
+def test_a_laz_path_in_a_missing_folder_is_one_clear_error_at_once(scanned, tmp_path):
+    scene, _, _ = scanned
+    path = tmp_path / "missing" / "points.laz"
+    with pytest.raises(OSError, match=f"cannot write {path}") as error:
+        CloudWriter(path, pyproj.CRS(CRS), scene.origin)
+    assert "\n" not in str(error.value)
+    assert not path.parent.exists()
+
+
+def _die_after_one_chunk(path: Path, origin: np.ndarray, returns: Returns) -> None:
+    writer = CloudWriter(path, pyproj.CRS(CRS), origin)
+    writer.write(returns, 1, 0.0)
+    time.sleep(1.0)  # the chunk reaches the writing process
+    os._exit(0)  # killed: no close, no clean-up
+
+
+def test_a_simulation_that_dies_leaves_a_complete_file_of_what_it_had_written(scanned, tmp_path):
+    scene, _, chunks = scanned
+    path = tmp_path / "points.laz"
+    child = multiprocessing.get_context("fork").Process(
+        target=_die_after_one_chunk, args=(path, scene.origin, chunks[0])
+    )
+    child.start()
+    child.join(60)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            las = laspy.read(path)
+            break
+        except (OSError, laspy.errors.LaspyException):
+            time.sleep(0.5)
+    assert len(las.points) == len(chunks[0].time)
+    np.testing.assert_array_equal(np.asarray(las.range_m), chunks[0].range_m)

@@ -5,13 +5,24 @@ origin as offset. GPS time is adjusted standard GPS time (GPS seconds minus 10â
 ignored), from the session's start in the plan. The tags of every return are extra bytes
 (:data:`EXTRA_DIMENSIONS`); the LAS classification says what was hit
 (:data:`CLASSIFICATION`).
+
+LAZ compression (``lazrs``) holds the GIL and costs about as much as casting the rays, so a
+:class:`CloudWriter` packs and compresses in a child process of its own, fed through a queue
+of at most :data:`QUEUED_CHUNKS` chunks: the caller casts the next chunk meanwhile. In a
+daemonic process (which may not have children: a Dask worker started so) it writes in-process.
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
+import queue
+import signal
 from datetime import UTC, datetime
+from multiprocessing.connection import Connection
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import laspy
 import numpy as np
@@ -21,7 +32,9 @@ from numpy.typing import NDArray
 from .rays import Returns
 from .scene3d import KINDS
 
-__all__ = ["CLASSIFICATION", "EXTRA_DIMENSIONS", "CloudWriter", "gps_seconds"]
+__all__ = ["CLASSIFICATION", "EXTRA_DIMENSIONS", "QUEUED_CHUNKS", "CloudWriter", "gps_seconds"]
+
+log = logging.getLogger(__name__)
 
 #: Extra bytes of every point: name -> type.
 EXTRA_DIMENSIONS: dict[str, type] = {
@@ -44,12 +57,100 @@ CLASSIFICATION = {
 }
 #: Millimetres.
 SCALE = 0.001
+#: Chunks handed to the writing process and not yet taken by it, at most.
+QUEUED_CHUNKS = 2
+#: Seconds between two checks that the writing process still runs, while its queue is full.
+_POLL_S = 0.5
 _GPS_EPOCH = datetime(1980, 1, 6, tzinfo=UTC)
 
 
 def gps_seconds(when: datetime) -> float:
     """Adjusted standard GPS time of a moment (s since the GPS epoch minus 10â¹, no leap s)."""
     return (when - _GPS_EPOCH).total_seconds() - 1e9
+
+
+def _header(crs: pyproj.CRS, origin: NDArray[np.float64]) -> laspy.LasHeader:
+    """LAS 1.4 point format 6 with the extra bytes, the CRS as WKT and the origin as offset."""
+    header = laspy.LasHeader(point_format=6, version="1.4")
+    header.add_extra_dims([laspy.ExtraBytesParams(n, t) for n, t in EXTRA_DIMENSIONS.items()])
+    header.offsets = np.asarray(origin, float)
+    header.scales = np.full(3, SCALE)
+    header.add_crs(crs)
+    header.global_encoding.gps_time_type = laspy.header.GpsTimeType.STANDARD
+    return header
+
+
+def _points(
+    header: laspy.LasHeader, returns: Returns, session: int, gps_start: float
+) -> laspy.ScaleAwarePointRecord:
+    """The LAS records of one chunk of returns (``xyz`` relative to the header's offset)."""
+    n = len(returns.time)
+    points = laspy.ScaleAwarePointRecord.zeros(n, header=header)
+    xyz = returns.xyz + header.offsets
+    points.x, points.y, points.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    points.gps_time = gps_start + returns.time
+    lookup = np.zeros(max(KINDS.values()) + 1, np.uint8)
+    lookup[list(CLASSIFICATION)] = list(CLASSIFICATION.values())
+    points.classification = lookup[returns.kind]
+    points.return_number = np.ones(n, np.uint8)
+    points.number_of_returns = np.ones(n, np.uint8)
+    points.facade_segment = returns.segment
+    points.building = returns.building
+    points.range_m = returns.range_m
+    points.incidence_deg = returns.incidence_deg
+    points.session = np.full(n, session, np.uint16)
+    points.channel = returns.channel
+    return points
+
+
+def _open(path: Path, header: laspy.LasHeader, backend: laspy.LazBackend) -> laspy.LasWriter:
+    return laspy.open(path, mode="w", header=header, do_compress=True, laz_backend=backend)
+
+
+def _write_queued(
+    path: Path, crs: pyproj.CRS, origin: NDArray[np.float64], chunks: Any, reply: Connection
+) -> None:
+    """Write, in a process of its own, the chunks that come through ``chunks``.
+
+    Each chunk is ``(returns, session, gps_start)``; ``None`` ends the file. ``reply`` hears
+    once the file is open and once it is closed: ``None`` when all went well, else the error.
+    """
+    # Ctrl-C reaches this process too: the caller decides when the file ends
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    header = _header(crs, origin)
+    try:
+        # one core for the compression: the caller's casting has the other
+        writer = _open(path, header, laspy.LazBackend.Lazrs)
+    except Exception as error:  # any failure goes back to the caller, as text
+        reply.send(f"{type(error).__name__}: {error}")
+        return
+    reply.send(None)
+    try:
+        with writer:
+            while (chunk := _next_chunk(chunks)) is not None:
+                writer.write_points(_points(header, *chunk))
+    except Exception as error:
+        reply.send(f"{type(error).__name__}: {error}")
+        return
+    reply.send(None)
+
+
+def _next_chunk(chunks: Any) -> tuple[Returns, int, float] | None:
+    """The next chunk from the caller; ``None`` at the end, or once the caller has died."""
+    while True:
+        try:
+            chunk: tuple[Returns, int, float] | None = chunks.get(timeout=_POLL_S)
+            return chunk
+        except queue.Empty:
+            parent = multiprocessing.parent_process()
+            if parent is not None and not parent.is_alive():
+                return None
+
+
+def _context() -> Any:
+    """Fork where the platform has it (fast, nothing to re-import), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 class CloudWriter:
@@ -63,48 +164,93 @@ class CloudWriter:
         The plan's CRS, stored as WKT.
     origin
         ``(3,)`` the scene's local origin (m): the returns' ``xyz`` are relative to it.
+
+    Raises
+    ------
+    OSError
+        The file cannot be written (on creation, or from the writing process later).
     """
 
     def __init__(self, path: Path, crs: pyproj.CRS, origin: NDArray[np.float64]) -> None:
-        header = laspy.LasHeader(point_format=6, version="1.4")
-        header.add_extra_dims([laspy.ExtraBytesParams(n, t) for n, t in EXTRA_DIMENSIONS.items()])
-        header.offsets = np.asarray(origin, float)
-        header.scales = np.full(3, SCALE)
-        header.add_crs(crs)
-        header.global_encoding.gps_time_type = laspy.header.GpsTimeType.STANDARD
-        self.header = header
+        self.path = Path(path)
+        self.header = _header(crs, origin)
         self.origin = np.asarray(origin, float)
         self.count = 0
-        self._writer = laspy.open(
-            path,
-            mode="w",
-            header=header,
-            do_compress=True,
-            laz_backend=laspy.LazBackend.LazrsParallel,
+        self._closed = False
+        self._writer: laspy.LasWriter | None = None
+        if multiprocessing.current_process().daemon:
+            try:
+                self._writer = _open(self.path, self.header, laspy.LazBackend.LazrsParallel)
+            except OSError as error:
+                raise OSError(f"cannot write {self.path}: {error}") from error
+            return
+        context = _context()
+        self._chunks = context.Queue(maxsize=QUEUED_CHUNKS)
+        self._reply, reply = context.Pipe(duplex=False)
+        self._process = context.Process(
+            target=_write_queued,
+            args=(self.path, crs, self.origin, self._chunks, reply),
+            name="osm_kls-laz",
+            daemon=True,
         )
+        self._process.start()
+        reply.close()
+        self._check(self._answer())
 
     def write(self, returns: Returns, session: int, gps_start: float) -> None:
         """Append the returns of one chunk of session ``session`` that began at ``gps_start``."""
         n = len(returns.time)
         if not n:
             return
-        points = laspy.ScaleAwarePointRecord.zeros(n, header=self.header)
-        xyz = returns.xyz + self.origin
-        points.x, points.y, points.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-        points.gps_time = gps_start + returns.time
-        lookup = np.zeros(max(KINDS.values()) + 1, np.uint8)
-        lookup[list(CLASSIFICATION)] = list(CLASSIFICATION.values())
-        points.classification = lookup[returns.kind]
-        points.return_number = np.ones(n, np.uint8)
-        points.number_of_returns = np.ones(n, np.uint8)
-        points.facade_segment = returns.segment
-        points.building = returns.building
-        points.range_m = returns.range_m
-        points.incidence_deg = returns.incidence_deg
-        points.session = np.full(n, session, np.uint16)
-        points.channel = returns.channel
-        self._writer.write_points(points)
+        if self._writer is not None:
+            self._writer.write_points(_points(self.header, returns, session, gps_start))
+        else:
+            self._hand_over((returns, session, gps_start))
         self.count += n
+
+    def _hand_over(self, chunk: tuple[Returns, int, float] | None) -> None:
+        """Queue a chunk (``None``: the end) for the writing process, waiting while it is full."""
+        while True:
+            try:
+                self._chunks.put(chunk, timeout=_POLL_S)
+                return
+            except queue.Full:
+                if not self._process.is_alive():
+                    self._check(self._answer())
+
+    def _answer(self) -> str | None:
+        """What the writing process said next (``None``: all well); an error if it died mute."""
+        if self._reply.poll(None if self._process.is_alive() else 0):
+            try:
+                answer: str | None = self._reply.recv()
+                return answer
+            except EOFError:
+                pass
+        self._process.join()
+        return f"the writing process ended with exit code {self._process.exitcode}"
+
+    def _check(self, answer: str | None) -> None:
+        """Raise the writing process's error, if it sent one (it has stopped then)."""
+        if answer is None:
+            return
+        self._closed = True
+        # what is still queued has no reader: drop it rather than wait on it at exit
+        self._chunks.cancel_join_thread()
+        raise OSError(f"cannot write {self.path}: {answer}")
+
+    def close(self) -> None:
+        """Write the last points and the header; the file is complete when this returns."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._writer is not None:
+            self._writer.close()
+            return
+        self._hand_over(None)
+        answer = self._answer()
+        self._process.join()
+        self._chunks.close()
+        self._check(answer)
 
     def __enter__(self) -> CloudWriter:
         return self
@@ -115,4 +261,4 @@ class CloudWriter:
         error: BaseException | None,
         trace: TracebackType | None,
     ) -> None:
-        self._writer.close()
+        self.close()
