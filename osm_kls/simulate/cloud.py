@@ -103,8 +103,16 @@ def _points(
     return points
 
 
-def _open(path: Path, header: laspy.LasHeader, backend: laspy.LazBackend) -> laspy.LasWriter:
-    return laspy.open(path, mode="w", header=header, do_compress=True, laz_backend=backend)
+def _open(path: Path, header: laspy.LasHeader) -> laspy.LasWriter:
+    # lazrs compresses the chunks of one write_points on all cores: measured on the campus under
+    # load, as fast as one core in the writing process or faster
+    return laspy.open(
+        path,
+        mode="w",
+        header=header,
+        do_compress=True,
+        laz_backend=laspy.LazBackend.LazrsParallel,
+    )
 
 
 def _write_queued(
@@ -119,8 +127,7 @@ def _write_queued(
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     header = _header(crs, origin)
     try:
-        # one core for the compression: the caller's casting has the other
-        writer = _open(path, header, laspy.LazBackend.Lazrs)
+        writer = _open(path, header)
     except Exception as error:  # any failure goes back to the caller, as text
         reply.send(f"{type(error).__name__}: {error}")
         return
@@ -180,7 +187,7 @@ class CloudWriter:
         self._writer: laspy.LasWriter | None = None
         if multiprocessing.current_process().daemon:
             try:
-                self._writer = _open(self.path, self.header, laspy.LazBackend.LazrsParallel)
+                self._writer = _open(self.path, self.header)
             except OSError as error:
                 raise OSError(f"cannot write {self.path}: {error}") from error
             return
