@@ -103,16 +103,8 @@ def _points(
     return points
 
 
-def _open(path: Path, header: laspy.LasHeader) -> laspy.LasWriter:
-    # lazrs compresses the chunks of one write_points on all cores: measured on the campus under
-    # load, as fast as one core in the writing process or faster
-    return laspy.open(
-        path,
-        mode="w",
-        header=header,
-        do_compress=True,
-        laz_backend=laspy.LazBackend.LazrsParallel,
-    )
+def _open(path: Path, header: laspy.LasHeader, backend: laspy.LazBackend) -> laspy.LasWriter:
+    return laspy.open(path, mode="w", header=header, do_compress=True, laz_backend=backend)
 
 
 def _write_queued(
@@ -127,7 +119,9 @@ def _write_queued(
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     header = _header(crs, origin)
     try:
-        writer = _open(path, header)
+        # one thread: the casting process has the other core, and lazrs on all cores spent 40 %
+        # more CPU on the same chunk of the campus (77 ms against 55 ms)
+        writer = _open(path, header, laspy.LazBackend.Lazrs)
     except Exception as error:  # any failure goes back to the caller, as text
         reply.send(f"{type(error).__name__}: {error}")
         return
@@ -187,7 +181,7 @@ class CloudWriter:
         self._writer: laspy.LasWriter | None = None
         if multiprocessing.current_process().daemon:
             try:
-                self._writer = _open(self.path, self.header)
+                self._writer = _open(self.path, self.header, laspy.LazBackend.LazrsParallel)
             except OSError as error:
                 raise OSError(f"cannot write {self.path}: {error}") from error
             return
