@@ -9,7 +9,8 @@ façade returns, written by :class:`~osm_kls.simulate.cloud.CloudWriter`'s own p
 machine is shared, so its load drifts: each round compares the two ways under the same load,
 and the ratio printed is the median of the rounds. CPU seconds are given for this process and
 the writing process together (its CPU time counts, although it runs beside the casting), and
-``cpu_ratio`` is raw over pipeline CPU time: the ratio when no core is free for the writer.
+``cpu_ratio`` is raw over pipeline CPU time: the ratio when no core is free for the writer;
+``casting_process_cpu_ratio`` leaves the writing process out: its bound when one is.
 """
 
 from __future__ import annotations
@@ -59,9 +60,9 @@ def _raw(bench: Bench) -> tuple[float, float]:
     return time.perf_counter() - began, time.process_time() - cpu
 
 
-def _pipeline(bench: Bench, folder: Path) -> tuple[float, float]:
-    """Wall and CPU seconds (this process and the writing one) for pulses, returns, quality
-    sums and ``points.laz`` of the façade returns.
+def _pipeline(bench: Bench, folder: Path) -> tuple[float, float, float]:
+    """Wall seconds, and CPU seconds of this process and of the writing one, for the pulses,
+    returns, quality sums and ``points.laz`` of the façade returns.
     """
     quality = FacadeQuality.of_scene(
         bench.layers["facades"], bench.scene, bench.scanner.range_max_m
@@ -78,7 +79,7 @@ def _pipeline(bench: Bench, folder: Path) -> tuple[float, float]:
             quality.add(returns, 0.0)
             writer.write(returns.select(returns.segment >= 0), 1, 0.0)
     wall = time.perf_counter() - began
-    return wall, time.process_time() - cpu + _children_cpu_s() - children
+    return wall, time.process_time() - cpu, _children_cpu_s() - children
 
 
 def _children_cpu_s() -> float:
@@ -114,10 +115,11 @@ def main() -> None:
         for _ in range(args.rounds):
             raw.append(_raw(bench))
             pipeline.append(_pipeline(bench, Path(tmp)))
-    (raw_s, raw_cpu_s), (pipeline_s, pipeline_cpu_s) = (
+    (raw_s, raw_cpu_s), (pipeline_s, casting_cpu_s, writer_cpu_s) = (
         zip(*raw, strict=True),
         zip(*pipeline, strict=True),
     )
+    pipeline_cpu_s = [a + b for a, b in zip(casting_cpu_s, writer_cpu_s, strict=True)]
     ratios = [r / p for r, p in zip(raw_s, pipeline_s, strict=True)]
     print(
         json.dumps(
@@ -132,8 +134,11 @@ def main() -> None:
                 "ratio_per_round": [round(r, 3) for r in ratios],
                 "raw_cpu_s_per_round": [round(c, 2) for c in raw_cpu_s],
                 "pipeline_cpu_s_per_round": [round(c, 2) for c in pipeline_cpu_s],
+                "writer_process_cpu_s_per_round": [round(c, 2) for c in writer_cpu_s],
                 # the ratio on a machine whose every core is busy anyway
                 "cpu_ratio": round(sum(raw_cpu_s) / sum(pipeline_cpu_s), 3),
+                # the ratio's bound with a core free for the writing process
+                "casting_process_cpu_ratio": round(sum(raw_cpu_s) / sum(casting_cpu_s), 3),
             },
             indent=2,
         )
