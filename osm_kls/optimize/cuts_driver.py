@@ -48,6 +48,8 @@ _ROOT_SHARE = 0.4
 _SUPPORT_SHARE = 0.1
 #: Share of the time limit for the window search (:mod:`.tours.lns`; with ``Levers.lns``).
 _LNS_SHARE = 0.3
+#: Share of the time limit kept for the final MILP over the whole graph, the phase that proves.
+_FINAL_SHARE = 0.2
 #: The solver of the root cut loop: HiGHS re-solves the LP after new cuts by warm-started dual
 #: simplex (CBC's ``relax`` solves took 10x longer on the bench).
 _LP_SOLVER = "highs"
@@ -65,8 +67,13 @@ class _Clock:
         return self.time_limit - (time.perf_counter() - self.began)
 
     def share(self, share: float) -> float:
-        """Seconds for a phase that may take ``share`` of the time limit, at most those left."""
-        return min(self.remaining(), self.time_limit * share)
+        """Seconds for a phase that may take ``share`` of the time limit.
+
+        At most those left once :data:`_FINAL_SHARE` of the limit is set aside for the final
+        MILP (a root loop that overran its share under load would else leave it nothing).
+        """
+        left = self.remaining() - self.time_limit * _FINAL_SHARE
+        return max(0.0, min(left, self.time_limit * share))
 
 
 def _result(
