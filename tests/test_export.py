@@ -251,11 +251,12 @@ def saved_depot_campaign(tmp_path_factory) -> tuple[osm_kls.Plan, Path]:
     """The main building as a campaign from a depot (its tour's start): sessions tied."""
     from .test_plan import MAIN_BUILDING
 
-    # on the paper's uniform grid, where 0.7 of the tour splits it into tied sessions
+    # on the paper's uniform grid as built (no completion), where 0.7 of the tour splits it
+    # into tied sessions
     single = osm_kls.plan(
         MAIN_BUILDING,
         source=PBF,
-        config=osm_kls.PlanConfig(time_limit=20, grid="uniform"),
+        config=osm_kls.PlanConfig(time_limit=20, grid="uniform", complete=False),
         progress=False,
     )
     config = single.config.replace(

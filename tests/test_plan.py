@@ -206,16 +206,17 @@ def test_facades_seen_only_from_a_cut_off_yard_are_reported_not_dropped_silently
     from .scenes import make_scene
 
     # a fence closes a yard against the east wall: the 5 m of wall inside it are seen only from
-    # the yard, which no edge joins to the open space around the building
+    # the yard, which no edge joins to the open space around the building (only the fence
+    # closes it: crossing the fence would reach it)
     yard = LineString([(10, 9), (20, 9), (20, 16), (10, 16)])
     scene = make_scene([box(0, 0, 10, 30)], fences=[yard], d_max=12.0)
     config = osm_kls.PlanConfig(l_grid=3.0, d_max=12.0, time_limit=5)
     plan = osm_kls.plan(scene, config=config, progress=False)
     summary = plan.summary()
     assert summary["unreachable"] == {"n_segments": 1, "facade_m": 5.0}
-    assert summary["unobservable_reasons"]["seen only from unconnected space"] == 1
+    assert summary["unobservable_reasons"]["reachable only through a barrier"] == 1
     assert "1 façade segments (5.0 m of façade) are seen only from parts" in caplog.text
-    with pytest.raises(osm_kls.UnobservableFacadesError, match="seen only from unconnected space"):
+    with pytest.raises(osm_kls.UnobservableFacadesError, match="reachable only through a barrier"):
         osm_kls.plan(scene, config=config.replace(strict=True), progress=False)
 
 

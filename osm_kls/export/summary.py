@@ -23,9 +23,11 @@ def _number(value: float | None, digits: int = 6) -> float | None:
 def _unreachable(plan: PlanLike) -> dict[str, float]:
     """Segments left out because only graph parts the tour cannot reach observe them.
 
-    Those that only a barrier cuts off included.
+    Those that only a barrier cuts off included; a segment no edge observes at all is not here
+    (its reason is the free space's).
     """
-    left_out = np.isin(plan.segment_reason, [UNREACHABLE, Unobservable.BEHIND_BARRIER.value])
+    cut_off = np.isin(plan.segment_reason, [UNREACHABLE, Unobservable.BEHIND_BARRIER.value])
+    left_out = cut_off & plan.visibility.observable  # seen by some edge, none the tour walks
     return {
         "n_segments": int(np.count_nonzero(left_out)),
         "facade_m": round(float(plan.facades.length[left_out].sum()), 3),
