@@ -207,16 +207,13 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
         assert session.length_m <= 400
 
 
-@pytest.mark.slow
-def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
+def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one(saved_untied):
     from osm_kls import campaign
     from osm_kls.engine import Engine
     from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
-    from .conftest import SMALL_BUILDING
-
-    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
+    single = saved_untied[0]  # the single tour of SMALL_BUILDING: 105.4 m
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(36.0))
@@ -378,9 +375,8 @@ def test_gpx_times_begin_at_each_platforms_start_and_transfers_are_tracks(walked
     assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.kml")]) == 0
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("limit", [36.0, 40.0])  # 36 m: two short ones join; 40 m: none fits
-def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
+def test_short_sessions_join_a_neighbour_unless_none_fits(saved_untied, limit):
     from scipy.sparse.csgraph import connected_components, dijkstra
 
     from osm_kls import campaign
@@ -389,9 +385,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
-    from .conftest import SMALL_BUILDING
-
-    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
+    single = saved_untied[0]  # the single tour of SMALL_BUILDING: 105.4 m
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(limit))

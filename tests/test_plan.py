@@ -14,7 +14,7 @@ import osm_kls
 from osm_kls.cli import main
 
 from .brute_force import tour_objective
-from .conftest import CAMPUS, PBF, SMALL_BUILDING
+from .conftest import CAMPUS, PBF
 
 #: The main building of the botanic garden (83 façade segments): solves to optimality in seconds.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
@@ -37,16 +37,11 @@ def assert_valid_tour(plan: osm_kls.Plan) -> None:
 
 
 @pytest.fixture(scope="module")
-def small_plans() -> dict[str, osm_kls.Plan]:
-    return {
-        w: osm_kls.plan(
-            SMALL_BUILDING,
-            source=PBF,
-            config=osm_kls.PlanConfig(weighting=w, time_limit=120),
-            progress=False,
-        )
-        for w in ("length", "vrf")
-    }
+def small_plans(saved_untied: tuple[osm_kls.Plan, Path]) -> dict[str, osm_kls.Plan]:
+    """:data:`SMALL_BUILDING` planned with each weighting (length: the session's plan)."""
+    length = saved_untied[0]
+    config = osm_kls.PlanConfig(weighting="vrf", time_limit=120)
+    return {"length": length, "vrf": osm_kls.plan(length.scene, config=config, progress=False)}
 
 
 def test_both_weightings_give_optimal_valid_tours(small_plans):
@@ -92,9 +87,8 @@ def test_vrf_weighting_is_longer_and_sees_more_per_metre(small_plans):
     assert vrf["mean_vrf"] > length["mean_vrf"]
 
 
-@pytest.mark.slow
-def test_start_and_tie_point_are_honoured():
-    first = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)
+def test_start_and_tie_point_are_honoured(saved_untied):
+    first = saved_untied[0]
     graph = first.graph
     off_route = np.setdiff1d(np.arange(graph.n_nodes), first.route.nodes)
     near = off_route[
