@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import io
+import logging
 from pathlib import Path
 
 import geopandas as gpd
@@ -56,8 +58,23 @@ def _courtyard_segments(plan: osm_kls.Plan) -> np.ndarray:
     return np.flatnonzero(shapely.covered_by(mid.to_numpy(), at(COURTYARD)))
 
 
-def test_a_courtyard_no_way_reaches_is_reported_and_left_out(caplog):
-    plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
+@pytest.fixture(scope="module")
+def reported() -> tuple[osm_kls.Plan, str]:
+    """The block and its street, the courtyard reported (the default), and what the plan logged
+    (planned once for the module)."""
+    logged = io.StringIO()
+    handler = logging.StreamHandler(logged)
+    library = logging.getLogger("osm_kls")
+    library.addHandler(handler)
+    try:
+        plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
+    finally:
+        library.removeHandler(handler)
+    return plan, logged.getvalue()
+
+
+def test_a_courtyard_no_way_reaches_is_reported_and_left_out(reported):
+    plan, logged = reported
     inside = _courtyard_segments(plan)
     assert len(inside) >= 8
     assert (plan.segment_status[inside] == "unobservable").all()
@@ -68,7 +85,7 @@ def test_a_courtyard_no_way_reaches_is_reported_and_left_out(caplog):
     summary = plan.summary()["enclosed"]
     assert summary["n_parts"] == 1 and summary["n_segments"] == len(inside)
     assert summary["facade_m"] == pytest.approx(float(plan.facades.length[inside].sum()), abs=1e-2)
-    assert "1 enclosed parts" in caplog.text and "left out of the plan" in caplog.text
+    assert "1 enclosed parts" in logged and "left out of the plan" in logged
     layer = plan.to_geodataframes()["enclosed"]
     assert len(layer) == 1 and not layer.planned.iloc[0]
     assert layer.geometry.iloc[0].within(at(COURTYARD).buffer(0.01))
@@ -149,9 +166,8 @@ def test_an_unknown_enclosed_value_is_exit_2(capsys, tmp_path: Path, value):
 
 
 @pytest.mark.slow
-def test_the_enclosed_layer_is_saved_hatched(tmp_path: Path):
-    plan = osm_kls.plan(_block(STREET), config=_config(), progress=False)
-    out = plan.save(tmp_path / "plan")
+def test_the_enclosed_layer_is_saved_hatched(reported, tmp_path: Path):
+    out = reported[0].save(tmp_path / "plan")
     layer = gpd.read_file(out / "plan.gpkg", layer="enclosed")
     assert len(layer) == 1 and layer.geometry.iloc[0].geom_type == "MultiPolygon"
     styles = pyogrio.read_dataframe(out / "plan.gpkg", layer="layer_styles")
