@@ -116,7 +116,9 @@ def test_smoothing_shortens_a_tour_around_a_building_and_can_be_turned_off(saved
     assert len(session.walk_positions) < len(session.route.nodes)
     assert plan.summary()["walked_length_m"] == pytest.approx(session.walked_m, abs=1e-3)
     assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.gpx")]) == 0
-    grid = osm_kls.plan(plan.scene, config=plan.config.replace(smooth=False), progress=False)
+    # the tour rounded from the root LP is within 5 % of its bound: no 20 s proof of optimality
+    unsmoothed = plan.config.replace(smooth=False, mip_gap=0.05)
+    grid = osm_kls.plan(plan.scene, config=unsmoothed, progress=False)
     assert grid.sessions[0].walk is None
     assert grid.walked_m == grid.length_m
     assert np.array_equal(grid.sessions[0].walk_xy, grid.route.xy)
@@ -125,6 +127,7 @@ def test_smoothing_shortens_a_tour_around_a_building_and_can_be_turned_off(saved
 @pytest.mark.slow
 def test_cli_reports_the_walk_and_no_smoothing_turns_it_off(capsys, tmp_path: Path):
     argv = ["plan", "--area", ",".join(map(str, SMALL_BUILDING)), "--osm", str(PBF)]
+    argv += ["--mip-gap", "0.05"]  # both stop at the tour rounded from the root LP, unproven
     assert main([*argv, "--out", str(tmp_path / "smooth")]) == 0
     printed = capsys.readouterr().out
     summary = json.loads((tmp_path / "smooth" / "summary.json").read_text())
