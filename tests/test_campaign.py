@@ -237,19 +237,34 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one(saved_u
     assert seen[required].all()
 
 
-def _campaign_lengths_in_this_process() -> list[float]:
-    plan = osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(scheduler=None))
-    return [s.length_m for s in plan.sessions]
+#: A campaign of 5 sessions on 2 platforms around a drawn 40 x 20 m building, every solve
+#: proven optimal within a second (the main building's single tour takes its whole time limit).
+BOX_CAMPAIGN = osm_kls.PlanConfig(
+    l_grid=4.0, grid="uniform", d_max=12.0, time_limit=10, smooth=False,
+    max_session_length=60, platforms=2,
+)  # fmt: skip
 
 
-def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(campaign):
+def _box_campaign_lengths(config: osm_kls.PlanConfig) -> list[float]:
+    from shapely.geometry import box
+
+    from .scenes import make_scene
+
+    scene = make_scene([box(0, 0, 40, 20)], d_max=12.0)
+    return [s.length_m for s in osm_kls.plan(scene, config=config, progress=False).sessions]
+
+
+@pytest.mark.slow
+def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there():
     import multiprocessing
 
-    # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster nor the
-    # solver's child processes, so both run in it
+    # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster (the
+    # default scheduler starts one) nor the solver's child processes, so both run in it
     with multiprocessing.get_context("spawn").Pool(1) as pool:
-        lengths = pool.apply(_campaign_lengths_in_this_process)
-    assert lengths == pytest.approx([s.length_m for s in campaign.sessions])
+        lengths = pool.apply(_box_campaign_lengths, (BOX_CAMPAIGN,))
+    in_process = _box_campaign_lengths(BOX_CAMPAIGN.replace(scheduler="in-process"))
+    assert len(in_process) >= 2
+    assert lengths == pytest.approx(in_process)
 
 
 # --- walking order, transfers, setup and start times ----------------------------------------
