@@ -81,13 +81,39 @@ def test_two_platforms_share_the_sessions_within_four_thirds_of_the_best_split(c
     assert makespan < campaign.length_m  # both platforms work
 
 
-def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(campaign):
-    config = campaign_config(scheduler=None, workers=2)
-    on_cluster = osm_kls.plan(MAIN_BUILDING, source=PBF, config=config, progress=False)
+#: A campaign of 5 sessions on 2 platforms around a drawn 40 x 20 m building, every solve
+#: proven optimal within a second (the main building's single tour takes its whole time limit:
+#: a plan of it on another engine took minutes). The default scheduler: a local Dask cluster.
+BOX_CAMPAIGN = osm_kls.PlanConfig(
+    l_grid=4.0, grid="uniform", d_max=12.0, time_limit=10, smooth=False,
+    max_session_length=60, platforms=2,
+)  # fmt: skip
+
+
+def box_campaign_plan(config: osm_kls.PlanConfig) -> osm_kls.Plan:
+    from shapely.geometry import box
+
+    from .scenes import make_scene
+
+    scene = make_scene([box(0, 0, 40, 20)], d_max=12.0)
+    return osm_kls.plan(scene, config=config, progress=False)
+
+
+@pytest.fixture(scope="module")
+def box_campaign() -> osm_kls.Plan:
+    """:data:`BOX_CAMPAIGN` planned in process."""
+    plan = box_campaign_plan(BOX_CAMPAIGN.replace(scheduler="in-process"))
+    assert len(plan.sessions) > 2 and {s.platform for s in plan.sessions} == {1, 2}
+    return plan
+
+
+@pytest.mark.slow
+def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(box_campaign):
+    on_cluster = box_campaign_plan(BOX_CAMPAIGN.replace(workers=2))
     assert [s.route.nodes.tolist() for s in on_cluster.sessions] == [
-        s.route.nodes.tolist() for s in campaign.sessions
+        s.route.nodes.tolist() for s in box_campaign.sessions
     ]
-    assert [s.platform for s in on_cluster.sessions] == [s.platform for s in campaign.sessions]
+    assert [s.platform for s in on_cluster.sessions] == [s.platform for s in box_campaign.sessions]
 
 
 def plan_cli(capsys, out: Path, *options: str) -> tuple[int, str]:
@@ -237,34 +263,19 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one(saved_u
     assert seen[required].all()
 
 
-#: A campaign of 5 sessions on 2 platforms around a drawn 40 x 20 m building, every solve
-#: proven optimal within a second (the main building's single tour takes its whole time limit).
-BOX_CAMPAIGN = osm_kls.PlanConfig(
-    l_grid=4.0, grid="uniform", d_max=12.0, time_limit=10, smooth=False,
-    max_session_length=60, platforms=2,
-)  # fmt: skip
-
-
 def _box_campaign_lengths(config: osm_kls.PlanConfig) -> list[float]:
-    from shapely.geometry import box
-
-    from .scenes import make_scene
-
-    scene = make_scene([box(0, 0, 40, 20)], d_max=12.0)
-    return [s.length_m for s in osm_kls.plan(scene, config=config, progress=False).sessions]
+    return [s.length_m for s in box_campaign_plan(config).sessions]
 
 
 @pytest.mark.slow
-def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there():
+def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(box_campaign):
     import multiprocessing
 
     # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster (the
     # default scheduler starts one) nor the solver's child processes, so both run in it
     with multiprocessing.get_context("spawn").Pool(1) as pool:
         lengths = pool.apply(_box_campaign_lengths, (BOX_CAMPAIGN,))
-    in_process = _box_campaign_lengths(BOX_CAMPAIGN.replace(scheduler="in-process"))
-    assert len(in_process) >= 2
-    assert lengths == pytest.approx(in_process)
+    assert lengths == pytest.approx([s.length_m for s in box_campaign.sessions])
 
 
 # --- walking order, transfers, setup and start times ----------------------------------------
