@@ -15,23 +15,22 @@ from osm_kls.cli import main
 from .brute_force import best_makespan
 from .conftest import PBF
 
-#: The main building of the botanic garden: its single tour is 552.1 m, proven optimal.
+#: The main building of the botanic garden. Its single tour from :data:`DEPOT` (568.7 m) is
+#: found some 30 s into the solve on the loaded shared machine and not proven within 90 s.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
 #: The start node of that tour, in open space south-west of the building.
 DEPOT = (24.94516953, 60.17524166)
 LIMIT = 414.0
 
 
-def campaign_config(**changes) -> osm_kls.PlanConfig:
-    base = osm_kls.PlanConfig(
-        time_limit=90, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
-    )
-    return base.replace(**changes)
-
-
 @pytest.fixture(scope="module")
 def campaign() -> osm_kls.Plan:
-    return osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(), progress=False)
+    """The main building in sessions of at most :data:`LIMIT` from the depot, on 2 platforms."""
+    # 60 s: twice the time its single tour needs to be found (the rest went to proving it)
+    config = osm_kls.PlanConfig(
+        time_limit=60, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
+    )
+    return osm_kls.plan(MAIN_BUILDING, source=PBF, config=config, progress=False)
 
 
 def observed(plan: osm_kls.Plan, arcs: np.ndarray) -> np.ndarray:
