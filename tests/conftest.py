@@ -67,7 +67,11 @@ def saved_untied(tmp_path_factory: pytest.TempPathFactory) -> tuple[osm_kls.Plan
 def saved(
     saved_untied: tuple[osm_kls.Plan, Path], tmp_path_factory: pytest.TempPathFactory
 ) -> tuple[osm_kls.Plan, Path]:
-    """The same scene with a tie point (passed twice) next to the start, saved."""
+    """The same scene with a tie point (passed twice) next to the start, saved.
+
+    Stopped within 5 % of its bound: the tour (122.4 m) comes from the root LP in under a second,
+    its proof took CBC 10-30 s more, and what reads this plan checks the outputs, not the proof.
+    """
     first = saved_untied[0]
     graph = first.graph
     spare = np.setdiff1d(np.arange(graph.n_nodes), first.route.nodes)
@@ -76,7 +80,7 @@ def saved(
     ]
     plan = osm_kls.plan(
         first.scene,
-        config=osm_kls.PlanConfig(tie_points=((*tie, 2),), time_limit=60),
+        config=osm_kls.PlanConfig(tie_points=((*tie, 2),), time_limit=60, mip_gap=0.05),
         progress=False,
     )
     return plan, plan.save(tmp_path_factory.mktemp("out") / "plan")
