@@ -136,7 +136,8 @@ def test_strict_mode_lists_the_unobservable_facades(capsys, tmp_path: Path):
 @pytest.mark.slow
 def test_default_campus_plans_end_to_end(tmp_path: Path):
     out = tmp_path / "campus"
-    code = plan_cli(CAMPUS, out, "--time-limit", "30", "--no-progress")
+    # the campus is not proven within minutes: any tour found in 15 s shows the whole pipeline
+    code = plan_cli(CAMPUS, out, "--time-limit", "15", "--no-progress")
     assert code == 0
     assert (out / "plan.gpkg").is_file()
     summary = json.loads((out / "summary.json").read_text())

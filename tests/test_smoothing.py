@@ -154,7 +154,8 @@ def test_campaign_sessions_are_smoothed_and_keep_their_ties(saved_campaign):
 def test_campus_walk_is_shorter_than_the_grid_tour_and_verifies(
     campus_scene, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ):
-    plan = osm_kls.plan(campus_scene, config=osm_kls.PlanConfig(time_limit=20), progress=False)
+    # the campus is not proven within minutes: any tour found in 10 s has a walk to smooth
+    plan = osm_kls.plan(campus_scene, config=osm_kls.PlanConfig(time_limit=10), progress=False)
     check_walks(plan)
     assert plan.walked_m < plan.length_m
     out = plan.save(tmp_path / "campus")
@@ -162,7 +163,7 @@ def test_campus_walk_is_shorter_than_the_grid_tour_and_verifies(
     assert verify_route(out / "plan.gpkg", out / "route.gpx").ok
     with capsys.disabled():
         print(
-            f"\ncampus {CAMPUS} from {PBF.name}, time limit 20 s: tour {plan.length_m:.1f} m on "
+            f"\ncampus {CAMPUS} from {PBF.name}, time limit 10 s: tour {plan.length_m:.1f} m on "
             f"the grid, walked {plan.walked_m:.1f} m "
             f"({1 - plan.walked_m / plan.length_m:.1%} shorter), smoothing "
             f"{plan.timings['smoothing']:.2f} s"
