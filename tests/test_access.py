@@ -47,7 +47,9 @@ def _block(*ways: LineString) -> osm_kls.Scene:
 
 
 def _config(**fields: object) -> osm_kls.PlanConfig:
-    base = {"l_grid": 4.0, "grid": "uniform", "d_max": 12.0, "time_limit": 10, "smooth": False}
+    # 5 s a solve: the passage scenes run into any limit unproven (10 s: 21 s a plan), and
+    # what is asserted here (coverage, access, enclosed parts) holds for any covering tour
+    base = {"l_grid": 4.0, "grid": "uniform", "d_max": 12.0, "time_limit": 5, "smooth": False}
     return osm_kls.PlanConfig(**{**base, **fields})
 
 
