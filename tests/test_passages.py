@@ -151,7 +151,9 @@ def test_without_the_passage_the_courtyard_is_a_piece_of_its_own() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("passage", [True, False])
 def test_the_tour_covers_the_courtyard_only_through_the_passage(passage: bool) -> None:
-    config = osm_kls.PlanConfig(time_limit=20)
+    # 5 s: with the passage the solve runs into any limit unproven (20 s: feasible), and every
+    # covering tour must pass the passage to see the courtyard
+    config = osm_kls.PlanConfig(time_limit=5)
     plan = osm_kls.plan(block_scene(passage=passage), config=config, progress=False)
     courtyard = shapely.contains_xy(
         shapely.buffer(at(COURTYARD), 0.1), *((plan.facades.start + plan.facades.end) / 2).T
@@ -175,7 +177,7 @@ def _pieces(graph: NavGraph) -> np.ndarray:
 @pytest.mark.slow
 def test_plan_gpkg_holds_the_passages_styled_and_verify_walks_through_them(tmp_path) -> None:
     plan = osm_kls.plan(
-        block_scene(passage=True), config=osm_kls.PlanConfig(time_limit=10), progress=False
+        block_scene(passage=True), config=osm_kls.PlanConfig(time_limit=5), progress=False
     )
     out = plan.save(tmp_path / "plan")
     passages = gpd.read_file(out / "plan.gpkg", layer="passages")
