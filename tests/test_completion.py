@@ -192,9 +192,8 @@ def test_a_plan_says_a_wide_fenced_yard_is_reachable_only_through_a_barrier():
     # cut off from the tour, which only the fence closes
     yard = LineString([(2, 0), (2, -12), (28, -12), (28, 0)])
     scene = make_scene([BUILDING], fences=[yard], area=AREA)
-    plan = osm_kls.plan(
-        scene, config=osm_kls.PlanConfig(l_grid=10.0, time_limit=20), progress=False
-    )
+    # 5 s: the solve runs into any limit unproven (20 s: feasible); the reasons come before it
+    plan = osm_kls.plan(scene, config=osm_kls.PlanConfig(l_grid=10.0, time_limit=5), progress=False)
     south = _south(plan.facades)
     assert set(plan.segment_reason[south[1:-1]]) == {Unobservable.BEHIND_BARRIER.value}
     assert plan.summary()["unreachable"]["n_segments"] >= len(south) - 2
