@@ -217,8 +217,9 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
     # as in test_plan: the 5 m of east wall inside a fenced yard are seen only from the yard
     yard = LineString([(10, 9), (20, 9), (20, 16), (10, 16)])
     scene = make_scene([box(0, 0, 10, 30)], fences=[yard], d_max=12.0)
+    # 5 s: the tour and the long session run into any limit unproven (10 s: both feasible)
     config = osm_kls.PlanConfig(
-        l_grid=3.0, d_max=12.0, time_limit=10, max_session_length=400, scheduler="in-process"
+        l_grid=3.0, d_max=12.0, time_limit=5, max_session_length=400, scheduler="in-process"
     )
     plan = osm_kls.plan(scene, config=config, progress=False)
     assert plan.summary()["unreachable"] == {"n_segments": 0, "facade_m": 0.0}
