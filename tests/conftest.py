@@ -120,10 +120,15 @@ def saved_campaign(
     saved_untied: tuple[osm_kls.Plan, Path], tmp_path_factory: pytest.TempPathFactory
 ) -> tuple[osm_kls.Plan, Path]:
     """:data:`SMALL_BUILDING` as a campaign of sessions of at most half its tour on 2
-    platforms (4 sessions, no depot), solved in process, saved."""
+    platforms (4 sessions, no depot), solved in process, saved.
+
+    Every solve stops within 5 % of its bound (the single tour's proof took the whole 20 s, one
+    session's too): the outputs of a campaign are checked, not the proofs.
+    """
     first = saved_untied[0]
     config = osm_kls.PlanConfig(
         time_limit=20,
+        mip_gap=0.05,
         max_session_length=first.length_m / 2,
         platforms=2,
         scheduler="in-process",
