@@ -15,23 +15,22 @@ from osm_kls.cli import main
 from .brute_force import best_makespan
 from .conftest import PBF
 
-#: The main building of the botanic garden: its single tour is 552.1 m, proven optimal.
+#: The main building of the botanic garden. Its single tour from :data:`DEPOT` (568.7 m) is
+#: found some 30 s into the solve on the loaded shared machine and not proven within 90 s.
 MAIN_BUILDING = (24.946048, 60.175299, 24.946148, 60.175359)
 #: The start node of that tour, in open space south-west of the building.
 DEPOT = (24.94516953, 60.17524166)
 LIMIT = 414.0
 
 
-def campaign_config(**changes) -> osm_kls.PlanConfig:
-    base = osm_kls.PlanConfig(
-        time_limit=90, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
-    )
-    return base.replace(**changes)
-
-
 @pytest.fixture(scope="module")
 def campaign() -> osm_kls.Plan:
-    return osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(), progress=False)
+    """The main building in sessions of at most :data:`LIMIT` from the depot, on 2 platforms."""
+    # 60 s: twice the time its single tour needs to be found (the rest went to proving it)
+    config = osm_kls.PlanConfig(
+        time_limit=60, max_session_length=LIMIT, depot=DEPOT, platforms=2, scheduler="in-process"
+    )
+    return osm_kls.plan(MAIN_BUILDING, source=PBF, config=config, progress=False)
 
 
 def observed(plan: osm_kls.Plan, arcs: np.ndarray) -> np.ndarray:
@@ -81,13 +80,39 @@ def test_two_platforms_share_the_sessions_within_four_thirds_of_the_best_split(c
     assert makespan < campaign.length_m  # both platforms work
 
 
-def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(campaign):
-    config = campaign_config(scheduler=None, workers=2)
-    on_cluster = osm_kls.plan(MAIN_BUILDING, source=PBF, config=config, progress=False)
+#: A campaign of 5 sessions on 2 platforms around a drawn 40 x 20 m building, every solve
+#: proven optimal within a second (the main building's single tour takes its whole time limit:
+#: a plan of it on another engine took minutes). The default scheduler: a local Dask cluster.
+BOX_CAMPAIGN = osm_kls.PlanConfig(
+    l_grid=4.0, grid="uniform", d_max=12.0, time_limit=10, smooth=False,
+    max_session_length=60, platforms=2,
+)  # fmt: skip
+
+
+def box_campaign_plan(config: osm_kls.PlanConfig) -> osm_kls.Plan:
+    from shapely.geometry import box
+
+    from .scenes import make_scene
+
+    scene = make_scene([box(0, 0, 40, 20)], d_max=12.0)
+    return osm_kls.plan(scene, config=config, progress=False)
+
+
+@pytest.fixture(scope="module")
+def box_campaign() -> osm_kls.Plan:
+    """:data:`BOX_CAMPAIGN` planned in process."""
+    plan = box_campaign_plan(BOX_CAMPAIGN.replace(scheduler="in-process"))
+    assert len(plan.sessions) > 2 and {s.platform for s in plan.sessions} == {1, 2}
+    return plan
+
+
+@pytest.mark.slow
+def test_the_same_campaign_on_a_two_worker_local_cluster_is_identical(box_campaign):
+    on_cluster = box_campaign_plan(BOX_CAMPAIGN.replace(workers=2))
     assert [s.route.nodes.tolist() for s in on_cluster.sessions] == [
-        s.route.nodes.tolist() for s in campaign.sessions
+        s.route.nodes.tolist() for s in box_campaign.sessions
     ]
-    assert [s.platform for s in on_cluster.sessions] == [s.platform for s in campaign.sessions]
+    assert [s.platform for s in on_cluster.sessions] == [s.platform for s in box_campaign.sessions]
 
 
 def plan_cli(capsys, out: Path, *options: str) -> tuple[int, str]:
@@ -192,8 +217,9 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
     # as in test_plan: the 5 m of east wall inside a fenced yard are seen only from the yard
     yard = LineString([(10, 9), (20, 9), (20, 16), (10, 16)])
     scene = make_scene([box(0, 0, 10, 30)], fences=[yard], d_max=12.0)
+    # 5 s: the tour and the long session run into any limit unproven (10 s: both feasible)
     config = osm_kls.PlanConfig(
-        l_grid=3.0, d_max=12.0, time_limit=10, max_session_length=400, scheduler="in-process"
+        l_grid=3.0, d_max=12.0, time_limit=5, max_session_length=400, scheduler="in-process"
     )
     plan = osm_kls.plan(scene, config=config, progress=False)
     assert plan.summary()["unreachable"] == {"n_segments": 0, "facade_m": 0.0}
@@ -207,16 +233,13 @@ def test_without_a_depot_a_cut_off_yard_gets_a_session_of_its_own(caplog):
         assert session.length_m <= 400
 
 
-@pytest.mark.slow
-def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
+def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one(saved_untied):
     from osm_kls import campaign
     from osm_kls.engine import Engine
     from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
-    from .conftest import SMALL_BUILDING
-
-    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
+    single = saved_untied[0]  # the single tour of SMALL_BUILDING: 105.4 m
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(36.0))
@@ -240,19 +263,19 @@ def test_adjacent_sessions_that_fit_in_one_are_merged_into_a_shorter_one():
     assert seen[required].all()
 
 
-def _campaign_lengths_in_this_process() -> list[float]:
-    plan = osm_kls.plan(MAIN_BUILDING, source=PBF, config=campaign_config(scheduler=None))
-    return [s.length_m for s in plan.sessions]
+def _box_campaign_lengths(config: osm_kls.PlanConfig) -> list[float]:
+    return [s.length_m for s in box_campaign_plan(config).sessions]
 
 
-def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(campaign):
+@pytest.mark.slow
+def test_a_campaign_planned_inside_a_daemonic_worker_runs_its_tasks_there(box_campaign):
     import multiprocessing
 
-    # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster nor the
-    # solver's child processes, so both run in it
+    # a multiprocessing.Pool worker is daemonic: it may start neither a Dask cluster (the
+    # default scheduler starts one) nor the solver's child processes, so both run in it
     with multiprocessing.get_context("spawn").Pool(1) as pool:
-        lengths = pool.apply(_campaign_lengths_in_this_process)
-    assert lengths == pytest.approx([s.length_m for s in campaign.sessions])
+        lengths = pool.apply(_box_campaign_lengths, (BOX_CAMPAIGN,))
+    assert lengths == pytest.approx([s.length_m for s in box_campaign.sessions])
 
 
 # --- walking order, transfers, setup and start times ----------------------------------------
@@ -378,9 +401,8 @@ def test_gpx_times_begin_at_each_platforms_start_and_transfers_are_tracks(walked
     assert main(["verify", str(out / "plan.gpkg"), "--route", str(out / "route.kml")]) == 0
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("limit", [36.0, 40.0])  # 36 m: two short ones join; 40 m: none fits
-def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
+def test_short_sessions_join_a_neighbour_unless_none_fits(saved_untied, limit):
     from scipy.sparse.csgraph import connected_components, dijkstra
 
     from osm_kls import campaign
@@ -389,9 +411,7 @@ def test_short_sessions_join_a_neighbour_unless_none_fits(limit):
     from osm_kls.optimize import SolveOptions
     from osm_kls.survey import SessionRules
 
-    from .conftest import SMALL_BUILDING
-
-    single = osm_kls.plan(SMALL_BUILDING, source=PBF, progress=False)  # a 105.4 m tour
+    single = saved_untied[0]  # the single tour of SMALL_BUILDING: 105.4 m
     graph, observes = single.graph, single.visibility.observes
     required = np.flatnonzero(single.segment_reason == "")
     shares = campaign.split_tour(single.route, graph, observes, required, SessionRules(limit))
