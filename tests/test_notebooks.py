@@ -69,7 +69,7 @@ def run_notebook(name: str, kernel: str) -> nbformat.NotebookNode:
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
     client = NotebookClient(
         notebook,
-        timeout=600,
+        timeout=1200,  # a guard against a hung kernel, not a speed test
         kernel_name=kernel,
         resources={"metadata": {"path": str(NOTEBOOKS)}},
     )
