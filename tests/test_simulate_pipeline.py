@@ -82,7 +82,7 @@ def test_a_campaign_on_a_cluster_writes_one_cloud_per_session_and_the_single_pro
     for session, name in zip(sessions, names, strict=True):
         cloud = laspy.read(on_cluster / name)
         assert len(cloud.points) == written[session]["points_written"] > 1000
-        assert set(np.unique(cloud.session)) == {session}
+        assert set(np.unique(cloud.point_source_id)) == {session}
         assert (np.asarray(cloud.facade_segment) >= 0).all()
         start = route.start_time[route.session == session].iloc[0]
         assert cloud.gps_time.min() >= gps_seconds(pd.Timestamp(start).to_pydatetime())

@@ -178,16 +178,22 @@ def test_the_laz_file_holds_every_field_of_every_chunk_written(scanned, tmp_path
     written = [(s, g, r) for s, g in sessions for r in chunks]
     assert writer.count == len(las.points) == sum(len(r.time) for _, _, r in written)
     expect = {
-        "session": np.concatenate([np.full(len(r.time), s) for s, _, r in written]),
+        "point_source_id": np.concatenate([np.full(len(r.time), s) for s, _, r in written]),
         "gps_time": np.concatenate([g + r.time for _, g, r in written]),
         "facade_segment": np.concatenate([r.segment for _, _, r in written]),
         "building": np.concatenate([r.building for _, _, r in written]),
-        "range_m": np.concatenate([r.range_m for _, _, r in written]),
-        "incidence_deg": np.concatenate([r.incidence_deg for _, _, r in written]),
         "channel": np.concatenate([r.channel for _, _, r in written]),
     }
     for name, values in expect.items():
         np.testing.assert_array_equal(np.asarray(las[name]), values, err_msg=name)
+    # range and incidence are stored as integers: millimetres and hundredths of a degree
+    for name, values, step in (
+        ("range_m", np.concatenate([r.range_m for _, _, r in written]), 0.001),
+        ("incidence_deg", np.concatenate([r.incidence_deg for _, _, r in written]), 0.01),
+    ):
+        np.testing.assert_allclose(
+            np.asarray(las[name]), values, atol=step / 2 + 1e-6, err_msg=name
+        )
     kind = np.concatenate([r.kind for _, _, r in written])
     classes = np.vectorize(CLASSIFICATION.get)(kind)
     np.testing.assert_array_equal(np.asarray(las.classification), classes)
@@ -250,4 +256,4 @@ def test_a_simulation_that_dies_leaves_a_complete_file_of_what_it_had_written(sc
         except (OSError, laspy.errors.LaspyException):
             time.sleep(0.5)
     assert len(las.points) == len(chunks[0].time)
-    np.testing.assert_array_equal(np.asarray(las.range_m), chunks[0].range_m)
+    np.testing.assert_allclose(np.asarray(las.range_m), chunks[0].range_m, atol=0.0005 + 1e-6)

@@ -2,8 +2,10 @@
 
 Coordinates are in the plan's CRS (given as WKT), at millimetre scale with the scene's local
 origin as offset. GPS time is adjusted standard GPS time (GPS seconds minus 10⁹, leap seconds
-ignored), from the session's start in the plan. The tags of every return are extra bytes
-(:data:`EXTRA_DIMENSIONS`); the LAS classification says what was hit
+ignored), from the session's start in the plan. The session is the LAS point source ID (the
+"flight line" every LAS reader can filter on); the other tags of a return are extra bytes
+(:data:`EXTRA_DIMENSIONS`), range and incidence as scaled integers, which LAZ compresses in
+a quarter less time than floats; the LAS classification says what was hit
 (:data:`CLASSIFICATION`).
 
 LAZ compression (``lazrs``) holds the GIL and costs about as much as casting the rays, so a
@@ -36,14 +38,15 @@ __all__ = ["CLASSIFICATION", "EXTRA_DIMENSIONS", "QUEUED_CHUNKS", "CloudWriter",
 
 log = logging.getLogger(__name__)
 
-#: Extra bytes of every point: name -> type.
-EXTRA_DIMENSIONS: dict[str, type] = {
-    "facade_segment": np.int32,
-    "building": np.int32,
-    "range_m": np.float32,
-    "incidence_deg": np.float32,
-    "session": np.uint16,
-    "channel": np.uint8,
+#: Extra bytes of every point: name -> (stored type, scale or ``None`` for unscaled, the
+#: description readers show). Readers (laspy, PDAL, CloudCompare) apply the scale:
+#: ``range_m`` reads in metres at millimetres, ``incidence_deg`` in degrees at hundredths.
+EXTRA_DIMENSIONS: dict[str, tuple[type, float | None, str]] = {
+    "facade_segment": (np.int32, None, "facade segment_id, -1: none"),
+    "building": (np.int32, None, "buildings layer row, -1: none"),
+    "range_m": (np.uint32, 0.001, "range along the beam (m)"),
+    "incidence_deg": (np.uint16, 0.01, "beam to surface, 90 head-on"),
+    "channel": (np.uint8, None, "scanner channel (laser)"),
 }
 #: LAS classification of a return by the kind of triangle hit (ASPRS: 2 ground, 5 high
 #: vegetation, 6 building, 1 unclassified).
@@ -72,12 +75,23 @@ def gps_seconds(when: datetime) -> float:
 def _header(crs: pyproj.CRS, origin: NDArray[np.float64]) -> laspy.LasHeader:
     """LAS 1.4 point format 6 with the extra bytes, the CRS as WKT and the origin as offset."""
     header = laspy.LasHeader(point_format=6, version="1.4")
-    header.add_extra_dims([laspy.ExtraBytesParams(n, t) for n, t in EXTRA_DIMENSIONS.items()])
+    header.add_extra_dims([_extra_bytes(n, *kind) for n, kind in EXTRA_DIMENSIONS.items()])
     header.offsets = np.asarray(origin, float)
     header.scales = np.full(3, SCALE)
     header.add_crs(crs)
     header.global_encoding.gps_time_type = laspy.header.GpsTimeType.STANDARD
     return header
+
+
+def _extra_bytes(
+    name: str, kind: type, scale: float | None, description: str
+) -> laspy.ExtraBytesParams:
+    """The extra-bytes description of one tag, scaled (offset 0) when ``scale`` is given."""
+    if scale is None:
+        return laspy.ExtraBytesParams(name, kind, description)
+    return laspy.ExtraBytesParams(
+        name, kind, description, scales=np.array([scale]), offsets=np.zeros(1)
+    )
 
 
 def _points(
@@ -86,20 +100,26 @@ def _points(
     """The LAS records of one chunk of returns (``xyz`` relative to the header's offset)."""
     n = len(returns.time)
     points = laspy.ScaleAwarePointRecord.zeros(n, header=header)
-    xyz = returns.xyz + header.offsets
-    points.x, points.y, points.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    record = points.array  # the stored integers, filled directly: no scaling round trip
+    # the offset is the local origin: the stored coordinates are the local millimetres
+    for axis, name in enumerate("XYZ"):
+        record[name] = np.rint(returns.xyz[:, axis] / np.float64(SCALE))
     points.gps_time = gps_start + returns.time
     lookup = np.zeros(max(KINDS.values()) + 1, np.uint8)
     lookup[list(CLASSIFICATION)] = list(CLASSIFICATION.values())
     points.classification = lookup[returns.kind]
     points.return_number = np.ones(n, np.uint8)
     points.number_of_returns = np.ones(n, np.uint8)
-    points.facade_segment = returns.segment
-    points.building = returns.building
-    points.range_m = returns.range_m
-    points.incidence_deg = returns.incidence_deg
-    points.session = np.full(n, session, np.uint16)
-    points.channel = returns.channel
+    record["point_source_id"] = session
+    for name, values in (
+        ("facade_segment", returns.segment),
+        ("building", returns.building),
+        ("range_m", returns.range_m),
+        ("incidence_deg", returns.incidence_deg),
+        ("channel", returns.channel),
+    ):
+        scale = EXTRA_DIMENSIONS[name][1]
+        record[name] = values if scale is None else np.rint(values / np.float64(scale))
     return points
 
 
