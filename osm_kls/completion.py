@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from .facades import Facades
 from .freespace import OTHER_PART_PENALTY, Reach, free_positions, reach
-from .graphs import components
+from .graphs import components, observing_component
 from .navgraph import COMPLETION_INDEX, NavGraph, passable_edges
 from .reasons import FreeSpaceSight, free_space_reasons
 from .scanner import Scanner
@@ -131,14 +131,9 @@ def complete_graph(
 
 
 def _tour_part(graph: NavGraph, visibility: Visibility) -> NDArray[np.bool_]:
-    """The nodes of the graph's connected part whose edges observe the most segments."""
+    """The nodes of the graph's piece that the tour surveys (as the solver chooses it)."""
     label = components(graph.n_nodes, graph.edges[:, 0], graph.edges[:, 1])
-    edge_label = sp.csr_matrix(
-        (np.ones(len(graph.edges)), (label[graph.edges[:, 0]], np.arange(len(graph.edges)))),
-        shape=(int(label.max()) + 1, len(graph.edges)),
-    )
-    seen = np.asarray(((edge_label @ visibility.observes) > 0).sum(axis=1)).ravel()
-    return label == int(np.argmax(seen))
+    return label == observing_component(label, graph.edges, visibility.observes)
 
 
 def _observed_from(

@@ -20,6 +20,7 @@ __all__ = [
     "capped_passes",
     "components",
     "edge_between",
+    "observing_component",
     "predecessor_path",
 ]
 
@@ -62,6 +63,36 @@ def components(n_nodes: int, tail: NDArray[np.int64], head: NDArray[np.int64]) -
     """
     labels = connected_components(adjacency(n_nodes, tail, head), directed=False)[1]
     return labels.astype(np.int64)
+
+
+def observing_component(
+    label: NDArray[np.int64], edges: NDArray[np.int64], observes: sp.spmatrix
+) -> int:
+    """The piece whose links observe the most segments: the one a tour can survey.
+
+    Parameters
+    ----------
+    label
+        The piece of every node (:func:`components`).
+    edges
+        ``(m, 2)`` the links' end nodes.
+    observes
+        ``(m, n_segments)`` which segments each link observes.
+
+    Returns
+    -------
+    int
+        The label of that piece; among pieces that observe as many, the one of most nodes,
+        then the lowest label.
+    """
+    n_labels = int(label.max()) + 1
+    links = sp.csr_matrix(
+        (np.ones(len(edges)), (label[edges[:, 0]], np.arange(len(edges)))),
+        shape=(n_labels, len(edges)),
+    )
+    seen = np.asarray(((links @ observes) > 0).sum(axis=1)).ravel()
+    size = np.bincount(label, minlength=n_labels)
+    return int(np.lexsort((-size, -seen))[0])
 
 
 def predecessor_path(predecessors: NDArray[np.integer], node: int) -> list[int]:

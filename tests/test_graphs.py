@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 import osm_kls
@@ -14,6 +15,7 @@ from osm_kls.graphs import (
     capped_passes,
     components,
     edge_between,
+    observing_component,
     predecessor_path,
 )
 from osm_kls.navgraph import (
@@ -44,6 +46,18 @@ def test_components_label_the_pieces_by_their_smallest_node() -> None:
     assert components(7, *EDGES.T).tolist() == [0, 0, 0, 0, 1, 1, 2]
     # the links are undirected: 5 -> 4 joins them as 4 -> 5 does
     assert components(3, np.array([2]), np.array([0])).tolist() == [0, 1, 0]
+
+
+def test_the_tour_surveys_the_piece_that_observes_most_and_the_larger_of_equals() -> None:
+    label = components(7, *EDGES.T)
+    # edge 5 (4-5) observes segments 0 and 1; the square's edges observe segment 2 only
+    observes = sp.csr_matrix(
+        np.array([[0, 0, 1], [0, 0, 1], [0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 1, 0]])
+    )
+    assert observing_component(label, EDGES, observes) == 1
+    # as many segments on both: the square, of four nodes, wins over the pair
+    observes = sp.csr_matrix(np.array([[0, 1], [0, 0], [0, 1], [0, 0], [0, 0], [1, 0]]))
+    assert observing_component(label, EDGES, observes) == 0
 
 
 def test_predecessor_path_walks_the_shortest_path_from_its_source() -> None:

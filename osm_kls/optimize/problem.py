@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._errors import InfeasiblePlanError
-from ..graphs import adjacency, arcs_both_ways, components
+from ..graphs import adjacency, arcs_both_ways, components, observing_component
 from .euler import euler_circuit
 
 __all__ = [
@@ -275,7 +275,7 @@ def build_problem(
     arcs, arc_edge = arcs_both_ways(edges)
     label = components(n_nodes, edges[:, 0], edges[:, 1])
     edge_label = label[edges[:, 0]]
-    component = _chosen_component(label, edge_label, observes, tie_nodes, root)
+    component = _chosen_component(label, edges, observes, tie_nodes, root)
     _check_tie_degrees(n_nodes, edges, tie_nodes)
 
     observable = np.asarray(observes.sum(axis=0)).ravel() > 0
@@ -325,19 +325,13 @@ def build_problem(
 
 def _chosen_component(
     label: NDArray[np.int64],
-    edge_label: NDArray[np.int64],
+    edges: NDArray[np.int64],
     observes: sp.csr_matrix,
     tie_nodes: tuple[tuple[int, int], ...],
     root: int | None,
 ) -> int:
     """The component that observes the most segments; start and tie nodes must lie in it."""
-    n_labels = int(label.max()) + 1
-    seen = np.zeros(n_labels)
-    for comp in np.unique(edge_label):
-        part = observes[edge_label == comp]
-        seen[comp] = np.count_nonzero(np.asarray(part.sum(axis=0)).ravel())
-    size = np.bincount(label, minlength=n_labels)
-    component = int(np.lexsort((-size, -seen))[0])
+    component = observing_component(label, edges, observes)
     fixed = [n for n, _ in tie_nodes] + ([root] if root is not None else [])
     cut_off = [int(n) for n in fixed if label[n] != component]
     if cut_off:
