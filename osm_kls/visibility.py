@@ -35,6 +35,7 @@ from .sight import SIGHT_STANDOFF, sight, sight_blockers
 
 __all__ = [
     "BLIND_PENALTY",
+    "SAMPLE_SLACK",
     "Unobservable",
     "Visibility",
     "compute_visibility",
@@ -47,6 +48,10 @@ log = logging.getLogger(__name__)
 #: In the VRF weighting, a metre of an edge that sees nothing costs this many times the dearest
 #: metre of an edge that sees something (:meth:`Visibility.weights`).
 BLIND_PENALTY = 100.0
+#: An edge this much (m) longer than a multiple of ``l_eval`` gets no more sample points: the
+#: samples of an edge stay at most ``l_eval`` apart to within a centimetre
+#: (:func:`sample_points`).
+SAMPLE_SLACK = 0.01
 
 
 class Unobservable(StrEnum):
@@ -132,7 +137,12 @@ class Visibility:
 def sample_points(
     xy: NDArray[np.float64], edges: NDArray[np.int64], l_eval: float
 ) -> tuple[NDArray[np.float64], sp.csr_matrix]:
-    """Sample points of every edge, at most ``l_eval`` apart, the edge's nodes included.
+    """Sample points of every edge, evenly, at most ``l_eval`` apart, the edge's nodes included.
+
+    An edge at most :data:`SAMPLE_SLACK` longer than a multiple ``k l_eval`` gets ``k`` pieces
+    as well: edges of that length (the steps of a lattice, pulled straight) then keep their
+    samples when a file rounds their ends (GPX keeps 8 decimals of a degree, about 1 mm), so a
+    route read back from a GPX or KML observes what the plan's route does.
 
     Returns
     -------
@@ -143,7 +153,7 @@ def sample_points(
     """
     u, v = edges.T
     length = np.hypot(*(xy[v] - xy[u]).T)
-    pieces = np.maximum(np.ceil(length / l_eval - 1e-9), 1).astype(np.int64)
+    pieces = np.maximum(np.ceil((length - SAMPLE_SLACK) / l_eval), 1).astype(np.int64)
     n_inner = pieces - 1
     edge = np.repeat(np.arange(len(pieces)), n_inner)
     step = np.arange(len(edge)) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1
@@ -311,7 +321,7 @@ def observability_reference(
     observes = np.zeros((len(edges), len(facades)), dtype=bool)
     for i, (u, v) in enumerate(edges):
         (x0, y0), (x1, y1) = xy[u], xy[v]
-        pieces = max(math.ceil(math.hypot(x1 - x0, y1 - y0) / scanner.l_eval - 1e-9), 1)
+        pieces = max(math.ceil((math.hypot(x1 - x0, y1 - y0) - SAMPLE_SLACK) / scanner.l_eval), 1)
         samples = [(x0, y0), (x1, y1)] + [
             (x0 * (1 - k / pieces) + x1 * (k / pieces), y0 * (1 - k / pieces) + y1 * (k / pieces))
             for k in range(1, pieces)

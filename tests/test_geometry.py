@@ -18,7 +18,13 @@ from osm_kls.navgraph import OPENING_INDEX, GridSpec, build_navgraph
 from osm_kls.optimize import CandidateEdges, build_problem
 from osm_kls.scanner import Scanner
 from osm_kls.sight import seeing_band
-from osm_kls.visibility import Unobservable, compute_visibility, observability_reference
+from osm_kls.visibility import (
+    SAMPLE_SLACK,
+    Unobservable,
+    compute_visibility,
+    observability_reference,
+    sample_points,
+)
 
 from .conftest import CAMPUS, DENSE, HEDGES, PBF, TREES
 from .scenes import L_SHAPE, ORIGIN, SQUARE, edges_at, make_scene
@@ -336,3 +342,19 @@ def test_a_position_on_a_walls_own_line_sees_nothing_along_it_even_at_zero_incid
         beam = np.array([[-5.625, -off]]) - wall_end
         assert not scanner.in_view(beam, normal)[1][0]
     assert scanner.in_view(np.array([[-5.0, -0.01]]) - wall_end, normal)[1][0]  # just off it
+
+
+@pytest.mark.parametrize("length", [0.9994, 1.0, 1.0006, 2.9995, 3.0005])
+def test_an_edge_a_millimetre_off_a_multiple_of_l_eval_keeps_its_sample_points(length):
+    # a 1 m step of a lattice, pulled straight, rounded by a GPX file: the same samples
+    xy = np.array([[0.0, 0.0], [length, 0.0]])
+    points, _ = sample_points(xy, np.array([[0, 1]]), l_eval=1.0)
+    assert len(points) == 2 + round(length) - 1
+
+
+def test_sample_points_stay_at_most_l_eval_and_a_centimetre_apart():
+    for length in (1.0101, 2.5, 4.0103, 9.99):
+        xy = np.array([[0.0, 0.0], [length, 0.0]])
+        points, _ = sample_points(xy, np.array([[0, 1]]), l_eval=1.0)
+        gaps = np.diff(np.sort(points[:, 0]))
+        assert gaps.max() <= 1.0 + SAMPLE_SLACK and np.allclose(gaps, gaps[0]), length

@@ -6,9 +6,11 @@ import itertools
 import json
 from pathlib import Path
 
+import geopandas as gpd
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import shapely
 from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, box
@@ -161,6 +163,18 @@ def test_campus_walk_is_shorter_than_the_grid_tour_and_verifies(
     out = plan.save(tmp_path / "campus")
     assert verify_route(out / "plan.gpkg").ok
     assert verify_route(out / "plan.gpkg", out / "route.gpx").ok
+    # a file that rounds the walk's vertices (GPX keeps ~1 mm) or a GNSS track a few mm off
+    # still observes every covered segment: no leg's samples hang on a millimetre
+    route = gpd.read_file(out / "plan.gpkg", layer="route")
+    rng = np.random.default_rng(7)
+    for trial in range(10):
+        moved = route.copy()
+        moved.geometry = shapely.transform(
+            route.geometry, lambda xy: xy + rng.uniform(-3e-3, 3e-3, xy.shape)
+        )
+        moved.to_file(tmp_path / f"moved{trial}.gpkg", layer="route")
+        check = verify_route(out / "plan.gpkg", tmp_path / f"moved{trial}.gpkg")
+        assert not len(check.missed), (trial, check.missed)
     with capsys.disabled():
         print(
             f"\ncampus {CAMPUS} from {PBF.name}, time limit 10 s: tour {plan.length_m:.1f} m on "
