@@ -17,6 +17,7 @@ import numpy as np
 import osm_kls
 from osm_kls.access import ENCLOSED
 from osm_kls.completion import complete_graph
+from osm_kls.contours import contour_graph
 from osm_kls.facades import segment_facades
 from osm_kls.navgraph import navigation_graph
 from osm_kls.visibility import compute_visibility
@@ -28,15 +29,19 @@ __all__ = ["bench_completion"]
 
 #: Geometry timings are the best of this many runs.
 REPEATS = 3
+#: ``(contours, complete)`` of the plans of every scene, in order.
+VARIANTS = ((False, False), (False, True), (True, True))
 
 
 def geometry_seconds(scene: osm_kls.Scene, config: osm_kls.PlanConfig) -> float:
-    """Best of :data:`REPEATS` runs of façades, graph, visibility (and completion, when on)."""
+    """Best of :data:`REPEATS` runs of façades, graph, (contours,) visibility (and completion)."""
     best = np.inf
     for _ in range(REPEATS):
         began = time.perf_counter()
         facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
         graph = navigation_graph(scene, facades, config)
+        if config.contours:
+            graph = contour_graph(scene, graph, config.scanner, config.l_safe, config.fine_spacing)
         visibility = compute_visibility(scene, facades, graph.xy, graph.edges, config.scanner)
         if config.complete:
             complete_graph(scene, facades, graph, visibility, config.scanner, config.l_safe)
@@ -45,13 +50,13 @@ def geometry_seconds(scene: osm_kls.Scene, config: osm_kls.PlanConfig) -> float:
 
 
 def _rows(name: str, time_limit: float) -> list[list]:
-    """Both rows of one scene: without and with completion."""
+    """The rows of one scene: the grid as built, completed, and with contours and completed."""
     scene = osm_kls.load_scene(AREAS[name], source=DATA)
     ring_m = hand_ring(scene).length
     rows = []
     lattice = None
-    for complete in (False, True):
-        config = osm_kls.PlanConfig(time_limit=time_limit, complete=complete)
+    for contours, complete in VARIANTS:
+        config = osm_kls.PlanConfig(time_limit=time_limit, contours=contours, complete=complete)
         seconds = geometry_seconds(scene, config)
         began = time.perf_counter()
         plan = osm_kls.plan(scene, config=config, progress=False)
@@ -62,10 +67,11 @@ def _rows(name: str, time_limit: float) -> list[list]:
         observable = segments_seen(scene, plan.facades, lattice, config.scanner)
         covered = plan.segment_status == "covered"
         left_out = observable & ~covered & (plan.segment_reason != ENCLOSED)
-        print(f"completion {name} {complete}: {covered.sum()} covered", file=sys.stderr)
+        print(f"completion {name} {contours} {complete}: {covered.sum()} covered", file=sys.stderr)
         rows.append(
             [
                 name,
+                "on" if contours else "off",
                 "on" if complete else "off",
                 plan.graph.n_nodes,
                 int(plan.visibility.observable.sum()),
@@ -84,19 +90,20 @@ def _rows(name: str, time_limit: float) -> list[list]:
 
 
 def bench_completion(time_limit: float) -> str:
-    """The completion's table: every bench scene without and with it."""
+    """The completion's table: every bench scene in every variant of :data:`VARIANTS`."""
     rows = [row for name in AREAS for row in _rows(name, time_limit)]
-    header = ["scene", "completion", "nodes", "segments seen by the graph"]
+    header = ["scene", "contours", "completion", "nodes", "segments seen by the graph"]
     header += ["observable (reachable 1 m lattice)", "covered", "lattice observes, plan leaves"]
     header += ["solve", "gap", "walked m", "walked / ring", "geometry s", "plan s"]
     return (
         f"## Completion of the candidate graph ({time_limit:g} s solve)\n\n"
         + _table(header, rows)
-        + "\n\nEvery scene planned with the defaults (the seeing grid), without and with the "
-        "completion (`osm_kls/completion.py`), one plan at a time in one run. *Observable*: "
+        + "\n\nEvery scene planned with the defaults (the seeing grid), on the grid as built, "
+        "completed (`osm_kls/completion.py`), and with contour edges (`osm_kls/contours.py`) "
+        "and completed (the default), one plan at a time in one run. *Observable*: "
         "the dense check of `benchmarks/ring.py` from the points of a 1 m lattice that keep the "
         "clearance and that a walk from the tour's part of the graph reaches; *leaves* counts "
         "those the plan does not cover (enclosed parts aside). *Geometry*: façades, graph, "
-        f"visibility and completion, the best of {REPEATS} runs. *Ring*: the hand-drawn "
+        f"visibility, contours and completion, the best of {REPEATS} runs. *Ring*: the hand-drawn "
         "ring of the ring table.\n"
     )

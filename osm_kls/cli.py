@@ -214,6 +214,14 @@ def _build_parser() -> argparse.ArgumentParser:
         "plans them as sessions marked access='not mapped' (default: report)",
     )
     plan.add_argument(
+        "--no-contours",
+        dest="contours",
+        action="store_false",
+        default=None,
+        help="add no candidate edges along the outlines of the blocks (the walking lines a "
+        "surveyor keeps 3, 6 and 9 m from the walls); plan on the grid and its completion",
+    )
+    plan.add_argument(
         "--no-completion",
         dest="complete",
         action="store_false",

@@ -78,6 +78,11 @@ class PlanConfig:
         Largest survey area accepted (km²).
     strict
         Raise instead of leaving unobservable façade segments out of the plan.
+    contours
+        Add candidate edges along the outline of every block of target buildings at a few
+        distances within the scanner's range, where they keep the clearance, joined to the
+        grid (:mod:`osm_kls.contours`): the walking lines a surveyor keeps, which a grid's
+        rows miss in strips between a façade and a row of trees.
     complete
         Complete the navigation graph where it misses façades that the free space sees: a
         position in every strip narrower than the grid from which a segment is observed,
@@ -156,6 +161,7 @@ class PlanConfig:
     seed: int = DEFAULT_OPTIONS.seed
     max_area_km2: float = 25.0
     strict: bool = False
+    contours: bool = True
     complete: bool = True
     smooth: bool = True
     max_session_length: float | None = None
@@ -247,6 +253,11 @@ class PlanConfig:
             min_incidence=self.min_incidence,
             l_eval=self.l_eval,
         )
+
+    @property
+    def fine_spacing(self) -> float:
+        """The graph's spacing near the façades (m): ``l_grid``, over ``grid_refine`` if seeing."""
+        return self.l_grid / self.grid_refine if self.grid == "seeing" else self.l_grid
 
     @property
     def closes_loop(self) -> bool:

@@ -337,7 +337,13 @@ def plan(
         area = parse_area(area, max_km2=config.max_area_km2)
     limit = config.session_limit_m
     began = time.perf_counter()
-    survey_steps = STEPS[:4] + ("completion",) * config.complete + STEPS[4:]
+    survey_steps = (
+        STEPS[:3]
+        + ("contours",) * config.contours
+        + STEPS[3:4]
+        + ("completion",) * config.complete
+        + STEPS[4:]
+    )
     extra = ("sessions",) * (limit is not None) + ("smoothing",) * config.smooth
     steps = StepProgress(survey_steps + extra + ("quality",) * config.closes_loop, progress)
     # the engine first: an unreachable scheduler is reported before any work

@@ -22,6 +22,7 @@ from .access import ENCLOSED, Access, access_of
 from .area import AreaLike
 from .completion import complete_graph
 from .config import PlanConfig
+from .contours import contour_graph
 from .facades import Facades, segment_facades
 from .navgraph import NavGraph, navigation_graph
 from .optimize.options import DEFAULT_OPTIONS, SolveOptions
@@ -125,7 +126,9 @@ class SessionRules:
 def build_survey(
     area: AreaLike | Scene, source: str | Path | None, config: PlanConfig, steps: StepProgress
 ) -> Survey:
-    """The survey of an area, step by step: scene, façades, graph, visibility, completion, access.
+    """The survey of an area, step by step: façades, graph, contours, visibility, completion.
+
+    Then the access (the parts a mapped way reaches) and the edge weights.
 
     Parameters
     ----------
@@ -134,7 +137,8 @@ def build_survey(
     source
         OSM or scene file; ``None`` queries Overpass.
     config
-        The plan's parameters (:attr:`~.PlanConfig.complete` decides the completion).
+        The plan's parameters (:attr:`~.PlanConfig.contours` decides the contour edges,
+        :attr:`~.PlanConfig.complete` the completion).
     steps
         Where each step reports its progress and time.
     """
@@ -145,6 +149,9 @@ def build_survey(
     with steps.step("navgraph"):
         graph = navigation_graph(scene, facades, config)
     scanner = config.scanner
+    if config.contours:
+        with steps.step("contours"):
+            graph = contour_graph(scene, graph, scanner, config.l_safe, config.fine_spacing)
     with steps.step("visibility"):
         visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
     if config.complete:

@@ -28,12 +28,13 @@ from ..facades import Facades
 from ..scene import Scene
 from ..sight import seeing_band
 from .clearance import passable_edges
-from .graph import COMPLETION_INDEX, OPENING_INDEX, PASSAGE_INDEX, NavGraph
+from .graph import COMPLETION_INDEX, CONTOUR_INDEX, OPENING_INDEX, PASSAGE_INDEX, NavGraph
 from .grid import grid_angle, uniform_graph
 from .seeing import seeing_graph
 
 __all__ = [
     "COMPLETION_INDEX",
+    "CONTOUR_INDEX",
     "OPENING_INDEX",
     "PASSAGE_INDEX",
     "GridSpec",

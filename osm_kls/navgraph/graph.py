@@ -20,6 +20,7 @@ from ..graphs import adjacency, arcs_both_ways
 
 __all__ = [
     "COMPLETION_INDEX",
+    "CONTOUR_INDEX",
     "OPENING_INDEX",
     "PASSAGE_INDEX",
     "NavGraph",
@@ -33,6 +34,8 @@ OPENING_INDEX = -(10**9)
 PASSAGE_INDEX = -(10**9) + 1
 #: ``grid_ij`` of the positions the completion adds (:mod:`osm_kls.completion`).
 COMPLETION_INDEX = -(10**9) + 2
+#: ``grid_ij`` of the nodes along the contours of the blocks (:mod:`osm_kls.contours`).
+CONTOUR_INDEX = -(10**9) + 3
 
 
 def edge_lines(xy: NDArray[np.float64], edges: NDArray[np.int64]) -> NDArray[np.object_]:
