@@ -219,7 +219,7 @@ def _build_parser() -> argparse.ArgumentParser:
         action="store_false",
         default=None,
         help="add no candidate edges along the outlines of the blocks (the walking lines a "
-        "surveyor keeps 3, 6 and 9 m from the walls); plan on the grid and its completion",
+        "surveyor keeps 3 m from the walls); plan on the grid and its completion",
     )
     plan.add_argument(
         "--no-completion",

@@ -4,7 +4,7 @@ An 8-connected grid of a few metres runs its rows where they fall: a strip of 2.
 a façade's clearance and a row of trees holds no row, and a tour that must see that façade
 walks in and back out again at both ends. A surveyor walks along the block instead. After the
 graph is built, :func:`contour_graph` adds that line at each distance of :data:`OFFSETS` (those
-within the scanner's ``d_min .. d_max``):
+within the scanner's ``d_min .. d_max``; one, 3 m):
 
 1. *Contours*: the outline of the target blocks (touching footprints merged) grown by the
    distance, kept where it lies in the space ``l_safe`` + :data:`~osm_kls.freespace.EDGE_MARGIN`
@@ -39,9 +39,11 @@ __all__ = ["JOINS", "JOIN_RADIUS", "OFFSETS", "contour_graph", "contour_lines"]
 log = logging.getLogger(__name__)
 
 #: Distances (m) of the contours from their blocks; those outside ``d_min .. d_max`` are skipped.
-OFFSETS = (3.0, 6.0, 9.0)
+#: One line 3 m out: on the bench scenes, contours at 3, 6 and 9 m (and four joins a node)
+#: added three times the edges for no shorter walk but on the trees scene (372 m against 387 m).
+OFFSETS = (3.0,)
 #: Every contour node is joined to at most this many graph nodes, the nearest first.
-JOINS = 4
+JOINS = 2
 #: Graph nodes within this many fine spacings of a contour node are joined to it.
 JOIN_RADIUS = 1.5
 
