@@ -25,7 +25,7 @@ rows. Every segment still missed gets the reason seen from the free space
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
@@ -266,24 +266,7 @@ def _joined(
     edges = [edge for path in _pulled(scene, xy, paths, l_safe) for edge in pairwise(path)]
     edges += [(n + c[0], n + c[1]) for c in chosen if len(c) == 2]
     added = _on_graph_nodes(graph, walks, np.array(edges, dtype=np.int64))
-    added = np.unique(np.sort(added, axis=1), axis=0)
-    added = added[added[:, 0] != added[:, 1]]
-    new = np.unique(added[added >= n])
-    number = np.arange(n + len(walks.xy))
-    number[new] = n + np.arange(len(new))
-    added = number[added]
-    node_xy = np.concatenate([graph.xy, walks.xy[new - n]])
-    lon, lat = scene.frame.to_lonlat(node_xy[:, 0], node_xy[:, 1])
-    marker = np.full((len(new), 2), COMPLETION_INDEX, dtype=np.int64)
-    assert graph.edge_passage is not None
-    return replace(
-        graph,
-        xy=node_xy,
-        lonlat=np.column_stack([lon, lat]),
-        grid_ij=np.concatenate([graph.grid_ij, marker]),
-        edges=np.concatenate([graph.edges, added]),
-        edge_passage=np.concatenate([graph.edge_passage, np.zeros(len(added), dtype=bool)]),
-    )
+    return graph.extended(walks.xy, added, COMPLETION_INDEX, scene.frame.to_lonlat)
 
 
 def _on_graph_nodes(graph: NavGraph, walks: Reach, edges: NDArray[np.int64]) -> NDArray[np.int64]:

@@ -22,7 +22,6 @@ visibility and the solver decide whether a tour walks it.
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
 
 import numpy as np
 import shapely
@@ -99,34 +98,23 @@ def contour_graph(
         :data:`JOIN_RADIUS` of it the longest join.
     """
     offsets = tuple(o for o in OFFSETS if scanner.d_min < o < scanner.d_max)
-    step = spacing
     lines = contour_lines(scene, offsets, l_safe) if offsets else np.zeros(0, dtype=object)
     if not len(lines):
         return graph
-    xy, chain = _pieces(lines, step)
-    n = graph.n_nodes
+    xy, chain = _pieces(lines, spacing)
     both = np.concatenate([graph.xy, xy])
-    chain = n + chain
+    chain = graph.n_nodes + chain
     chain = chain[passable_edges(scene, both, chain, l_safe)]
-    joins = _joins(scene, graph, xy, step, l_safe)
-    added = np.sort(np.concatenate([chain, joins]), axis=1)
-    added = np.unique(added[added[:, 0] != added[:, 1]], axis=0)
-    used = np.unique(added[added >= n])
-    number = np.arange(len(both))
-    number[used] = n + np.arange(len(used))
-    added = number[added]
-    node_xy = np.concatenate([graph.xy, both[used]])
-    lon, lat = scene.frame.to_lonlat(node_xy[:, 0], node_xy[:, 1])
-    assert graph.edge_passage is not None
-    log.info("contours: %d nodes and %d edges added", len(used), len(added))
-    return replace(
-        graph,
-        xy=node_xy,
-        lonlat=np.column_stack([lon, lat]),
-        grid_ij=np.concatenate([graph.grid_ij, np.full((len(used), 2), CONTOUR_INDEX)]),
-        edges=np.concatenate([graph.edges, added]),
-        edge_passage=np.concatenate([graph.edge_passage, np.zeros(len(added), dtype=bool)]),
+    joins = _joins(scene, graph, xy, spacing, l_safe)
+    extended = graph.extended(
+        xy, np.concatenate([chain, joins]), CONTOUR_INDEX, scene.frame.to_lonlat
     )
+    log.info(
+        "contours: %d nodes and %d edges added",
+        extended.n_nodes - graph.n_nodes,
+        len(extended.edges) - len(graph.edges),
+    )
+    return extended
 
 
 def _pieces(

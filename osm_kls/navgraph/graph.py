@@ -6,7 +6,8 @@ which makes a :class:`NavGraph`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import geopandas as gpd
@@ -109,6 +110,50 @@ class NavGraph:
         """Symmetric ``(n_nodes, n_nodes)`` matrix of edge lengths (m), for shortest paths."""
         return adjacency(
             self.n_nodes, self.edges[:, 0], self.edges[:, 1], self.length, both_ways=True
+        )
+
+    def extended(
+        self,
+        points: NDArray[np.float64],
+        edges: NDArray[np.int64],
+        grid_index: int,
+        to_lonlat: Callable[..., tuple[NDArray[np.float64], ...]],
+    ) -> NavGraph:
+        """The graph with added ``edges`` between its nodes and new ``points``.
+
+        Parameters
+        ----------
+        points
+            ``(k, 2)`` candidate nodes (local CRS); ``n_nodes + i`` in ``edges`` is ``points[i]``.
+        edges
+            ``(j, 2)`` node index pairs, either way round; repeats and loops are dropped.
+        grid_index
+            ``grid_ij`` of the new nodes (a marker such as :data:`COMPLETION_INDEX`).
+        to_lonlat
+            Local x, y to lon, lat (:meth:`osm_kls.projection.LocalFrame.to_lonlat`).
+
+        Returns
+        -------
+        NavGraph
+            Its nodes and edges first; then the points some added edge uses, in their order,
+            and the added edges (no passages).
+        """
+        n = self.n_nodes
+        added = np.unique(np.sort(edges, axis=1), axis=0)
+        added = added[added[:, 0] != added[:, 1]]
+        used = np.unique(added[added >= n])
+        number = np.arange(n + len(points))
+        number[used] = n + np.arange(len(used))
+        xy = np.concatenate([self.xy, points[used - n]])
+        lon, lat = to_lonlat(xy[:, 0], xy[:, 1])
+        assert self.edge_passage is not None  # set in __post_init__
+        return replace(
+            self,
+            xy=xy,
+            lonlat=np.column_stack([lon, lat]),
+            grid_ij=np.concatenate([self.grid_ij, np.full((len(used), 2), grid_index)]),
+            edges=np.concatenate([self.edges, number[added]]),
+            edge_passage=np.concatenate([self.edge_passage, np.zeros(len(added), dtype=bool)]),
         )
 
     def lines(self) -> NDArray[np.object_]:
