@@ -1,5 +1,8 @@
 """Every notebook runs top to bottom on the bundled data, offline, after a plain install.
 
+plan_district.ipynb runs on a block of the extract (its parameter cell set by the test, as
+papermill would): ``make bench ARGS="--part campaign"`` plans the whole extract as a campaign.
+
 The notebooks run on a kernel of their own virtualenv, ``.venv-plain``, which holds only what
 ``pip install "osm_kls[notebook]"`` brings (no dev extra), as a user's Jupyter would.
 """
@@ -65,8 +68,27 @@ def plain_kernel(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield KERNEL
 
 
-def run_notebook(name: str, kernel: str) -> nbformat.NotebookNode:
+def with_parameters(notebook: nbformat.NotebookNode, parameters: dict[str, object]) -> None:
+    """Set ``parameters`` in a cell after the notebook's cell tagged ``parameters``.
+
+    As papermill does: the notebook keeps its defaults (what a user opens), the test runs every
+    cell with these values instead.
+    """
+    tagged = [
+        i for i, cell in enumerate(notebook.cells) if "parameters" in cell.metadata.get("tags", ())
+    ]
+    assert len(tagged) == 1, "one cell tagged parameters"
+    source = "\n".join(f"{name} = {value!r}" for name, value in parameters.items())
+    assert all(f"\n{name} = " in "\n" + notebook.cells[tagged[0]].source for name in parameters)
+    notebook.cells.insert(tagged[0] + 1, nbformat.v4.new_code_cell(source))
+
+
+def run_notebook(
+    name: str, kernel: str, parameters: dict[str, object] | None = None
+) -> nbformat.NotebookNode:
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
+    if parameters:
+        with_parameters(notebook, parameters)
     client = NotebookClient(
         notebook,
         timeout=1200,  # a guard against a hung kernel, not a speed test
@@ -103,8 +125,17 @@ def test_custom_scene_plans_and_exports(plain_kernel):
     assert any("image/png" in o.get("data", {}) for o in results)
 
 
+#: plan_district.ipynb on the block of 2 x 2 campus tiles centred in the extract (11 sessions, 11
+#: enclosed parts), its scale study on tiles of a quarter of the campus: every cell, table and
+#: figure of the whole extract's study in about a fifth of its time.
+DISTRICT_BLOCK = {
+    "AREA": (24.93898, 60.17022, 24.94962, 60.17308),
+    "TILE": (24.94459, 60.17498, 24.94725, 60.17569),
+}
+
+
 def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
-    results = outputs(run_notebook("plan_district.ipynb", plain_kernel))
+    results = outputs(run_notebook("plan_district.ipynb", plain_kernel, DISTRICT_BLOCK))
     assert not [o for o in results if o.get("output_type") == "error"]
     printed = " ".join(o.get("text", "") for o in results if o.get("output_type") == "stream")
     found = re.search(r"(\d+) sessions of at most 1500 m", printed)
@@ -118,8 +149,8 @@ def test_plan_district_shows_the_sessions_and_the_scale_study(plain_kernel):
     assert any("makespan_m" in t and "campaign_bound" in t for t in tables)  # campaign totals
     assert "campaign_bound: " in printed  # with its note
     assert re.search(r"enclosed parts: \{'n_parts': [1-9]", printed), printed  # reported
-    scale = [t for t in tables if "whole extract" in t]
-    assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 3  # 1 and 4 tiles, extract
+    scale = [t for t in tables if "whole area" in t]
+    assert scale and scale[0].split("<tbody>")[1].count("<tr>") == 3  # 1 and 4 tiles, the area
     assert sum("image/png" in o.get("data", {}) for o in results) >= 2
 
 
