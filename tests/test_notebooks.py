@@ -105,7 +105,8 @@ def outputs(notebook: nbformat.NotebookNode) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def explore(plain_kernel: str) -> nbformat.NotebookNode:
-    return run_notebook("explore_district.ipynb", plain_kernel)
+    # 5 s per solve, not 10: the checks are on the tables and figures, not on the tours' gaps
+    return run_notebook("explore_district.ipynb", plain_kernel, {"TIME_LIMIT": 5})
 
 
 def test_explore_district_shows_the_table_and_figures(explore):
