@@ -7,6 +7,10 @@ as its bound; taken as a proof, it made a 3 s solve of that scene "optimal" at 4
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
+from multiprocessing.connection import Connection
+
 import pytest
 
 import osm_kls
@@ -26,14 +30,34 @@ def hedges_problem() -> SurveyProblem:
     return real_problem(osm_kls.load_scene(HEDGES, source=PBF), 10.0)
 
 
+def _cut_short_bound(problem: SurveyProblem, seconds: float, reply: Connection) -> None:
+    """In a child process: the bound of the edge model's CBC solve stopped after ``seconds``."""
+    milp = EdgeModel(problem, seed=0, threads=1, solver="cbc")
+    start = milp.start_values(greedy_tour(problem))
+    reply.send(milp.backend.run(milp.model, seconds, start=start).bound)
+
+
 @pytest.mark.parametrize("seconds", [1e-3, 0.05, 0.5])
 def test_a_cbc_solve_cut_short_claims_no_bound_above_the_optimum(hedges_problem, seconds):
     # the edge model without cuts is a relaxation: its bound (of the tie-broken weights, which
-    # add less than TIE_BREAK to a tour) is at most the optimum, whenever the solve stops
-    milp = EdgeModel(hedges_problem, seed=0, threads=1, solver="cbc")
-    start = milp.start_values(greedy_tour(hedges_problem))
-    outcome = milp.backend.run(milp.model, seconds, start=start)
-    assert outcome.bound <= OPTIMUM + TIE_BREAK
+    # add less than TIE_BREAK to a tour) is at most the optimum, whenever the solve stops.
+    # CBC stopped this early has been seen to corrupt its heap and hang in its crash handler,
+    # so each solve runs in a process of its own, as a plan's do (osm_kls.optimize._isolated):
+    # a solve that dies claims no bound at all
+    context = multiprocessing.get_context("fork")
+    receive, reply = context.Pipe(duplex=False)
+    child = context.Process(target=_cut_short_bound, args=(hedges_problem, seconds, reply))
+    child.start()
+    reply.close()
+    bound = None
+    if receive.poll(120):  # an answer, or the end of the pipe: the child died
+        with contextlib.suppress(EOFError):
+            bound = receive.recv()
+    child.kill()
+    child.join()
+    if bound is None:
+        pytest.xfail(f"CBC stopped after {seconds} s died (exit code {child.exitcode}): no bound")
+    assert bound <= OPTIMUM + TIE_BREAK
 
 
 @pytest.mark.slow
