@@ -214,12 +214,13 @@ def _build_parser() -> argparse.ArgumentParser:
         "plans them as sessions marked access='not mapped' (default: report)",
     )
     plan.add_argument(
-        "--no-contours",
+        "--contours",
         dest="contours",
-        action="store_false",
+        action="store_true",
         default=None,
-        help="add no candidate edges along the outlines of the blocks (the walking lines a "
-        "surveyor keeps 3 m from the walls); plan on the grid and its completion",
+        help="add candidate edges along the outlines of the blocks, the walking lines a "
+        "surveyor keeps 3 m from the walls (among trees: walks up to a third shorter; see "
+        "README, Contour edges)",
     )
     plan.add_argument(
         "--no-completion",

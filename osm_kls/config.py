@@ -82,7 +82,8 @@ class PlanConfig:
         Add candidate edges along the outline of every block of target buildings at a few
         distances within the scanner's range, where they keep the clearance, joined to the
         grid (:mod:`osm_kls.contours`): the walking lines a surveyor keeps, which a grid's
-        rows miss in strips between a façade and a row of trees.
+        rows miss in strips between a façade and a row of trees. Off by default for now (the
+        campaign tests' sessions are calibrated on plans without them).
     complete
         Complete the navigation graph where it misses façades that the free space sees: a
         position in every strip narrower than the grid from which a segment is observed,
@@ -161,7 +162,7 @@ class PlanConfig:
     seed: int = DEFAULT_OPTIONS.seed
     max_area_km2: float = 25.0
     strict: bool = False
-    contours: bool = True
+    contours: bool = False
     complete: bool = True
     smooth: bool = True
     max_session_length: float | None = None
