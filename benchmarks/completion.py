@@ -41,7 +41,7 @@ def geometry_seconds(scene: osm_kls.Scene, config: osm_kls.PlanConfig) -> float:
         facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
         graph = navigation_graph(scene, facades, config)
         if config.contours:
-            graph = contour_graph(scene, graph, config.scanner, config.l_safe, config.fine_spacing)
+            graph = contour_graph(scene, graph, config.scanner, config.l_safe, config.finest_grid_m)
         visibility = compute_visibility(scene, facades, graph.xy, graph.edges, config.scanner)
         if config.complete:
             complete_graph(scene, facades, graph, visibility, config.scanner, config.l_safe)

@@ -256,11 +256,6 @@ class PlanConfig:
         )
 
     @property
-    def fine_spacing(self) -> float:
-        """The graph's spacing near the façades (m): ``l_grid``, over ``grid_refine`` if seeing."""
-        return self.l_grid / self.grid_refine if self.grid == "seeing" else self.l_grid
-
-    @property
     def closes_loop(self) -> bool:
         """Whether the plan is simulated and re-planned to a quality target (``min_density``)."""
         return self.min_density is not None or self.min_completeness is not None

@@ -151,7 +151,7 @@ def build_survey(
     scanner = config.scanner
     if config.contours:
         with steps.step("contours"):
-            graph = contour_graph(scene, graph, scanner, config.l_safe, config.fine_spacing)
+            graph = contour_graph(scene, graph, scanner, config.l_safe, config.finest_grid_m)
     with steps.step("visibility"):
         visibility = compute_visibility(scene, facades, graph.xy, graph.edges, scanner)
     if config.complete:

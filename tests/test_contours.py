@@ -62,7 +62,7 @@ def test_contour_nodes_follow_the_wall_in_the_strip_and_their_edges_keep_the_cle
     config = osm_kls.PlanConfig()
     facades = segment_facades(strip_scene.targets, config.l_seg, strip_scene.neighbour_walls)
     graph = navigation_graph(strip_scene, facades, config)
-    done = contour_graph(strip_scene, graph, config.scanner, config.l_safe, config.fine_spacing)
+    done = contour_graph(strip_scene, graph, config.scanner, config.l_safe, config.finest_grid_m)
     assert np.array_equal(done.xy[: graph.n_nodes], graph.xy)
     assert np.array_equal(done.edges[: len(graph.edges)], graph.edges)
     added = done.grid_ij[:, 0] == CONTOUR_INDEX
@@ -81,7 +81,7 @@ def test_contours_outside_the_scanner_range_are_not_drawn(strip_scene):
     facades = segment_facades(strip_scene.targets, config.l_seg, strip_scene.neighbour_walls)
     graph = navigation_graph(strip_scene, facades, config)
     near = Scanner(l_eval=1.0, d_min=10.0, d_max=20.0, min_incidence=30.0)
-    done = contour_graph(strip_scene, graph, near, config.l_safe, config.fine_spacing)
+    done = contour_graph(strip_scene, graph, near, config.l_safe, config.finest_grid_m)
     assert done is graph
 
 
@@ -103,6 +103,6 @@ def test_on_every_bench_scene_every_contour_edge_keeps_the_clearance(area):
     config = osm_kls.PlanConfig()
     facades = segment_facades(scene.targets, config.l_seg, scene.neighbour_walls)
     graph = navigation_graph(scene, facades, config)
-    done = contour_graph(scene, graph, config.scanner, config.l_safe, config.fine_spacing)
+    done = contour_graph(scene, graph, config.scanner, config.l_safe, config.finest_grid_m)
     assert done.n_nodes > graph.n_nodes
     assert passable_edges(scene, done.xy, done.edges[len(graph.edges) :], config.l_safe).all()
