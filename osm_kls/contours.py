@@ -102,13 +102,9 @@ def contour_graph(
     if not len(lines):
         return graph
     xy, chain = _pieces(lines, spacing)
-    both = np.concatenate([graph.xy, xy])
-    chain = graph.n_nodes + chain
-    chain = chain[passable_edges(scene, both, chain, l_safe)]
-    joins = _joins(scene, graph, xy, spacing, l_safe)
-    extended = graph.extended(
-        xy, np.concatenate([chain, joins]), CONTOUR_INDEX, scene.frame.to_lonlat
-    )
+    candidates = np.concatenate([graph.n_nodes + chain, _joins(graph, xy, spacing)])
+    passable = passable_edges(scene, np.concatenate([graph.xy, xy]), candidates, l_safe)
+    extended = graph.extended(xy, candidates[passable], CONTOUR_INDEX, scene.frame.to_lonlat)
     log.info(
         "contours: %d nodes and %d edges added",
         extended.n_nodes - graph.n_nodes,
@@ -138,15 +134,11 @@ def _pieces(
     return np.concatenate(xys), np.concatenate(chains)
 
 
-def _joins(
-    scene: Scene, graph: NavGraph, xy: NDArray[np.float64], step: float, l_safe: float
-) -> NDArray[np.int64]:
-    """Passable edges ``(j, 2)`` from every contour node to its nearest graph nodes.
+def _joins(graph: NavGraph, xy: NDArray[np.float64], step: float) -> NDArray[np.int64]:
+    """Edges ``(j, 2)`` from every contour node to its nearest graph nodes, passable or not.
 
     Contour node ``i`` is numbered ``graph.n_nodes + i``.
     """
     distance, node = cKDTree(graph.xy).query(xy, k=JOINS, distance_upper_bound=JOIN_RADIUS * step)
     point, rank = np.nonzero(np.isfinite(distance))
-    pairs = np.column_stack([node[point, rank], graph.n_nodes + point])
-    both = np.concatenate([graph.xy, xy])
-    return pairs[passable_edges(scene, both, pairs, l_safe)]
+    return np.column_stack([node[point, rank], graph.n_nodes + point])
